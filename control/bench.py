@@ -280,8 +280,8 @@ def bench_filter(quick: bool) -> list[BenchRow]:
     60 fps, prepared beforehand; each call filters the next sample in time order. Cases: the
     markers preset with rotations, the model preset (positions only), and the markers preset
     while the right hand is lost one frame in three (gates, prediction and blend-in at work);
-    then the first case again on the numpy path (``plain=False``) the default plain-float path
-    is tested equal to.
+    then the first case again on the numpy path (``plain=False``) the default numba-compiled
+    path is tested equal to (the warm-up calls compile it or load it from numba's cache).
     """
     import numpy as np
     from scipy.spatial.transform import Rotation

@@ -196,9 +196,10 @@ class PointFilter:
     order, returns the filtered :class:`SixPoints` for the same time. ``camera`` (optional) puts
     the camera rays' origin at that camera's position instead of the preset's.
 
-    ``plain`` (default) runs each update in plain floats
-    (:mod:`fanfive.pose.point_filter_frame`, several times faster for one sample); False runs
-    the numpy composition of :class:`OneEuroFilter`, :class:`RotationOneEuroFilter` and
+    ``plain`` (default) runs each update as one numba-compiled kernel over scalar floats
+    (:mod:`fanfive.pose.point_filter_frame`, tens of times faster for one sample; the first
+    update in a process compiles it or loads it from numba's cache); False runs the numpy
+    composition of :class:`OneEuroFilter`, :class:`RotationOneEuroFilter` and
     :class:`DropoutBridge` over the six points (the reference the plain path is tested against).
     """
 
@@ -230,7 +231,7 @@ class PointFilter:
         self.frame = (
             FrameFilter(s, N_POINTS, REFERENCE_DISTANCE_M, TUNING_NOISE_M) if plain else None
         )
-        """The plain-float filter state (None with ``plain=False``)."""
+        """The compiled per-frame filter and its state (None with ``plain=False``)."""
 
     def reset(self) -> None:
         """Forget all temporal state."""
@@ -245,13 +246,10 @@ class PointFilter:
     def update(self, sample: SixPoints) -> SixPoints:
         """Filter one sample; returns the filtered sample at ``sample.t``."""
         if self.frame is not None:
-            out = self.frame.update(
-                sample.t,
-                sample.positions.tolist(),
-                sample.rotations.tolist(),
-                sample.confidence.tolist(),
+            t = sample.t
+            return SixPoints(
+                t, *self.frame.update(t, sample.positions, sample.rotations, sample.confidence)
             )
-            return SixPoints(sample.t, np.array(out[0]), np.array(out[1]), np.array(out[2]))
         s = self.settings
         t = sample.t
         z = sample.positions

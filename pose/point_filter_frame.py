@@ -1,14 +1,25 @@
 """The six-point filter of :class:`fanfive.pose.point_filter.PointFilter` for ONE performer's
-sample, in plain floats.
+sample, as numba-compiled code.
 
 A live frame is six points, where numpy's fixed cost per call (a microsecond or more, about a
-hundred calls per frame) is nearly all of the time. This is the same filter, step for step, on
-Python lists with :mod:`math` (3-vectors ``[x, y, z]``, quaternions ``[x, y, z, w]``, ``None``
-for an unknown row where the arrays hold NaN), with the same results within rounding
+hundred calls per frame) and then the interpreter's cost per step were nearly all of the time.
+This is the same filter, step for step, as one numba kernel per frame over scalar floats
+(3-vectors and quaternions ``(x, y, z, w)`` as tuples), with the same results within rounding
 (tests/test_filters.py checks it against the numpy composition of
 :class:`~fanfive.pose.one_euro.OneEuroFilter`, :class:`~fanfive.pose.one_euro.RotationOneEuroFilter`
 and :class:`~fanfive.pose.dropout.DropoutBridge` on tracks with dropouts, swaps and flips). Read
 those for the why of each step; this module only says where it must differ in form.
+
+Form: all temporal state of the ``n`` points is ONE float64 array (n, ``_STATE_SIZE``) owned by
+:class:`FrameFilter`, its columns named by the ``_VALUE`` ... ``_BLEND_TIME`` offsets below (a
+3-vector takes three columns, a quaternion four); NaN where the numpy filters hold NaN or
+``None`` (not yet known), flags as 0.0 / 1.0. The settings are one float64 array
+(``_MIN_CUTOFF`` ... ``_CAMERA``) built once. Few array arguments keep numba's cost per call low.
+
+Compilation: the first call in a process compiles the kernels (a few seconds) unless numba's
+on-disk cache (``cache=True``, files in this package's ``__pycache__``) already holds them; then
+it loads them (well under a second). Arguments are always float64 C-contiguous arrays, so one
+specialisation is compiled.
 
 Units: metres, seconds, radians; positions in the world frame.
 """
@@ -18,75 +29,348 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+from numba import njit
+
 if TYPE_CHECKING:
     from .point_filter import FilterSettings
 
-Vec = list[float]
-Quat = list[float]
-
 _RATE_HZ = 60.0
 """The One Euro filters' nominal rate (their default), for a timestamp not after the last."""
-_NAN3 = (math.nan, math.nan, math.nan)
-_NAN4 = (math.nan, math.nan, math.nan, math.nan)
+
+# settings: FilterSettings' fields, then the noise model's distances and the camera position
+(
+    _MIN_CUTOFF,
+    _BETA,
+    _D_CUTOFF,
+    _RAY_WEIGHT,
+    _NOISE_M,
+    _NOISE_EXPONENT,
+    _LATERAL_FRACTION,
+    _SPEED_DEADBAND,
+    _ROTATION_MIN_CUTOFF,
+    _ROTATION_BETA,
+    _ROTATION_D_CUTOFF,
+    _MAX_SPEED,
+    _GATE_SIGMAS,
+    _MAX_TURN_RATE,
+    _TURN_SLACK,
+    _PREDICT_S,
+    _PREDICT_MAX_M,
+    _HOLD_S,
+    _BLEND_SPEED,
+    _VELOCITY_CUTOFF,
+    _REFERENCE_DISTANCE_M,
+    _TUNING_NOISE_M,
+    _CAMERA,  # three: x, y, z
+) = range(23)
+_SETTINGS_SIZE = _CAMERA + 3
+
+# state columns of one point
+_VALUE = 0  # One Euro on positions: filtered value (3), its speed (3), time of the last sample
+_SPEED = 3
+_T_VALUE = 6
+_ROTATION_VALUE = 7  # One Euro on rotations: filtered value (4), angular speed (3), time
+_OMEGA = 11
+_T_ROTATION = 14
+_ROTATION_SEEN = 15  # gates: the last accepted measured rotation (4), samples since a start
+_SINCE_START = 19
+_POSITION = 20  # dropout bridge: last reported position (3) and rotation (4), velocity (3),
+_ROTATION = 23  # last accepted reported position (3), its time and confidence, whether the
+_VELOCITY = 27  # last report was a prediction, the return's position (3) and rotation vector
+_ANCHOR = 30  # (3) offsets, when they start to fade and over how long
+_T_SEEN = 33
+_CONFIDENCE_SEEN = 34
+_MISSING = 35
+_OFFSET = 36
+_ROTATION_OFFSET = 39
+_T_RETURN = 42
+_BLEND_TIME = 43
+_STATE_SIZE = 44
 
 
+@njit(cache=True)
 def _alpha(dt: float, cutoff: float) -> float:
     r = 2.0 * math.pi * cutoff * dt
     return r / (r + 1.0)
 
 
+@njit(cache=True)
 def _fade(u: float) -> float:
     u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
     return 1.0 - u * u * (3.0 - 2.0 * u)
 
 
-def _norm(v: Vec) -> float:
-    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-
-
-def _norm4(q: Quat) -> float:
-    return math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-
-
-def _multiply(a: Quat, b: Quat) -> Quat:
+@njit(cache=True)
+def _multiply(
+    a: tuple[float, float, float, float], b: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return [
+    return (
         aw * bx + ax * bw + ay * bz - az * by,
         aw * by - ax * bz + ay * bw + az * bx,
         aw * bz + ax * by - ay * bx + az * bw,
         aw * bw - ax * bx - ay * by - az * bz,
-    ]
+    )
 
 
-def _turn(a: Quat, b: Quat) -> Vec:
+@njit(cache=True)
+def _turn(
+    a: tuple[float, float, float, float], b: tuple[float, float, float, float]
+) -> tuple[float, float, float]:
     """Rotation vector of ``a * conjugate(b)`` (the short way)."""
-    q = _multiply(a, [-b[0], -b[1], -b[2], b[3]])
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    q = [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
-    if q[3] < 0.0:
-        q = [-q[0], -q[1], -q[2], -q[3]]
-    s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
-    scale = 2.0 if s < 1e-9 else 2.0 * math.atan2(s, q[3]) / s
-    return [q[0] * scale, q[1] * scale, q[2] * scale]
+    x, y, z, w = _multiply(a, (-b[0], -b[1], -b[2], b[3]))
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if w < 0.0:
+        n = -n
+    x, y, z, w = x / n, y / n, z / n, w / n
+    s = math.sqrt(x * x + y * y + z * z)
+    scale = 2.0 if s < 1e-9 else 2.0 * math.atan2(s, w) / s
+    return (x * scale, y * scale, z * scale)
 
 
-def _from_rotvec(v: Vec) -> Quat:
-    angle = _norm(v)
+@njit(cache=True)
+def _from_rotvec(x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    angle = math.sqrt(x * x + y * y + z * z)
     half = 0.5 * angle
     scale = 0.5 - angle * angle / 48.0 if angle < 1e-6 else math.sin(half) / angle
-    return [v[0] * scale, v[1] * scale, v[2] * scale, math.cos(half)]
+    return (x * scale, y * scale, z * scale, math.cos(half))
 
 
-def _same_side(q: Quat, ref: Quat) -> Quat:
+@njit(cache=True)
+def _same_side(
+    q: tuple[float, float, float, float], ref: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
     """``q`` or ``-q``, whichever is on ``ref``'s side (q·ref >= 0)."""
     if q[0] * ref[0] + q[1] * ref[1] + q[2] * ref[2] + q[3] * ref[3] < 0:
-        return [-q[0], -q[1], -q[2], -q[3]]
+        return (-q[0], -q[1], -q[2], -q[3])
     return q
 
 
+@njit(cache=True)
+def _noise(s: np.ndarray, x: float, y: float, z: float) -> float:
+    """Along-ray noise sigma (metres) at the world point (x, y, z)."""
+    dx, dy, dz = x - s[_CAMERA], y - s[_CAMERA + 1], z - s[_CAMERA + 2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return s[_NOISE_M] * (d / s[_REFERENCE_DISTANCE_M]) ** s[_NOISE_EXPONENT]
+
+
+@njit(cache=True)
+def _position(
+    p: np.ndarray, s: np.ndarray, x: float, y: float, z: float, t: float
+) -> tuple[float, float, float]:
+    """One Euro step of the point of state row ``p`` toward (x, y, z) at ``t``; the value."""
+    if math.isnan(p[_VALUE]):
+        p[_VALUE], p[_VALUE + 1], p[_VALUE + 2] = x, y, z
+        p[_SPEED], p[_SPEED + 1], p[_SPEED + 2] = 0.0, 0.0, 0.0
+        p[_T_VALUE] = t
+        return (x, y, z)
+    elapsed = t - p[_T_VALUE]
+    dt = elapsed if elapsed > 0 else 1.0 / _RATE_HZ
+    a_d = _alpha(dt, s[_D_CUTOFF])
+    vx, vy, vz = p[_VALUE], p[_VALUE + 1], p[_VALUE + 2]
+    sx = p[_SPEED] + a_d * ((x - vx) / dt - p[_SPEED])
+    sy = p[_SPEED + 1] + a_d * ((y - vy) / dt - p[_SPEED + 1])
+    sz = p[_SPEED + 2] + a_d * ((z - vz) / dt - p[_SPEED + 2])
+    rx, ry, rz = vx - s[_CAMERA], vy - s[_CAMERA + 1], vz - s[_CAMERA + 2]
+    length = math.sqrt(rx * rx + ry * ry + rz * rz)
+    # the ray's unit direction, and the noise at its length (as _noise at the value)
+    rx, ry, rz = rx / length, ry / length, rz / length
+    noise = s[_NOISE_M] * (length / s[_REFERENCE_DISTANCE_M]) ** s[_NOISE_EXPONENT]
+    along = sx * rx + sy * ry + sz * rz
+    weight = s[_RAY_WEIGHT]
+    squared = (sx * sx + sy * sy + sz * sz) - (1.0 - weight * weight) * along * along
+    gain = s[_TUNING_NOISE_M] / noise
+    norm = math.sqrt(max(squared, 0.0)) * gain - s[_SPEED_DEADBAND]
+    a = _alpha(dt, s[_MIN_CUTOFF] + s[_BETA] * (norm if norm > 0 else 0.0))
+    # across the ray: the same One Euro on the speed across, against the noise across
+    cx, cy, cz = sx - along * rx, sy - along * ry, sz - along * rz
+    norm = math.sqrt(cx * cx + cy * cy + cz * cz) * gain / s[_LATERAL_FRACTION]
+    norm -= s[_SPEED_DEADBAND]
+    a_across = max(_alpha(dt, s[_MIN_CUTOFF] + s[_BETA] * (norm if norm > 0 else 0.0)), a)
+    dx, dy, dz = x - vx, y - vy, z - vz
+    step = dx * rx + dy * ry + dz * rz
+    ox = vx + a * step * rx + a_across * (dx - step * rx)
+    oy = vy + a * step * ry + a_across * (dy - step * ry)
+    oz = vz + a * step * rz + a_across * (dz - step * rz)
+    p[_VALUE], p[_VALUE + 1], p[_VALUE + 2] = ox, oy, oz
+    p[_SPEED], p[_SPEED + 1], p[_SPEED + 2] = sx, sy, sz
+    p[_T_VALUE] = t
+    return (ox, oy, oz)
+
+
+@njit(cache=True)
+def _rotation(
+    p: np.ndarray, s: np.ndarray, q: tuple[float, float, float, float], t: float
+) -> tuple[float, float, float, float]:
+    """One Euro step of the point of state row ``p`` toward rotation ``q`` at ``t``; the value."""
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    q = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+    r = _ROTATION_VALUE
+    if math.isnan(p[r]):
+        p[r], p[r + 1], p[r + 2], p[r + 3] = q
+        p[_OMEGA], p[_OMEGA + 1], p[_OMEGA + 2] = 0.0, 0.0, 0.0
+        p[_T_ROTATION] = t
+        return q
+    prev = (p[r], p[r + 1], p[r + 2], p[r + 3])
+    elapsed = t - p[_T_ROTATION]
+    dt = elapsed if elapsed > 0 else 1.0 / _RATE_HZ
+    dx, dy, dz = _turn(q, prev)
+    a_d = _alpha(dt, s[_ROTATION_D_CUTOFF])
+    wx = p[_OMEGA] + a_d * (dx / dt - p[_OMEGA])
+    wy = p[_OMEGA + 1] + a_d * (dy / dt - p[_OMEGA + 1])
+    wz = p[_OMEGA + 2] + a_d * (dz / dt - p[_OMEGA + 2])
+    speed = math.sqrt(wx * wx + wy * wy + wz * wz)
+    a = _alpha(dt, s[_ROTATION_MIN_CUTOFF] + s[_ROTATION_BETA] * speed)
+    out = _same_side(_multiply(_from_rotvec(a * dx, a * dy, a * dz), prev), prev)
+    p[r], p[r + 1], p[r + 2], p[r + 3] = out
+    p[_OMEGA], p[_OMEGA + 1], p[_OMEGA + 2] = wx, wy, wz
+    p[_T_ROTATION] = t
+    return out
+
+
+@njit(cache=True)
+def _update(
+    state: np.ndarray,
+    s: np.ndarray,
+    t_prev: float,
+    t: float,
+    z: np.ndarray,
+    q: np.ndarray,
+    confidence: np.ndarray,
+    positions_out: np.ndarray,
+    rotations_out: np.ndarray,
+    confidence_out: np.ndarray,
+) -> None:
+    """Filter one sample (``z`` (N, 3), ``q`` (N, 4), ``confidence`` (N,), NaN where unknown)
+    at ``t`` seconds (``t_prev``: the last sample's, NaN for none) into the three outputs."""
+    nan = math.nan
+    lost_after_s = s[_PREDICT_S] + s[_HOLD_S]
+    for i in range(z.shape[0]):
+        p = state[i]
+        zx, zy, zz = z[i, 0], z[i, 1], z[i, 2]
+        qi = (q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+        ci = confidence[i]
+        seen = ci > 0 and math.isfinite(zx + zy + zz)
+        known = not math.isnan(p[_T_SEEN])
+        elapsed = max(t - p[_T_SEEN], 0.0) if known else 0.0
+        tracked = not math.isnan(p[_POSITION])
+        # where the point is expected: constant velocity for at most predict_s / predict_max_m
+        has_expected = not math.isnan(p[_ANCHOR])
+        ex, ey, ez = nan, nan, nan
+        if has_expected:
+            run = min(elapsed, s[_PREDICT_S])
+            sx, sy, sz = p[_VELOCITY] * run, p[_VELOCITY + 1] * run, p[_VELOCITY + 2] * run
+            limit = min(1.0, s[_PREDICT_MAX_M] / max(math.sqrt(sx * sx + sy * sy + sz * sz), 1e-12))
+            ex = p[_ANCHOR] + sx * limit
+            ey = p[_ANCHOR + 1] + sy * limit
+            ez = p[_ANCHOR + 2] + sz * limit
+        fade = _fade((t - p[_T_RETURN]) / p[_BLEND_TIME])
+        qi_ok = math.isfinite(qi[0] + qi[1] + qi[2] + qi[3])
+        accepted = seen
+        if seen and has_expected:
+            mx = zx - (ex - p[_OFFSET] * fade)
+            my = zy - (ey - p[_OFFSET + 1] * fade)
+            mz = zz - (ez - p[_OFFSET + 2] * fade)
+            if tracked:
+                slack = _noise(s, p[_POSITION], p[_POSITION + 1], p[_POSITION + 2])
+            else:
+                slack = _noise(s, zx, zy, zz)
+            allowed = s[_MAX_SPEED] * elapsed + s[_GATE_SIGMAS] * slack
+            accepted = not math.sqrt(mx * mx + my * my + mz * mz) > allowed
+        g = _ROTATION_SEEN
+        if accepted and qi_ok and not math.isnan(p[g]):
+            r = (p[g], p[g + 1], p[g + 2], p[g + 3])
+            dot = abs(qi[0] * r[0] + qi[1] * r[1] + qi[2] * r[2] + qi[3] * r[3])
+            size = math.sqrt(qi[0] * qi[0] + qi[1] * qi[1] + qi[2] * qi[2] + qi[3] * qi[3])
+            size *= math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3])
+            angle = 2.0 * math.acos(min(max(dot / size, 0.0), 1.0))
+            allowed = s[_MAX_TURN_RATE] * elapsed + s[_TURN_SLACK]
+            accepted = not angle > allowed
+        overruled = seen and not accepted and tracked and p[_SINCE_START] < 2
+        accepted = accepted or overruled
+        if accepted and qi_ok:
+            p[g], p[g + 1], p[g + 2], p[g + 3] = qi
+        fresh = (accepted and not tracked) or overruled
+        if accepted and p[_MISSING] > 0 and not math.isnan(p[_VALUE]):
+            dx, dy, dz = zx - p[_VALUE], zy - p[_VALUE + 1], zz - p[_VALUE + 2]
+            far = math.sqrt(dx * dx + dy * dy + dz * dz)
+            fresh = fresh or far > s[_GATE_SIGMAS] * _noise(s, zx, zy, zz)
+        if fresh:
+            p[_VALUE : _VALUE + 3] = nan
+            p[_T_VALUE] = nan
+            p[_ROTATION_VALUE : _ROTATION_VALUE + 4] = nan
+            p[_T_ROTATION] = nan
+        p[_SINCE_START] = 1.0 if fresh else p[_SINCE_START] + (1.0 if accepted else 0.0)
+
+        fx, fy, fz = nan, nan, nan
+        fr = (nan, nan, nan, nan)
+        if accepted:
+            fx, fy, fz = _position(p, s, zx, zy, zz, t)
+            if qi_ok:
+                fr = _rotation(p, s, qi, t)
+        rotated = accepted and qi_ok
+
+        # dropout bridge
+        o, w = _OFFSET, _ROTATION_OFFSET
+        if accepted and p[_MISSING] > 0:
+            p[o], p[o + 1], p[o + 2] = ex - fx, ey - fy, ez - fz
+            if rotated and not math.isnan(p[_ROTATION]):
+                u = _ROTATION
+                last = (p[u], p[u + 1], p[u + 2], p[u + 3])
+                p[w], p[w + 1], p[w + 2] = _turn(last, fr)
+            else:
+                p[w], p[w + 1], p[w + 2] = 0.0, 0.0, 0.0
+            p[_T_RETURN] = t_prev
+            miss = math.sqrt(p[o] * p[o] + p[o + 1] * p[o + 1] + p[o + 2] * p[o + 2])
+            p[_BLEND_TIME] = max(miss / s[_BLEND_SPEED], 1e-9)
+        if accepted and not tracked:
+            p[_T_RETURN] = -math.inf
+        reported = True
+        if accepted:
+            fade = _fade((t - p[_T_RETURN]) / p[_BLEND_TIME])
+            px, py, pz = fx + p[o] * fade, fy + p[o + 1] * fade, fz + p[o + 2] * fade
+            rot = fr
+            if fade > 0 and rotated:
+                turn = _from_rotvec(p[w] * fade, p[w + 1] * fade, p[w + 2] * fade)
+                rot = _same_side(_multiply(turn, fr), fr)
+            conf = ci
+        elif tracked and known and elapsed < lost_after_s:
+            px, py, pz = ex, ey, ez
+            u = _ROTATION
+            rot = (p[u], p[u + 1], p[u + 2], p[u + 3])
+            conf = p[_CONFIDENCE_SEEN] * (1.0 - min(elapsed / lost_after_s, 1.0))
+        else:
+            px, py, pz = nan, nan, nan
+            rot = (nan, nan, nan, nan)
+            conf = 0.0
+            reported = False
+        v = _VELOCITY
+        if t - t_prev > 0 and accepted and tracked:
+            dt = t - t_prev
+            a = _alpha(dt, s[_VELOCITY_CUTOFF])
+            p[v] += a * ((px - p[_POSITION]) / dt - p[v])
+            p[v + 1] += a * ((py - p[_POSITION + 1]) / dt - p[v + 1])
+            p[v + 2] += a * ((pz - p[_POSITION + 2]) / dt - p[v + 2])
+        if not reported:
+            p[v], p[v + 1], p[v + 2] = 0.0, 0.0, 0.0
+        if accepted:
+            p[_ANCHOR], p[_ANCHOR + 1], p[_ANCHOR + 2] = px, py, pz
+            p[_T_SEEN] = t
+            p[_CONFIDENCE_SEEN] = conf
+        p[_MISSING] = 1.0 if reported and not accepted else 0.0
+        p[_POSITION], p[_POSITION + 1], p[_POSITION + 2] = px, py, pz
+        u = _ROTATION
+        p[u], p[u + 1], p[u + 2], p[u + 3] = rot
+        positions_out[i, 0], positions_out[i, 1], positions_out[i, 2] = px, py, pz
+        rotations_out[i, 0], rotations_out[i, 1] = rot[0], rot[1]
+        rotations_out[i, 2], rotations_out[i, 3] = rot[2], rot[3]
+        confidence_out[i] = conf
+
+
 class FrameFilter:
-    """Filter state of ``n`` points as Python lists; :meth:`update` takes one sample."""
+    """Filter state of ``n`` points in one float64 array; :meth:`update` takes one sample."""
 
     def __init__(
         self,
@@ -95,227 +379,74 @@ class FrameFilter:
         reference_distance_m: float,
         tuning_noise_m: float,
     ) -> None:
-        self.s = settings
+        s = settings
         self.n = n_points
-        self.reference_distance_m = reference_distance_m
-        self.tuning_noise_m = tuning_noise_m
-        self.camera = [float(v) for v in settings.camera_position]
-        self.lost_after_s = settings.predict_s + settings.hold_s
+        self.settings = np.array(
+            [
+                s.min_cutoff,
+                s.beta,
+                s.d_cutoff,
+                s.ray_weight,
+                s.noise_m,
+                s.noise_exponent,
+                s.lateral_fraction,
+                s.speed_deadband,
+                s.rotation_min_cutoff,
+                s.rotation_beta,
+                s.rotation_d_cutoff,
+                s.max_speed,
+                s.gate_sigmas,
+                s.max_turn_rate,
+                s.turn_slack,
+                s.predict_s,
+                s.predict_max_m,
+                s.hold_s,
+                s.blend_speed,
+                s.velocity_cutoff,
+                reference_distance_m,
+                tuning_noise_m,
+                *s.camera_position,
+            ],
+            dtype=np.float64,
+        )
+        """(``_SETTINGS_SIZE``,) the settings in the kernel's order."""
+        assert self.settings.shape == (_SETTINGS_SIZE,)
         self.reset()
 
     def reset(self) -> None:
         """Forget all temporal state."""
-        n = self.n
-        # One Euro on positions: filtered value, speed, time of the last sample
-        self.value: list[Vec | None] = [None] * n
-        self.speed: list[Vec] = [[0.0, 0.0, 0.0] for _ in range(n)]
-        self.t_value: list[float | None] = [None] * n
-        # One Euro on rotations
-        self.rotation_value: list[Quat | None] = [None] * n
-        self.omega: list[Vec] = [[0.0, 0.0, 0.0] for _ in range(n)]
-        self.t_rotation: list[float | None] = [None] * n
-        # gates
-        self.rotation_seen: list[Quat | None] = [None] * n
-        self.since_start = [0] * n
-        # dropout bridge
-        self.position: list[Vec | None] = [None] * n
-        self.rotation: list[Quat | None] = [None] * n
-        self.velocity: list[Vec] = [[0.0, 0.0, 0.0] for _ in range(n)]
-        self.anchor: list[Vec | None] = [None] * n
-        self.t_seen: list[float | None] = [None] * n
-        self.confidence_seen = [0.0] * n
-        self.missing = [False] * n
-        self.offset: list[Vec] = [[0.0, 0.0, 0.0] for _ in range(n)]
-        self.rotation_offset: list[Vec] = [[0.0, 0.0, 0.0] for _ in range(n)]
-        self.t_return = [-math.inf] * n
-        self.blend_time = [1.0] * n
-        self.t_prev: float | None = None
-
-    def _noise(self, where: Vec) -> float:
-        s, c = self.s, self.camera
-        d = _norm([where[0] - c[0], where[1] - c[1], where[2] - c[2]])
-        return s.noise_m * (d / self.reference_distance_m) ** s.noise_exponent
+        state = np.full((self.n, _STATE_SIZE), np.nan)
+        for column, size in ((_SPEED, 3), (_OMEGA, 3), (_VELOCITY, 3), (_OFFSET, 3)):
+            state[:, column : column + size] = 0.0
+        state[:, _ROTATION_OFFSET : _ROTATION_OFFSET + 3] = 0.0
+        state[:, [_SINCE_START, _CONFIDENCE_SEEN, _MISSING]] = 0.0
+        state[:, _T_RETURN] = -np.inf
+        state[:, _BLEND_TIME] = 1.0
+        self.state = state
+        """(n, ``_STATE_SIZE``) every point's filter state (columns: the ``_VALUE`` ...
+        offsets)."""
+        self.t_prev = math.nan
+        """Seconds of the last sample; NaN before the first."""
 
     def update(
-        self, t: float, z: list[list[float]], q: list[list[float]], confidence: list[float]
-    ) -> tuple[list[tuple[float, ...] | Vec], list[tuple[float, ...] | Quat], list[float]]:
-        """Filter one sample (lists of the (N, 3) positions, (N, 4) quaternions, (N,)
-        confidences, NaN where unknown) at ``t`` seconds; returns the same three, filtered."""
-        s = self.s
-        positions_out: list[tuple[float, ...] | Vec] = []
-        rotations_out: list[tuple[float, ...] | Quat] = []
-        confidence_out: list[float] = []
-        t_prev = self.t_prev
-        for i in range(self.n):
-            zi, qi, ci = z[i], q[i], confidence[i]
-            seen = ci > 0 and math.isfinite(zi[0] + zi[1] + zi[2])
-            t_seen = self.t_seen[i]
-            elapsed = None if t_seen is None else max(t - t_seen, 0.0)
-            tracked = self.position[i] is not None
-            # where the point is expected: constant velocity for at most predict_s / predict_max_m
-            anchor = self.anchor[i]
-            expected: Vec | None = None
-            if anchor is not None:
-                run = min(0.0 if elapsed is None else elapsed, s.predict_s)
-                vx, vy, vz = self.velocity[i]
-                sx, sy, sz = vx * run, vy * run, vz * run
-                limit = min(
-                    1.0, s.predict_max_m / max(math.sqrt(sx * sx + sy * sy + sz * sz), 1e-12)
-                )
-                expected = [anchor[0] + sx * limit, anchor[1] + sy * limit, anchor[2] + sz * limit]
-            fade = _fade((t - self.t_return[i]) / self.blend_time[i])
-            qi_ok = math.isfinite(qi[0] + qi[1] + qi[2] + qi[3])
-            accepted = seen
-            if seen and expected is not None:
-                off = self.offset[i]
-                miss = [zi[k] - (expected[k] - off[k] * fade) for k in range(3)]
-                near = self.position[i] if tracked else zi
-                slack = s.gate_sigmas * self._noise(near)  # type: ignore[arg-type]
-                allowed = s.max_speed * (0.0 if elapsed is None else elapsed) + slack
-                accepted = not _norm(miss) > allowed
-            reference = self.rotation_seen[i]
-            if accepted and qi_ok and reference is not None:
-                r = reference
-                dot = abs(qi[0] * r[0] + qi[1] * r[1] + qi[2] * r[2] + qi[3] * r[3])
-                cos_half = dot / (_norm4(qi) * _norm4(r))
-                angle = 2.0 * math.acos(min(max(cos_half, 0.0), 1.0))
-                allowed = s.max_turn_rate * (0.0 if elapsed is None else elapsed) + s.turn_slack
-                accepted = not angle > allowed
-            overruled = seen and not accepted and tracked and self.since_start[i] < 2
-            accepted = accepted or overruled
-            if accepted and qi_ok:
-                self.rotation_seen[i] = qi
-            fresh = (accepted and not tracked) or overruled
-            value = self.value[i]
-            if accepted and self.missing[i] and value is not None:
-                far = _norm([zi[0] - value[0], zi[1] - value[1], zi[2] - value[2]])
-                fresh = fresh or far > s.gate_sigmas * self._noise(zi)
-            if fresh:
-                value = self.value[i] = None
-                self.t_value[i] = None
-                self.rotation_value[i] = None
-                self.t_rotation[i] = None
-            self.since_start[i] = 1 if fresh else self.since_start[i] + accepted
-
-            filtered: Vec | None = None
-            filtered_rotation: Quat | None = None
-            if accepted:
-                filtered = self._position(i, zi, t, value)
-                if qi_ok:
-                    filtered_rotation = self._rotation(i, qi, t)
-
-            # dropout bridge
-            if accepted and self.missing[i]:
-                assert expected is not None and filtered is not None
-                off = self.offset[i] = [expected[k] - filtered[k] for k in range(3)]
-                turned = (
-                    None
-                    if self.rotation[i] is None or filtered_rotation is None
-                    else _turn(self.rotation[i], filtered_rotation)  # type: ignore[arg-type]
-                )
-                self.rotation_offset[i] = [0.0, 0.0, 0.0] if turned is None else turned
-                self.t_return[i] = math.nan if t_prev is None else t_prev
-                self.blend_time[i] = max(_norm(off) / s.blend_speed, 1e-9)
-            if accepted and not tracked:
-                self.t_return[i] = -math.inf
-            pos: tuple[float, ...] | Vec
-            rot: tuple[float, ...] | Quat
-            if accepted:
-                assert filtered is not None
-                fade = _fade((t - self.t_return[i]) / self.blend_time[i])
-                off = self.offset[i]
-                pos = [filtered[k] + off[k] * fade for k in range(3)]
-                rot = _NAN4 if filtered_rotation is None else filtered_rotation
-                if fade > 0 and filtered_rotation is not None:
-                    r = self.rotation_offset[i]
-                    turn = _from_rotvec([r[0] * fade, r[1] * fade, r[2] * fade])
-                    rot = _same_side(_multiply(turn, filtered_rotation), filtered_rotation)
-                conf = ci
-            elif tracked and elapsed is not None and elapsed < self.lost_after_s:
-                assert expected is not None
-                pos = expected
-                rot = _NAN4 if self.rotation[i] is None else self.rotation[i]  # type: ignore[assignment]
-                conf = self.confidence_seen[i] * (1.0 - min(elapsed / self.lost_after_s, 1.0))
-            else:
-                pos, rot, conf = _NAN3, _NAN4, 0.0
-            kept = not accepted and pos is not _NAN3
-            pos_ok = pos is not _NAN3
-            previous = self.position[i]
-            if t_prev is not None and t - t_prev > 0 and accepted and previous is not None:
-                dt = t - t_prev
-                a = _alpha(dt, s.velocity_cutoff)
-                v = self.velocity[i]
-                for k in range(3):
-                    v[k] += a * ((pos[k] - previous[k]) / dt - v[k])
-            if not pos_ok:
-                self.velocity[i] = [0.0, 0.0, 0.0]
-            if accepted:
-                self.anchor[i] = list(pos)
-                self.t_seen[i] = t
-                self.confidence_seen[i] = conf
-            self.missing[i] = kept
-            self.position[i] = list(pos) if pos_ok else None
-            self.rotation[i] = None if rot is _NAN4 else list(rot)
-            positions_out.append(pos)
-            rotations_out.append(rot)
-            confidence_out.append(conf)
+        self, t: float, z: np.ndarray, q: np.ndarray, confidence: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Filter one sample (float64 arrays: (N, 3) positions, (N, 4) quaternions, (N,)
+        confidences, NaN where unknown) at ``t`` seconds; returns new arrays of the same three,
+        filtered."""
+        n = self.n
+        positions, rotations, conf = np.empty((n, 3)), np.empty((n, 4)), np.empty(n)
+        _update(
+            self.state,
+            self.settings,
+            self.t_prev,
+            t,
+            np.ascontiguousarray(z),
+            np.ascontiguousarray(q),
+            np.ascontiguousarray(confidence),
+            positions,
+            rotations,
+            conf,
+        )
         self.t_prev = t
-        return positions_out, rotations_out, confidence_out
-
-    def _position(self, i: int, x: Vec, t: float, value: Vec | None) -> Vec:
-        """One Euro step of point ``i``'s position toward ``x`` at ``t``; the filtered value."""
-        s = self.s
-        if value is None:
-            self.value[i], self.speed[i], self.t_value[i] = list(x), [0.0, 0.0, 0.0], t
-            return list(x)
-        t_last = self.t_value[i]
-        dt = t - t_last if t_last is not None and t - t_last > 0 else 1.0 / _RATE_HZ
-        a_d = _alpha(dt, s.d_cutoff)
-        old = self.speed[i]
-        speed = [old[k] + a_d * ((x[k] - value[k]) / dt - old[k]) for k in range(3)]
-        c = self.camera
-        rx, ry, rz = value[0] - c[0], value[1] - c[1], value[2] - c[2]
-        length = math.sqrt(rx * rx + ry * ry + rz * rz)
-        # the ray's unit direction, and the noise at its length (as _noise(value))
-        ray = [rx / length, ry / length, rz / length]
-        noise = s.noise_m * (length / self.reference_distance_m) ** s.noise_exponent
-        along = speed[0] * ray[0] + speed[1] * ray[1] + speed[2] * ray[2]
-        squared = (speed[0] * speed[0] + speed[1] * speed[1] + speed[2] * speed[2]) - (
-            1.0 - s.ray_weight * s.ray_weight
-        ) * along * along
-        gain = self.tuning_noise_m / noise
-        norm = math.sqrt(max(squared, 0.0)) * gain - s.speed_deadband
-        a = _alpha(dt, s.min_cutoff + s.beta * (norm if norm > 0 else 0.0))
-        # across the ray: the same One Euro on the speed across, against the noise across
-        across = [speed[k] - along * ray[k] for k in range(3)]
-        norm = _norm(across) * gain / s.lateral_fraction - s.speed_deadband
-        a_across = max(_alpha(dt, s.min_cutoff + s.beta * (norm if norm > 0 else 0.0)), a)
-        step = [x[0] - value[0], x[1] - value[1], x[2] - value[2]]
-        along_step = step[0] * ray[0] + step[1] * ray[1] + step[2] * ray[2]
-        out = [
-            value[k] + a * along_step * ray[k] + a_across * (step[k] - along_step * ray[k])
-            for k in range(3)
-        ]
-        self.value[i], self.speed[i], self.t_value[i] = out, speed, t
-        return list(out)
-
-    def _rotation(self, i: int, q: Quat, t: float) -> Quat:
-        """One Euro step of point ``i``'s rotation toward ``q`` at ``t``; the filtered value."""
-        s = self.s
-        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        q = [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
-        prev = self.rotation_value[i]
-        if prev is None:
-            self.rotation_value[i], self.omega[i], self.t_rotation[i] = q, [0.0, 0.0, 0.0], t
-            return q
-        t_last = self.t_rotation[i]
-        dt = t - t_last if t_last is not None and t - t_last > 0 else 1.0 / _RATE_HZ
-        delta = _turn(q, prev)
-        a_d = _alpha(dt, s.rotation_d_cutoff)
-        old = self.omega[i]
-        omega = [old[k] + a_d * (delta[k] / dt - old[k]) for k in range(3)]
-        a = _alpha(dt, s.rotation_min_cutoff + s.rotation_beta * _norm(omega))
-        out = _multiply(_from_rotvec([a * delta[0], a * delta[1], a * delta[2]]), prev)
-        out = _same_side(out, prev)
-        self.rotation_value[i], self.omega[i], self.t_rotation[i] = out, omega, t
-        return out
+        return positions, rotations, conf

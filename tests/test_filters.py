@@ -449,12 +449,10 @@ def test_unknown_preset_is_an_input_error():
         PointFilter("kalman")
 
 
-@pytest.mark.parametrize("preset", ["markers", "model"])
-def test_plain_float_path_equals_the_numpy_path(preset):
-    """Random walks of six points with variable dt, dropouts of every length, marker swaps,
-    PnP flips and unknown rotations: the plain-float update gives the numpy update's output."""
-    rng = np.random.default_rng(11)
-    n = 900
+def _random_samples(seed: int, n: int) -> list[SixPoints]:
+    """Random walks of six points with variable dt from t = 0, dropouts of every length, marker
+    swaps, PnP flips and unknown rotations."""
+    rng = np.random.default_rng(seed)
     t = np.cumsum(rng.uniform(0.008, 0.04, n))
     start = np.array([[0, 1.6, 2.5], [0.3, 1, 2.4], [-0.3, 1, 2.6], [0, 1, 2.5], [0.1, 0, 3.2]])
     start = np.vstack([start, [-0.1, 0, 1.6]])
@@ -470,11 +468,20 @@ def test_plain_float_path_equals_the_numpy_path(preset):
     for _ in range(40):  # gaps of 1 frame to 2 s
         j, k = rng.integers(6), rng.integers(n)
         lost[k : k + rng.integers(1, 60), j] = True
-    plain, arrays = PointFilter(preset), PointFilter(preset, plain=False)
+    samples = []
     for k in range(n):
         p, c = walk[k].copy(), rng.uniform(0.5, 1.0, 6)
         p[lost[k]], c[lost[k]] = np.nan, 0.0
-        sample = SixPoints(t[k], p, quats[k], c)
+        samples.append(SixPoints(t[k], p, quats[k], c))
+    return samples
+
+
+@pytest.mark.parametrize("preset", ["markers", "model"])
+def test_compiled_frame_path_equals_the_numpy_path(preset):
+    """On random tracks with dropouts, swaps, flips and unknown rotations (a reset halfway):
+    the default per-frame (numba) update gives the numpy update's output."""
+    plain, arrays = PointFilter(preset), PointFilter(preset, plain=False)
+    for k, sample in enumerate(_random_samples(11, 900)):
         if k == 500:
             plain.reset()
             arrays.reset()
@@ -483,3 +490,18 @@ def test_plain_float_path_equals_the_numpy_path(preset):
             assert np.array_equal(np.isnan(x), np.isnan(y)), k
             assert np.allclose(x, y, rtol=0, atol=1e-9, equal_nan=True), k
         assert np.allclose(a.confidence, b.confidence, rtol=0, atol=1e-12), k
+
+
+@pytest.mark.parametrize("plain", [True, False])
+def test_reset_forgets_all_state(plain):
+    """A filter that ran on one track and was reset gives, on another track starting at an
+    earlier time, exactly what a new filter gives."""
+    used, new = PointFilter(plain=plain), PointFilter(plain=plain)
+    for sample in _random_samples(3, 400):
+        used.update(sample)
+    used.reset()
+    for k, sample in enumerate(_random_samples(4, 300)):
+        a, b = used.update(sample), new.update(sample)
+        for x, y in ((a.positions, b.positions), (a.rotations, b.rotations)):
+            assert np.array_equal(x, y, equal_nan=True), k
+        assert np.array_equal(a.confidence, b.confidence), k
