@@ -29,6 +29,7 @@ the bones allow: the limb points straight at them.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,8 +48,10 @@ from fanfive.capture.points import (
 
 from . import limb_swivel
 from . import quaternion as quat
-from .ik_frame import FrameSolver, Quat
 from .skeleton import BONE, N_BONES, PoseTrack, Skeleton, SkeletonPose, local_rotations
+
+if TYPE_CHECKING:
+    from .ik_frame import FrameSolver
 
 UP = np.array([0.0, 1.0, 0.0])
 FORWARD = np.array([0.0, 0.0, 1.0])
@@ -451,13 +454,11 @@ class PoseSolver:
     def __init__(self, skeleton: Skeleton, mounting: np.ndarray | None = None) -> None:
         self.skeleton = skeleton
         self._rig = _Rig(skeleton)
-        self._frame = FrameSolver(self._rig)
-        self._mounting_tuples: list[Quat] | None = None
+        self._frame: FrameSolver | None = None
         if mounting is not None:
             mounting = np.asarray(mounting, dtype=float)
             if mounting.shape != (N_POINTS, 4):
                 raise InputError(f"PoseSolver mounting must have shape ({N_POINTS}, 4)")
-            self._mounting_tuples = [(x, y, z, w) for x, y, z, w in mounting.tolist()]
         self.mounting = mounting
 
     def _bone_rotations(self, rotations: np.ndarray) -> np.ndarray:
@@ -466,19 +467,16 @@ class PoseSolver:
         return quat.multiply(rotations, self.mounting)
 
     def solve(self, points: SixPoints) -> SkeletonPose:
-        """The pose for one sample: :func:`solve_batch`'s for a batch of one, computed in plain
-        floats (:mod:`fanfive.pose.ik_frame`), many times faster for a single sample."""
-        flat = np.fromiter(
-            self._frame.solve(points.positions, points.rotations, self._mounting_tuples),
-            float,
-            7 * N_BONES + 3,
-        )  # one array, three views of it
-        return SkeletonPose(
-            points.t,
-            flat[:3],
-            flat[3 : 3 + 4 * N_BONES].reshape(N_BONES, 4),
-            flat[3 + 4 * N_BONES :].reshape(N_BONES, 3),
-        )
+        """The pose for one sample: :func:`solve_batch`'s for a batch of one, computed by the
+        numba-compiled kernel of :mod:`fanfive.pose.ik_frame`, many times faster for a single
+        sample. The first call imports that module (numba, and the kernel: compiled, or loaded
+        from numba's cache), so solvers used only for tracks never load numba."""
+        frame = self._frame
+        if frame is None:
+            from .ik_frame import FrameSolver
+
+            frame = self._frame = FrameSolver(self._rig, self.mounting)
+        return frame.solve(points)
 
     def solve_track(self, track: PointsTrack) -> PoseTrack:
         """Poses for every sample of a track (one vectorised solve)."""

@@ -243,6 +243,24 @@ class SkeletonPose:
                 self, name, _checked(getattr(self, name), shape, f"SkeletonPose.{name}")
             )
 
+    @classmethod
+    def _solved(
+        cls,
+        t: float,
+        root_position: np.ndarray,
+        local_rotations: np.ndarray,
+        joint_positions: np.ndarray,
+    ) -> SkeletonPose:
+        """Within fanfive.pose only: a pose from a solver that has itself made sure of what
+        ``__post_init__`` checks (float ``t``, float64 arrays of the right shapes, all finite),
+        without checking it again on every frame."""
+        pose = object.__new__(cls)
+        object.__setattr__(pose, "t", t)
+        object.__setattr__(pose, "root_position", root_position)
+        object.__setattr__(pose, "local_rotations", local_rotations)
+        object.__setattr__(pose, "joint_positions", joint_positions)
+        return pose
+
 
 @dataclass(frozen=True)
 class PoseTrack:

@@ -9,8 +9,10 @@ their rotations, as markers give them) and compares every joint with the real on
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
+from fanfive.capture.errors import InputError
 from fanfive.capture.points import N_POINTS, RIGHT_FOOT, PointsTrack, SixPoints
 from fanfive.pose import limb_swivel
 from fanfive.pose import quaternion as quat
@@ -390,3 +392,12 @@ def test_a_body_seen_only_by_one_foot_stands_on_that_foot() -> None:
     np.testing.assert_allclose(pose.joint_positions[BONE["RightFoot"]], foot, atol=1e-9)
     leg = np.linalg.norm(rest[BONE["RightFoot"]] - rest[BONE["Hips"]])
     assert np.linalg.norm(pose.root_position - foot) <= leg + 1e-9
+
+
+def test_a_frame_that_overflows_raises_the_poses_input_error() -> None:
+    # Points finite but so far out that the solve overflows: the single-frame path hands its
+    # non-finite result to SkeletonPose's checks instead of returning it.
+    skeleton = Skeleton.from_height(1.7)
+    p = skeleton.rest_positions()[POINT_BONES] * 1e200  # its squares overflow
+    with pytest.raises(InputError, match=r"SkeletonPose\.\w+ must be finite"):
+        PoseSolver(skeleton).solve(SixPoints(0.0, p, np.full((N_POINTS, 4), np.nan), np.ones(6)))
