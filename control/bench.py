@@ -415,9 +415,9 @@ STAGES["markers"] = bench_markers
 
 def bench_ik(quick: bool) -> list[BenchRow]:
     """Six-point IK for one performer: one live frame (``PoseSolver.solve``, SixPoints ->
-    SkeletonPose, the plain-float path) and, for comparison, the same frames through the numpy
-    batch path as tracks of one sample (``solve_track``) and a recorded track solved in one
-    batch (per frame).
+    SkeletonPose, the numba kernel, compiled or loaded by the warm-up calls) and, for
+    comparison, the same frames through the numpy batch path as tracks of one sample
+    (``solve_track``) and a recorded track solved in one batch (per frame).
 
     Inputs: a 1.7 m skeleton's own walk-like motion (every limb swinging), six points with
     rotations and, for the second live case, without (the pose model's output), prepared
