@@ -343,6 +343,46 @@ def _markers_accuracy(args: argparse.Namespace) -> int:
 _COMMANDS.append(_register_markers_accuracy)
 
 
+def _register_filter_accuracy(sub: argparse._SubParsersAction) -> None:
+    p = _subparser(
+        sub,
+        "filter-accuracy",
+        "raw vs filtered point error on rendered session recordings, per point and distance",
+    )
+    p.add_argument(
+        "--distances",
+        default="1.5,2.5,3.5",
+        metavar="M,M,...",
+        help="camera distances in metres (default 1.5,2.5,3.5)",
+    )
+    p.add_argument("--seconds", type=float, default=10.0, help="length per distance (default 10)")
+    p.add_argument(
+        "--video", action="store_true", help="track the frames after mp4v coding, as on disk"
+    )
+    p.set_defaults(func=_filter_accuracy)
+
+
+def _filter_accuracy(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from fanfive.pose.filter_accuracy import SESSION, filter_accuracy, format_filter_accuracy
+
+    try:
+        distances = tuple(float(d) for d in args.distances.split(","))
+    except ValueError:
+        raise InputError(f"--distances: '{args.distances}' is not a list of metres") from None
+    if not all(0.5 <= d <= 10 for d in distances):
+        raise InputError("--distances: each distance must be 0.5 to 10 m")
+    if not args.seconds >= 3:
+        raise InputError("--seconds must be at least 3 (the session starts with a 2 s A-pose)")
+    options = replace(SESSION, seconds=args.seconds)
+    print(format_filter_accuracy(filter_accuracy(distances, options, through_video=args.video)))
+    return 0
+
+
+_COMMANDS.append(_register_filter_accuracy)
+
+
 def _register_highfive(sub: argparse._SubParsersAction) -> None:
     p = _subparser(
         sub, "highfive", "run the per-participant high-five controller over a recorded performer"

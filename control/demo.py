@@ -13,7 +13,6 @@ Stages, each writing into the output directory:
 
 from __future__ import annotations
 
-import csv
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import POINT_NAMES, PointsTrack, read_points_csv
+from fanfive.capture.synthetic.recording import VISIBLE, read_visibility
 from fanfive.pose.marker_tracking import track_markers
 from fanfive.pose.solve import solve_points_to_bvh
 
@@ -30,9 +30,6 @@ from .minimum_jerk import step_response
 
 DEMO_RECORDING = Path(__file__).resolve().parent.parent / "fixtures" / "demo"
 """The bundled recording (present in a source checkout, where the README's command runs)."""
-
-VISIBLE = 0.5
-"""A marker counts as visible when at least this fraction of it is in the image, unhidden."""
 
 
 @dataclass(frozen=True)
@@ -58,14 +55,6 @@ def point_errors(measured: PointsTrack, truth: PointsTrack, frames: np.ndarray) 
         if e.size:
             med[j], p95[j] = np.median(e), np.percentile(e, 95)
     return PointErrors(med, p95, seen)
-
-
-def read_visibility(path: Path) -> np.ndarray:
-    """(T, 6) visible fractions from a synthetic recording's ``visibility.csv``."""
-    with path.open(newline="") as f:
-        reader = csv.DictReader(f)
-        rows = [[float(r[n]) for n in POINT_NAMES] for r in reader]
-    return np.array(rows).reshape(-1, len(POINT_NAMES))
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from fanfive.capture.errors import InputError
-from fanfive.capture.points import RIGHT_HAND, SixPoints, read_points_csv
+from fanfive.capture.points import POINT_NAMES, RIGHT_HAND, SixPoints, read_points_csv
 from fanfive.capture.source import open_source
 from fanfive.capture.synthetic.performer import Performer
 from fanfive.pose.dropout import DropoutBridge, angular_gate, velocity_gate
@@ -505,3 +505,24 @@ def test_reset_forgets_all_state(plain):
         for x, y in ((a.positions, b.positions), (a.rotations, b.rotations)):
             assert np.array_equal(x, y, equal_nan=True), k
         assert np.array_equal(a.confidence, b.confidence), k
+
+
+def test_filter_accuracy_scores_rendered_session_against_truth():
+    """fanfive filter-accuracy's harness: on 3 s of the rendered session at 2.5 m (the A-pose
+    and the show's start), every point seen is scored, the raw marker stage is within a few
+    millimetres of the truth, the filter does not make the error grow, and the report counts
+    the cells where it does not win."""
+    from fanfive.pose.filter_accuracy import SESSION, filter_accuracy, format_filter_accuracy
+
+    rows = filter_accuracy((2.5,), dataclasses.replace(SESSION, seconds=3.0))
+    assert {r.point for r in rows} == set(POINT_NAMES)
+    for r in rows:
+        assert 20 <= r.frames <= 180
+        assert r.raw_median < 0.003 and r.raw_p95 < 0.01, r
+        assert r.filtered_median < 1.5 * r.raw_median and r.filtered_p95 < 1.5 * r.raw_p95, r
+    losing = sum(
+        int(r.filtered_median >= r.raw_median) + int(r.filtered_p95 >= r.raw_p95) for r in rows
+    )
+    assert format_filter_accuracy(rows).endswith(
+        f"in {losing} of {2 * len(rows)} cells (median, p95)"
+    )

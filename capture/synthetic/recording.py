@@ -16,11 +16,16 @@ import csv
 from pathlib import Path
 
 import cv2
+import numpy as np
 from tqdm import tqdm
 
 from ..errors import InputError
 from ..points import POINT_NAMES, write_points_csv
 from .source import SyntheticSource, SynthOptions
+
+VISIBLE = 0.5
+"""A marker counts as visible when at least this fraction of its black square is in the image,
+unhidden (the frames where a point is scored against its truth)."""
 
 
 def _open_writer(out_dir: Path, fps: float, size: tuple[int, int]) -> tuple[cv2.VideoWriter, Path]:
@@ -67,3 +72,11 @@ def write_recording(
         writer.release()
     write_points_csv(out / "truth.csv", source.truth())
     return video
+
+
+def read_visibility(path: Path) -> np.ndarray:
+    """(T, 6) visible fractions from a synthetic recording's ``visibility.csv``."""
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        rows = [[float(r[n]) for n in POINT_NAMES] for r in reader]
+    return np.array(rows).reshape(-1, len(POINT_NAMES))
