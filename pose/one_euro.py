@@ -103,6 +103,7 @@ class OneEuroFilter:
         speed_norm: Callable[[np.ndarray], np.ndarray] = np.abs,
         axis: np.ndarray | None = None,
         across_norm: Callable[[np.ndarray], np.ndarray] | None = None,
+        min_alpha: np.ndarray | None = None,
     ) -> np.ndarray:
         """Filter one sample ``x`` taken at ``t`` seconds; returns the filtered sample (a copy).
 
@@ -115,6 +116,11 @@ class OneEuroFilter:
         with the cutoff from ``speed_norm``, the part across it with the cutoff from
         ``across_norm`` (never smoothed more than the part along), so a signal whose noise
         lies along one direction is not delayed across it.
+
+        ``min_alpha`` (broadcasting) is a floor under the smoothing factor: ``1 / n`` for the
+        ``n``-th sample since a start makes the first samples a running mean, so the first
+        sample's noise does not linger for ``1 / (2 pi min_cutoff)`` seconds (None: the paper's
+        filter, which starts from the first sample alone).
         """
         x = np.asarray(x, dtype=float)
         if self.value is None or self.speed is None or self.t_prev is None:
@@ -131,6 +137,8 @@ class OneEuroFilter:
         dx = (x - self.value) / dt
         speed = self.speed + smoothing_factor(dt, p.d_cutoff) * (dx - self.speed)
         alpha = smoothing_factor(dt, p.min_cutoff + p.beta * speed_norm(speed))
+        if min_alpha is not None:
+            alpha = np.maximum(alpha, min_alpha)
         step = x - self.value
         if axis is None or across_norm is None:
             value = self.value + alpha * step

@@ -10,6 +10,8 @@
    to the noise at the point's distance, minus a deadband, so noise does not open the filter;
    the step across the ray has its own cutoff, raised by the speed across the ray against the
    (much smaller) noise across it, so motion across the ray is not delayed by depth noise;
+   after a (re)start the n-th sample weighs at least 1 / n (a running mean while that is the
+   heavier weight), so the first, single sample does not bias the output for seconds;
 3. a One Euro filter on rotations (:class:`~fanfive.pose.one_euro.RotationOneEuroFilter`);
 4. :class:`fanfive.pose.dropout.DropoutBridge`: brief prediction, hold, NaN, blend-in on return.
 
@@ -284,7 +286,8 @@ class PointFilter:
         previous = self.positions.value
         where = measured if previous is None else np.where(np.isnan(previous), z, previous)
         along_norm, across_norm, rays = self._speed_norms(where)
-        filtered = self.positions(measured, t, along_norm, rays, across_norm)
+        warm_up = 1.0 / np.maximum(self.since_start, 1)[:, None]
+        filtered = self.positions(measured, t, along_norm, rays, across_norm, warm_up)
         q = self.rotations(np.where(accepted[:, None], sample.rotations, np.nan), t)
         pos, rot, conf = self.dropout.update(t, filtered, q, accepted, sample.confidence)
         return SixPoints(t, pos, rot, conf)

@@ -184,6 +184,8 @@ def _position(
     gain = s[_TUNING_NOISE_M] / noise
     norm = math.sqrt(max(squared, 0.0)) * gain - s[_SPEED_DEADBAND]
     a = _alpha(dt, s[_MIN_CUTOFF] + s[_BETA] * (norm if norm > 0 else 0.0))
+    # warm-up: the running mean of the samples since the start while it weighs more
+    a = max(a, 1.0 / p[_SINCE_START])
     # across the ray: the same One Euro on the speed across, against the noise across
     cx, cy, cz = sx - along * rx, sy - along * ry, sz - along * rz
     norm = math.sqrt(cx * cx + cy * cy + cz * cz) * gain / s[_LATERAL_FRACTION]
