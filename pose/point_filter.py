@@ -74,7 +74,8 @@ class FilterSettings:
     Rotations (One Euro on the sphere):
         rotation_min_cutoff: Hz. rotation_beta: Hz per rad/s. rotation_d_cutoff: Hz.
     Gates (a rejected measurement counts as lost):
-        max_speed: m/s a point can really move away from its constant-velocity prediction;
+        max_speed: m/s a point can really move away from both its constant-velocity
+            prediction and its last filtered value (a measurement either explains passes);
             gate_sigmas: noise allowed on top, in sigmas of the noise at the point's distance.
             A point returning from a dropout further than that many sigmas from its filter's
             last value restarts its filters at the measurement (the blend-in hides the step);
@@ -260,6 +261,12 @@ class PointFilter:
         near = np.where(self.dropout.tracked[:, None], self.dropout.position, z)
         miss = z - self.dropout.expected_measurement(t)
         jump = np.sqrt((miss * miss).sum(axis=-1))
+        if self.positions.value is not None:
+            # Or held still at the last filtered value: one bad measurement (a motion-blurred
+            # marker's depth) corrupts the velocity, and must not get the next good one rejected.
+            held = z - self.positions.value
+            held_jump = np.sqrt((held * held).sum(axis=-1))
+            jump = np.where(np.isnan(jump), jump, np.fmin(jump, held_jump))
         slack = s.gate_sigmas * self._noise(near)
         accepted = (
             seen

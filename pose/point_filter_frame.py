@@ -280,7 +280,11 @@ def _update(
             else:
                 slack = _noise(s, zx, zy, zz)
             allowed = s[_MAX_SPEED] * elapsed + s[_GATE_SIGMAS] * slack
-            accepted = not math.sqrt(mx * mx + my * my + mz * mz) > allowed
+            jump = math.sqrt(mx * mx + my * my + mz * mz)
+            if not math.isnan(p[_VALUE]):
+                hx, hy, hz = zx - p[_VALUE], zy - p[_VALUE + 1], zz - p[_VALUE + 2]
+                jump = min(jump, math.sqrt(hx * hx + hy * hy + hz * hz))
+            accepted = not jump > allowed
         g = _ROTATION_SEEN
         if accepted and qi_ok and not math.isnan(p[g]):
             r = (p[g], p[g + 1], p[g + 2], p[g + 3])
