@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from fanfive.capture.camera_model import DEFAULT_CAMERA_HEIGHT_M
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import POINT_NAMES, RIGHT_HAND, SixPoints, read_points_csv
 from fanfive.capture.source import open_source
@@ -302,6 +303,42 @@ def test_a_swapped_marker_is_rejected_and_bridged():
     measured[swap] += np.array([0.6, 0.0, 0.0])  # the left hand's marker read as the right one
     out = run(PointFilter("markers"), t, measured)
     assert np.max(np.linalg.norm(out[swap] - truth[swap], axis=-1)) < 0.01
+
+
+def test_depth_outliers_in_fast_motion_do_not_get_the_next_good_frames_rejected():
+    """Motion-blurred frames read the hand too near: 15, 41, 80, 22, 7 mm on five frames of a
+    rendered recording at 2.5 m, 2 m/s. The jumps into the 80 mm corrupt the velocity, so the
+    constant-velocity prediction overshoots the next measurements, which are nearer the truth.
+    Those must pass the gate (the hand is near where it was) and the output must never be
+    further off than the worst input, and be back on the truth once the inputs are."""
+    t = np.arange(0.0, 3.0, 1.0 / FPS)
+    truth = np.stack([-0.5 + 2.0 * np.clip(t - 1.0, 0.0, 0.5), np.full_like(t, 1.2),
+                      np.full_like(t, 2.5)], axis=1)  # fmt: skip
+    measured = truth.copy()
+    k = int(np.searchsorted(t, 1.25))  # mid-move, 2 m/s across the camera ray
+    measured[k : k + 5, 2] -= (0.015, 0.041, 0.080, 0.022, 0.007)
+    for plain in (True, False):
+        error = np.linalg.norm(
+            run(PointFilter("markers", plain=plain), t, measured) - truth, axis=-1
+        )
+        assert error.max() <= 0.08 + 1e-9, plain
+        assert error[k + 6 :].max() < 0.005, plain
+
+
+def test_the_first_samples_after_a_start_are_averaged_as_a_running_mean():
+    """Warm-up: at rest, while 1 / n outweighs the One Euro smoothing factor (about 96 samples
+    at 0.1 Hz and 60 fps), the n-th output's depth is the mean of the first n samples' (the
+    paper's filter would still sit near the first sample)."""
+    t = np.arange(0.0, 1.0, 1.0 / FPS)
+    truth = np.tile([-0.25, 1.0, 2.5], (len(t), 1))
+    measured = stage_noise(truth, np.random.default_rng(5))
+    ray = truth[0] - np.array([0.0, DEFAULT_CAMERA_HEIGHT_M, 0.0])
+    ray /= np.linalg.norm(ray)
+    running_mean = np.cumsum(measured, axis=0) / np.arange(1, len(t) + 1)[:, None]
+    for plain in (True, False):
+        out = run(PointFilter("markers", plain=plain), t, measured)
+        # along the camera ray (across it the filter opens for the much smaller lateral noise)
+        assert np.allclose(out @ ray, running_mean @ ray, atol=1e-7, rtol=0), plain
 
 
 def filter_track(truth, seed: int) -> tuple[np.ndarray, np.ndarray]:
