@@ -19,7 +19,7 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import PointsTrack, SixPoints
 from fanfive.pose.body_calibration import calibrate_skeleton, measure_mounting
-from fanfive.pose.ik import PoseSolver
+from fanfive.pose.ik import PoseSolver, load_frame_kernel
 from fanfive.pose.point_filter import PointFilter
 from fanfive.pose.skeleton import Skeleton, SkeletonPose
 from fanfive.pose.solve import CALIBRATION_SECONDS
@@ -84,6 +84,7 @@ class LivePipeline:
         self.measure, self.filter, self.placement = measure, point_filter, placement
         self.height, self.calibration_seconds = height, calibration_seconds
         self._reset_measure = reset_measure
+        load_frame_kernel()  # compiled or loaded now, not on the first solved live frame
         self.reset()
 
     def reset(self) -> None:

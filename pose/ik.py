@@ -441,6 +441,15 @@ def solve_batch(
     return hips, world, joints
 
 
+def load_frame_kernel() -> type[FrameSolver]:
+    """:class:`~fanfive.pose.ik_frame.FrameSolver`, importing its module: numba compiles the
+    single-frame kernel (about 5 s, once after installing) or loads it from its cache (about
+    0.3 s). A live loop calls this before capture starts, so no live frame waits for it."""
+    from .ik_frame import FrameSolver
+
+    return FrameSolver
+
+
 class PoseSolver:
     """Solves six points into :class:`SkeletonPose` s for one skeleton (stateless per frame:
     the object only caches the skeleton's rest-pose quantities).
@@ -473,9 +482,7 @@ class PoseSolver:
         from numba's cache), so solvers used only for tracks never load numba."""
         frame = self._frame
         if frame is None:
-            from .ik_frame import FrameSolver
-
-            frame = self._frame = FrameSolver(self._rig, self.mounting)
+            frame = self._frame = load_frame_kernel()(self._rig, self.mounting)
         return frame.solve(points)
 
     def solve_track(self, track: PointsTrack) -> PoseTrack:

@@ -16,10 +16,10 @@ Form: all temporal state of the ``n`` points is ONE float64 array (n, ``_STATE_S
 ``None`` (not yet known), flags as 0.0 / 1.0. The settings are one float64 array
 (``_MIN_CUTOFF`` ... ``_CAMERA``) built once. Few array arguments keep numba's cost per call low.
 
-Compilation: the first call in a process compiles the kernels (a few seconds) unless numba's
-on-disk cache (``cache=True``, files in this package's ``__pycache__``) already holds them; then
-it loads them (well under a second). Arguments are always float64 C-contiguous arrays, so one
-specialisation is compiled.
+Compilation: importing this module compiles the kernels (about 2 s, once after installing)
+unless numba's on-disk cache (``cache=True``, files in this package's ``__pycache__``) already
+holds them; then it loads them (about 0.2 s). The kernel has one explicit signature (float64
+C-contiguous arrays), so that happens at import, never on a live frame.
 
 Units: metres, seconds, radians; positions in the world frame.
 """
@@ -30,7 +30,7 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 if TYPE_CHECKING:
     from .point_filter import FilterSettings
@@ -232,7 +232,18 @@ def _rotation(
     return out
 
 
-@njit(cache=True)
+_STATE = types.Array(types.float64, 2, "C")
+_ROW = types.Array(types.float64, 1, "C")
+
+
+# The signature makes numba compile (or load from its cache) when this module is imported, not
+# on the first live frame.
+@njit(
+    types.void(
+        _STATE, _ROW, types.float64, types.float64, _STATE, _STATE, _ROW, _STATE, _STATE, _ROW
+    ),
+    cache=True,
+)
 def _update(
     state: np.ndarray,
     s: np.ndarray,
@@ -447,9 +458,9 @@ class FrameFilter:
             self.settings,
             self.t_prev,
             t,
-            np.ascontiguousarray(z),
-            np.ascontiguousarray(q),
-            np.ascontiguousarray(confidence),
+            np.ascontiguousarray(z, dtype=np.float64),
+            np.ascontiguousarray(q, dtype=np.float64),
+            np.ascontiguousarray(confidence, dtype=np.float64),
             positions,
             rotations,
             conf,

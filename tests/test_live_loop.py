@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -84,3 +86,22 @@ def test_recording_keeps_every_captured_frame_bit_exact(tmp_path):
         assert np.array_equal(f.image, original)
     assert len(recording.processed_frames) >= 1
     assert np.all(np.diff(recording.processed_clock) > 0)
+
+
+def test_a_live_pipeline_has_its_per_frame_kernels_compiled_before_the_first_frame():
+    """numba compiles the filter and IK kernels (seconds after installing) or loads them from its
+    cache when the live pipeline is built, not on the first live frames: in a fresh process,
+    after ``build_pipeline`` and before any frame, both kernels hold their compiled code."""
+    script = (
+        "from fanfive.capture.camera_model import CameraModel\n"
+        "from fanfive.control.session import SessionSettings\n"
+        "from fanfive.control.show import build_pipeline\n"
+        "build_pipeline(SessionSettings(source='demo'), CameraModel.from_fov(1280, 720, 70.0))\n"
+        "import sys\n"
+        "ik = sys.modules.get('fanfive.pose.ik_frame')\n"
+        "from fanfive.pose import point_filter_frame as pf\n"
+        "print(ik is not None and len(ik._solve.signatures), len(pf._update.signatures))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["1", "1"], done.stdout
