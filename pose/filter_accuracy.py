@@ -47,6 +47,9 @@ SESSION = SynthOptions(
 )
 """The rendered session: 70 deg lens, camera 1.2 m high tilted 6 deg down, 10 ms exposure."""
 
+ALL_POINTS = "all points"
+"""The point name of the row pooling every scored point's frames at one distance."""
+
 RenderedFrame = tuple[float, np.ndarray, CameraModel, np.ndarray]
 """Time (s), BGR image, camera, and the (6,) visible fraction of each marker."""
 
@@ -111,7 +114,7 @@ def filter_accuracy(
     """Raw vs filtered error per point at each camera distance (see the module docstring).
 
     Points with fewer than 20 visible, measured frames (the feet at 1.5 m, out of the image)
-    are left out.
+    are left out. After each distance's points, a row ``ALL_POINTS`` pools their frames.
     """
     rows = []
     for distance in distances:
@@ -123,40 +126,54 @@ def filter_accuracy(
         measured = np.array([sample.positions for sample in raw])
         raw_error = np.linalg.norm(measured - truth.positions, axis=-1)
         filtered_error = np.linalg.norm(filtered - truth.positions, axis=-1)
-        for j, name in enumerate(POINT_NAMES):
-            scored = (visible[:, j] >= VISIBLE) & np.isfinite(raw_error[:, j])
-            scored &= np.isfinite(filtered_error[:, j])
-            if scored.sum() < 20:
-                continue
-            r, f = raw_error[scored, j], filtered_error[scored, j]
-            rows.append(
-                FilterAccuracyRow(
-                    distance,
-                    name,
-                    int(scored.sum()),
-                    float(np.median(r)),
-                    float(np.percentile(r, 95)),
-                    float(np.median(f)),
-                    float(np.percentile(f, 95)),
-                )
-            )
+        scored = (visible >= VISIBLE) & np.isfinite(raw_error) & np.isfinite(filtered_error)
+        scored &= scored.sum(axis=0) >= 20
+        for j in np.flatnonzero(scored.any(axis=0)):
+            point = (raw_error[:, j], filtered_error[:, j], scored[:, j])
+            rows.append(_row(distance, POINT_NAMES[j], *point))
+        rows.append(_row(distance, ALL_POINTS, raw_error, filtered_error, scored))
     return rows
 
 
+def _row(
+    distance: float,
+    point: str,
+    raw_error: np.ndarray,
+    filtered_error: np.ndarray,
+    scored: np.ndarray,
+) -> FilterAccuracyRow:
+    r, f = raw_error[scored], filtered_error[scored]
+    return FilterAccuracyRow(
+        distance,
+        point,
+        int(scored.sum()),
+        float(np.median(r)),
+        float(np.percentile(r, 95)),
+        float(np.median(f)),
+        float(np.percentile(f, 95)),
+    )
+
+
 def format_filter_accuracy(rows: list[FilterAccuracyRow]) -> str:
-    """The rows as a table (millimetres) with a count of the cells where the filter loses."""
+    """The rows as a table (millimetres) with counts of the cells where the filter does not win,
+    per point and pooled per distance."""
     lines = [
         f"{'dist m':>6}  {'point':<10} {'frames':>6}  {'raw med':>8} {'raw p95':>8}  "
         f"{'filt med':>8} {'filt p95':>8}  filter"
     ]
-    losing = 0
+    losing = {True: 0, False: 0}
+    cells = {True: 0, False: 0}
     for r in rows:
         lose = int(r.filtered_median >= r.raw_median) + int(r.filtered_p95 >= r.raw_p95)
-        losing += lose
+        losing[r.point == ALL_POINTS] += lose
+        cells[r.point == ALL_POINTS] += 2
         lines.append(
             f"{r.distance_m:6.1f}  {r.point:<10} {r.frames:6d}  {1e3 * r.raw_median:8.2f} "
             f"{1e3 * r.raw_p95:8.2f}  {1e3 * r.filtered_median:8.2f} {1e3 * r.filtered_p95:8.2f}  "
             f"{'better' if r.filter_wins else 'worse in ' + str(lose)}"
         )
-    lines.append(f"filtered at or above raw in {losing} of {2 * len(rows)} cells (median, p95)")
+    lines.append(
+        f"filtered at or above raw (median, p95): per point in {losing[False]} of {cells[False]}"
+        f" cells, all points pooled per distance in {losing[True]} of {cells[True]}"
+    )
     return "\n".join(lines)

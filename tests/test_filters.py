@@ -549,17 +549,27 @@ def test_filter_accuracy_scores_rendered_session_against_truth():
     and the show's start), every point seen is scored, the raw marker stage is within a few
     millimetres of the truth, the filter does not make the error grow, and the report counts
     the cells where it does not win."""
-    from fanfive.pose.filter_accuracy import SESSION, filter_accuracy, format_filter_accuracy
+    from fanfive.pose.filter_accuracy import (
+        ALL_POINTS,
+        SESSION,
+        filter_accuracy,
+        format_filter_accuracy,
+    )
 
     rows = filter_accuracy((2.5,), dataclasses.replace(SESSION, seconds=3.0))
-    assert {r.point for r in rows} == set(POINT_NAMES)
-    for r in rows:
+    assert [r.point for r in rows] == [*POINT_NAMES, ALL_POINTS]
+    assert rows[-1].frames == sum(r.frames for r in rows[:-1])
+    for r in rows[:-1]:
         assert 20 <= r.frames <= 180
         assert r.raw_median < 0.003 and r.raw_p95 < 0.01, r
         assert r.filtered_median < 1.5 * r.raw_median and r.filtered_p95 < 1.5 * r.raw_p95, r
     losing = sum(
-        int(r.filtered_median >= r.raw_median) + int(r.filtered_p95 >= r.raw_p95) for r in rows
+        int(r.filtered_median >= r.raw_median) + int(r.filtered_p95 >= r.raw_p95) for r in rows[:-1]
     )
+    pooled = rows[-1]
+    pooled_losing = int(pooled.filtered_median >= pooled.raw_median)
+    pooled_losing += int(pooled.filtered_p95 >= pooled.raw_p95)
     assert format_filter_accuracy(rows).endswith(
-        f"in {losing} of {2 * len(rows)} cells (median, p95)"
+        f"per point in {losing} of {2 * len(rows) - 2} cells, all points pooled per distance in "
+        f"{pooled_losing} of 2"
     )
