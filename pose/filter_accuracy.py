@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
-from fanfive.capture.points import POINT_NAMES, PointsTrack, SixPoints, read_points_csv
+from fanfive.capture.points import POINT_NAMES, PointsTrack, SixPoints
 from fanfive.capture.source import open_source
 from fanfive.capture.synthetic.recording import VISIBLE, read_visibility, write_recording
 from fanfive.capture.synthetic.source import SyntheticSource, SynthOptions
@@ -72,8 +72,7 @@ class FilterAccuracyRow:
         return self.filtered_median < self.raw_median and self.filtered_p95 < self.raw_p95
 
 
-def _rendered(options: SynthOptions) -> Iterator[RenderedFrame]:
-    source = SyntheticSource(options)
+def _rendered(source: SyntheticSource) -> Iterator[RenderedFrame]:
     for frame in source:
         assert source.last is not None
         yield frame.t, frame.image, frame.camera, source.last.visible
@@ -88,21 +87,18 @@ def _decoded(options: SynthOptions, folder: Path) -> Iterator[RenderedFrame]:
 
 def _measure(
     options: SynthOptions, through_video: bool
-) -> tuple[list[SixPoints], np.ndarray, PointsTrack]:
+) -> tuple[list[SixPoints], np.ndarray, PointsTrack, CameraModel]:
+    """Raw points and visible fractions of every frame, and the recording's truth and camera."""
+    source = SyntheticSource(options)
     tracker = MarkerTracker(MarkerSet.default())
     raw: list[SixPoints] = []
     visible: list[np.ndarray] = []
     with tempfile.TemporaryDirectory(prefix="fanfive-filter-") as tmp:
-        frames = _decoded(options, Path(tmp)) if through_video else _rendered(options)
+        frames = _decoded(options, Path(tmp)) if through_video else _rendered(source)
         for t, image, camera, seen in frames:
             raw.append(tracker.measure(image, camera, t).points)
             visible.append(seen)
-        truth = (
-            read_points_csv(Path(tmp) / "truth.csv")
-            if through_video
-            else SyntheticSource(options).truth()
-        )
-    return raw, np.array(visible), truth
+    return raw, np.array(visible), source.truth(), source.camera
 
 
 def filter_accuracy(
@@ -119,8 +115,7 @@ def filter_accuracy(
     rows = []
     for distance in distances:
         opts = replace(options, distance=distance)
-        raw, visible, truth = _measure(opts, through_video)
-        camera = SyntheticSource(opts).camera
+        raw, visible, truth, camera = _measure(opts, through_video)
         point_filter = PointFilter(preset, camera=camera)
         filtered = np.array([point_filter.update(sample).positions for sample in raw])
         measured = np.array([sample.positions for sample in raw])
