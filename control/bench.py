@@ -281,7 +281,7 @@ def bench_filter(quick: bool) -> list[BenchRow]:
     markers preset with rotations, the model preset (positions only), and the markers preset
     while the right hand is lost one frame in three (gates, prediction and blend-in at work);
     then the first case again on the numpy path (``plain=False``) the default numba-compiled
-    path is tested equal to (the warm-up calls compile it or load it from numba's cache).
+    path is tested equal to (compiled or loaded from numba's cache when it is imported).
     """
     import numpy as np
     from scipy.spatial.transform import Rotation

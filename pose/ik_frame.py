@@ -9,8 +9,9 @@ frames, with points missing and rotations unknown). Read ``solve_batch`` for the
 step; this module only says where it must differ in form.
 
 The kernel is compiled for one signature (read-only float64 inputs of any layout) when this
-module is first imported — :class:`fanfive.pose.ik.PoseSolver` imports it at its first
-single-frame solve — and numba's ``cache=True`` keeps the machine code in ``__pycache__``, so
+module is first imported — through :func:`fanfive.pose.ik.load_frame_kernel`, at a
+:class:`~fanfive.pose.ik.PoseSolver`'s first single-frame solve or when a live pipeline is
+built — and numba's ``cache=True`` keeps the machine code in ``__pycache__``, so
 later processes load it instead of compiling. A compiled kernel sees module globals as the
 constants they were at compile time, and that cache notices changes to this file only: so
 every rest-pose quantity and bone index of the skeleton comes in through the tables

@@ -200,8 +200,8 @@ class PointFilter:
     the camera rays' origin at that camera's position instead of the preset's.
 
     ``plain`` (default) runs each update as one numba-compiled kernel over scalar floats
-    (:mod:`fanfive.pose.point_filter_frame`, tens of times faster for one sample; the first
-    update in a process compiles it or loads it from numba's cache); False runs the numpy
+    (:mod:`fanfive.pose.point_filter_frame`, tens of times faster for one sample; importing
+    that module compiles it or loads it from numba's cache); False runs the numpy
     composition of :class:`OneEuroFilter`, :class:`RotationOneEuroFilter` and
     :class:`DropoutBridge` over the six points (the reference the plain path is tested against).
     """
