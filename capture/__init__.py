@@ -1,34 +1,13 @@
-"""fanfive.capture — where frames come from: webcam, video file, OAK, synthetic renderer, and
-the camera model that ties a camera's pixels to the world frame."""
+"""fanfive.capture — where frames come from, and the small checked values every stage shares.
 
-from .camera_model import DEFAULT_CAMERA_HEIGHT_M, CameraModel, camera_pose
-from .errors import InputError, SourceUnavailable, StreamError
-from .frame import Frame
-from .points import (
-    N_POINTS,
-    POINT_NAMES,
-    POINTS_COLUMNS,
-    PointsTrack,
-    PointsWriter,
-    SixPoints,
-    read_points_csv,
-    write_points_csv,
-)
+Takes: a source spec (``webcam:N``, a video path, ``oak``, ``synthetic[:key=value,...]``).
+Gives: :class:`~fanfive.capture.frame.Frame` (image, time in seconds, camera) one at a time.
 
-__all__ = [
-    "DEFAULT_CAMERA_HEIGHT_M",
-    "N_POINTS",
-    "POINTS_COLUMNS",
-    "POINT_NAMES",
-    "CameraModel",
-    "Frame",
-    "InputError",
-    "PointsTrack",
-    "PointsWriter",
-    "SixPoints",
-    "SourceUnavailable",
-    "StreamError",
-    "camera_pose",
-    "read_points_csv",
-    "write_points_csv",
-]
+At this top level, the shared types (importing any of them loads no camera library unless
+named): ``errors`` (:class:`InputError`, :class:`SourceUnavailable`, :class:`StreamError`),
+``points`` (:class:`SixPoints`, :class:`PointsTrack`, points files), ``frame``,
+``camera_model`` (:class:`CameraModel`, the one place OpenCV's camera frame meets the world
+frame; loads OpenCV), ``csv_columns`` and ``toml_file`` (reading the small files).
+Subpackages: ``sources/`` (the frame sources and their registry), ``synthetic/`` (a rendered
+performer with exact ground truth).
+"""

@@ -11,7 +11,7 @@ import numpy as np
 from pythonosc import dispatcher, osc_bundle, osc_packet, osc_server
 from pythonosc.osc_message_builder import OscMessageBuilder
 
-from fanfive.control.participants_osc import ADDRESS_HEAD, ADDRESS_RIGHT_HAND
+from fanfive.control.participants.osc import ADDRESS_HEAD, ADDRESS_RIGHT_HAND
 
 
 class _RecordingDispatcher(dispatcher.Dispatcher):

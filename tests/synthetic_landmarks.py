@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
-from fanfive.pose.blazepose import N_LANDMARKS, PoseLandmarks, Roi
+from fanfive.pose.model.blazepose import N_LANDMARKS, PoseLandmarks, Roi
 
 
 def synthetic_landmarks(

@@ -1,3 +1,9 @@
-"""fanfive.capture.synthetic — a scripted performer wearing six printed markers, rendered
-through a pinhole camera with exact ground truth (``performer``, ``renderer``), served as the
-``synthetic`` frame source (``source``) or written as a recording directory (``recording``)."""
+"""fanfive.capture.synthetic — a rendered performer wearing the six markers, with exact ground
+truth.
+
+Takes: :class:`~fanfive.capture.synthetic.source.SynthOptions` (script, camera, degradations).
+Gives: a frame source (``synthetic[:key=value,...]``) whose frames carry the true six points,
+and recordings on disk (``video.mp4``, ``truth.csv``, ``visibility.csv``, ``camera.yaml``).
+Modules: ``performer`` (the scripted body), ``renderer`` (markers in the image), ``source``,
+``recording``.
+"""

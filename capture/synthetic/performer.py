@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import InputError
-from ..points import (
+from fanfive.capture.errors import InputError
+from fanfive.capture.points import (
     HEAD,
     LEFT_FOOT,
     LEFT_HAND,

@@ -19,8 +19,9 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from ..errors import InputError
-from ..points import POINT_NAMES, write_points_csv
+from fanfive.capture.errors import InputError
+from fanfive.capture.points import POINT_NAMES, write_points_csv
+
 from .source import SyntheticSource, SynthOptions
 
 VISIBLE = 0.5

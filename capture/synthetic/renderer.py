@@ -36,9 +36,10 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..camera_model import CameraModel
-from ..errors import InputError
-from ..points import N_POINTS
+from fanfive.capture.camera_model import CameraModel
+from fanfive.capture.errors import InputError
+from fanfive.capture.points import N_POINTS
+
 from .performer import Performer
 
 DEFAULT_MARKER_SIZE_M = 0.10

@@ -41,11 +41,12 @@ from typing import Any
 
 import numpy as np
 
-from ..camera_model import CameraModel, camera_pose
-from ..errors import InputError
-from ..frame import Frame
-from ..points import N_POINTS, PointsTrack, SixPoints
-from ..source import FrameSource
+from fanfive.capture.camera_model import CameraModel, camera_pose
+from fanfive.capture.errors import InputError
+from fanfive.capture.frame import Frame
+from fanfive.capture.points import N_POINTS, PointsTrack, SixPoints
+from fanfive.capture.sources.base import FrameSource
+
 from .performer import SCRIPTS, Performer
 from .renderer import Degradations, MarkerSet, Renderer, Rendering
 

@@ -1,0 +1,98 @@
+"""Frame sources: the common interface and the one parser of source names.
+
+A source is an iterator of :class:`~fanfive.capture.frame.Frame` with ``close()``, usable as a
+context manager. Source names, parsed only by :func:`open_source`:
+
+* ``webcam:N`` — camera device N (live; newest frame always, drops counted);
+* ``oak`` — a Luxonis OAK camera, RGB plus depth (extra ``oak``);
+* ``synthetic`` or ``synthetic:key=value,key=value`` — the ground-truth renderer;
+* anything else — a video file path (replay).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Iterator
+from types import TracebackType
+from typing import Any
+
+from fanfive.capture.camera_model import CameraModel
+from fanfive.capture.errors import InputError, SourceUnavailable
+from fanfive.capture.frame import Frame
+
+
+class FrameSource(abc.ABC):
+    """Base class of every frame source.
+
+    Attributes:
+        name: the source name it was opened with.
+        camera: the camera model attached to every frame.
+        dropped: frames the source had but never handed out (a slow consumer, a decode failure).
+    """
+
+    name: str
+    camera: CameraModel
+    dropped: int = 0
+
+    @abc.abstractmethod
+    def __iter__(self) -> Iterator[Frame]: ...
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release the device or file; safe to call twice."""
+
+    def __enter__(self) -> FrameSource:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def parse_options(text: str, where: str) -> dict[str, str]:
+    """``"a=1,b=x"`` to ``{"a": "1", "b": "x"}``; a malformed item names ``where``."""
+    options: dict[str, str] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{where}: option '{item}' is not key=value")
+        options[key.strip()] = value.strip()
+    return options
+
+
+def open_source(spec: str, camera: CameraModel | None = None, **options: Any) -> FrameSource:
+    """Open the source named by ``spec`` (see the module docstring).
+
+    ``camera`` overrides the source's own camera model (a video's ``camera.yaml``, a webcam's
+    default). ``options`` go to the source's constructor (e.g. ``realtime=True`` for a video).
+    """
+    kind, _, rest = spec.partition(":")
+    if kind == "webcam":
+        from .webcam import WebcamSource
+
+        try:
+            device = int(rest or "0")
+        except ValueError:
+            raise InputError(
+                f"source '{spec}': webcam needs a device number, e.g. webcam:0"
+            ) from None
+        return WebcamSource(device, camera=camera, **options)
+    if kind == "oak":
+        from .oak import OakSource
+
+        return OakSource(camera=camera, **parse_options(rest, f"source '{spec}'"), **options)
+    if kind == "synthetic":
+        from fanfive.capture.synthetic.source import SyntheticSource
+
+        return SyntheticSource.from_options(
+            parse_options(rest, f"source '{spec}'"), camera=camera, **options
+        )
+    from .video import VideoFileSource
+
+    if not spec:
+        raise SourceUnavailable("source: empty source name")
+    return VideoFileSource(spec, camera=camera, **options)

@@ -1,0 +1,188 @@
+"""A live webcam: a background grabber that always hands out the newest frame.
+
+The grabber thread reads the device as fast as it delivers and keeps only the newest frame, so a
+slow consumer never sees a stale one; every frame overwritten before it was taken counts in
+``dropped``. Frames are timestamped with ``time.monotonic()`` at grab. When the device stops
+delivering (unplugged), the grabber reopens it with exponential back-off and says so in the log.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any, Protocol
+
+import cv2
+import numpy as np
+
+from fanfive.capture.camera_model import CameraModel
+from fanfive.capture.errors import SourceUnavailable
+from fanfive.capture.frame import Frame
+
+from .base import FrameSource
+from .video import default_camera
+
+log = logging.getLogger(__name__)
+
+RECONNECT_BACKOFF_S = (0.25, 0.5, 1.0, 2.0, 4.0)
+"""Waits between attempts to reopen a device that stopped delivering (the last one repeats)."""
+
+
+class Capture(Protocol):
+    """What the grabber needs of ``cv2.VideoCapture``."""
+
+    def isOpened(self) -> bool: ...
+    def read(self) -> tuple[bool, np.ndarray | None]: ...
+    def set(self, prop: int, value: float) -> bool: ...
+    def release(self) -> None: ...
+
+
+def open_device(
+    device: int | str,
+    width: int | None = None,
+    height: int | None = None,
+    fps: float | None = None,
+    fourcc: str | None = None,
+) -> Capture:
+    """Open a capture device (or a video file standing in for one) with the requested format."""
+    cap = cv2.VideoCapture(device)
+    if fourcc:
+        cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*fourcc))
+    if width:
+        cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
+    if height:
+        cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
+    if fps:
+        cap.set(cv2.CAP_PROP_FPS, fps)
+    return cap
+
+
+class WebcamSource(FrameSource):
+    """Newest-frame webcam source.
+
+    Args:
+        device: device number (``webcam:N``), or a path OpenCV opens in its place.
+        camera: camera model; default an uncalibrated guess for the delivered size (logged).
+        width, height, fps, fourcc: requested format (the device may choose another).
+        opener: how to open the device (tests pass a stand-in); default :func:`open_device`.
+        timeout: seconds a consumer waits for a new frame before the source raises
+            :class:`~fanfive.capture.errors.StreamError`; None waits for ever.
+
+    Attributes:
+        grabbed: frames read from the device so far.
+        delivered: frames handed out.
+        dropped: frames overwritten by a newer one before anyone took them.
+    """
+
+    def __init__(
+        self,
+        device: int | str = 0,
+        camera: CameraModel | None = None,
+        width: int | None = None,
+        height: int | None = None,
+        fps: float | None = None,
+        fourcc: str | None = None,
+        opener: Callable[..., Any] | None = None,
+        timeout: float | None = None,
+    ) -> None:
+        self.name = f"webcam:{device}"
+        self._open: Callable[[], Capture] = lambda: (opener or open_device)(
+            device, width, height, fps, fourcc
+        )
+        self._cap = self._open()
+        ok, image = self._cap.read() if self._cap.isOpened() else (False, None)
+        if not ok or image is None:
+            self._cap.release()
+            raise SourceUnavailable(f"{self.name}: cannot open the camera or it gives no frames")
+        h, w = image.shape[:2]
+        self.camera = camera or default_camera(w, h, self.name)
+        if self.camera.image_size != (w, h):
+            raise SourceUnavailable(
+                f"{self.name}: camera delivers {w}x{h} but the camera model is "
+                f"{self.camera.image_size[0]}x{self.camera.image_size[1]}"
+            )
+        self.timeout = timeout
+        self.grabbed = 1
+        self.delivered = 0
+        self.dropped = 0
+        self.reconnects = 0
+        self._newest: Frame | None = Frame(image, time.monotonic(), 0, self.camera)
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._ended = False
+        self._thread = threading.Thread(target=self._grab_loop, name=self.name, daemon=True)
+        self._thread.start()
+
+    # ---- grabber thread ---------------------------------------------------------------
+    def _grab_loop(self) -> None:
+        failures = 0
+        while not self._stop.is_set():
+            ok, image = self._cap.read()
+            t = time.monotonic()
+            if not ok or image is None:
+                failures += 1
+                if not self._reconnect(failures):
+                    break
+                continue
+            failures = 0
+            with self._cond:
+                try:
+                    frame = Frame(image, t, self.grabbed, self.camera)
+                except ValueError:
+                    log.warning("%s: frame of unexpected shape %s dropped", self.name, image.shape)
+                    self.dropped += 1
+                    continue
+                if self._newest is not None:
+                    self.dropped += 1
+                self._newest = frame
+                self.grabbed += 1
+                self._cond.notify_all()
+        with self._cond:
+            self._ended = True
+            self._cond.notify_all()
+
+    def _reconnect(self, failures: int) -> bool:
+        """Reopen the device after a failed read; False once the source is closing."""
+        wait = RECONNECT_BACKOFF_S[min(failures - 1, len(RECONNECT_BACKOFF_S) - 1)]
+        log.warning("%s: no frame from the camera, reopening in %.2f s", self.name, wait)
+        self._cap.release()
+        if self._stop.wait(wait):
+            return False
+        self._cap = self._open()
+        if self._cap.isOpened():
+            self.reconnects += 1
+            log.warning("%s: camera reopened", self.name)
+        return True
+
+    # ---- consumer side ----------------------------------------------------------------
+    @property
+    def pending(self) -> int:
+        """1 when a grabbed frame waits to be taken, else 0."""
+        with self._cond:
+            return int(self._newest is not None)
+
+    def read(self) -> Frame | None:
+        """The newest frame not yet handed out; waits for one. None once the source closed."""
+        from fanfive.capture.errors import StreamError
+
+        with self._cond:
+            if not self._cond.wait_for(
+                lambda: self._newest is not None or self._ended, timeout=self.timeout
+            ):
+                raise StreamError(f"{self.name}: no frame for {self.timeout} s")
+            frame, self._newest = self._newest, None
+            if frame is not None:
+                self.delivered += 1
+            return frame
+
+    def __iter__(self) -> Iterator[Frame]:
+        while (frame := self.read()) is not None:
+            yield frame
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+        self._cap.release()

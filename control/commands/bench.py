@@ -1,0 +1,694 @@
+"""``fanfive bench``: the cost of every pipeline stage, measured in one run.
+
+Speed goals are ratios between stages timed in the same run (these machines are noisy), never
+absolute times in tests. Each stage is a function returning :class:`BenchRow` s; a row may name
+a ``reference`` row of the same run and states the goal for its ratio.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+
+from fanfive.capture.camera_model import CameraModel
+from fanfive.capture.errors import InputError
+from fanfive.capture.frame import Frame
+from fanfive.capture.sources.base import FrameSource
+
+
+@dataclass(frozen=True)
+class BenchRow:
+    """One measured case: ``ms`` is the median time per call, ``p95_ms`` the 95th percentile."""
+
+    stage: str
+    case: str
+    ms: float
+    p95_ms: float
+    calls: int
+    reference: str = ""
+    ratio: float = float("nan")
+    goal: str = ""
+
+
+def time_calls(fn: Callable[[], object], repeat: int, warmup: int = 2) -> tuple[float, float]:
+    """Median and 95th-percentile wall time of ``fn()`` in milliseconds."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    times.sort()
+    return statistics.median(times), times[min(len(times) - 1, int(0.95 * len(times)))]
+
+
+def row(
+    stage: str, case: str, fn: Callable[[], object], repeat: int, **extra: str | float
+) -> BenchRow:
+    med, p95 = time_calls(fn, repeat)
+    return BenchRow(stage, case, med, p95, repeat, **extra)  # type: ignore[arg-type]
+
+
+def with_ratio(r: BenchRow, reference: BenchRow, goal: str = "") -> BenchRow:
+    """``r`` with its median as a ratio to ``reference``'s median."""
+    return BenchRow(
+        r.stage,
+        r.case,
+        r.ms,
+        r.p95_ms,
+        r.calls,
+        f"{reference.stage}/{reference.case}",
+        r.ms / reference.ms,
+        goal,
+    )
+
+
+Stage = Callable[[bool], list[BenchRow]]
+"""A stage benchmark: called with ``quick`` (fewer repeats), returns its rows."""
+
+STAGES: dict[str, Stage] = {}
+
+
+def run(stages: list[str] | None = None, quick: bool = False) -> list[BenchRow]:
+    """Run the named stages (all by default), then the ratios between stages of this run."""
+    unknown = sorted(set(stages or ()) - set(STAGES))
+    if unknown:
+        raise InputError(f"bench: unknown stage {unknown[0]!r}; stages: {', '.join(STAGES)}")
+    rows: list[BenchRow] = []
+    for name, stage in STAGES.items():
+        if stages and name not in stages:
+            continue
+        rows.extend(stage(quick))
+    return rows + cross_stage_ratios(rows)
+
+
+def _find(rows: list[BenchRow], stage: str, case_prefix: str) -> BenchRow | None:
+    return next((r for r in rows if r.stage == stage and r.case.startswith(case_prefix)), None)
+
+
+CROSS_STAGE_GOALS: tuple[tuple[str, tuple[tuple[str, str], ...], str, str], ...] = (
+    (
+        "filter+IK per frame / marker stage",
+        (("filter", "PointFilter markers"), ("ik", "solve one frame, six points")),
+        "<= 0.02",
+        "issue 4",
+    ),
+    ("controller N=1 / marker stage", (("controller", "update N=1"),), "", "issue 5"),
+    ("controller N=10000 / marker stage", (("controller", "update N=10000"),), "", "issue 5"),
+    ("controller N=100000 / marker stage", (("controller", "update N=100000"),), "", "issue 5"),
+)
+"""Ratios of stages to one 1280x720 marker-stage frame: (case, summed rows, goal, source)."""
+
+
+def cross_stage_ratios(rows: list[BenchRow]) -> list[BenchRow]:
+    """Rows relating stages measured in this run to the marker stage's time per frame."""
+    reference = _find(rows, "markers", "fanfive stage")
+    if reference is None:
+        return []
+    out = []
+    for case, parts, goal, _source in CROSS_STAGE_GOALS:
+        found = [_find(rows, stage, prefix) for stage, prefix in parts]
+        if any(r is None for r in found):
+            continue
+        ms = sum(r.ms for r in found if r is not None)
+        p95 = sum(r.p95_ms for r in found if r is not None)
+        calls = min(r.calls for r in found if r is not None)
+        out.append(with_ratio(BenchRow("ratio", case, ms, p95, calls), reference, goal))
+    return out
+
+
+def format_table(rows: list[BenchRow]) -> str:
+    lines = [f"{'stage':<12} {'case':<44} {'ms':>9} {'p95 ms':>9} {'ratio':>8}  goal"]
+    for r in rows:
+        ratio = "" if r.ratio != r.ratio else f"{r.ratio:8.3f}"
+        lines.append(f"{r.stage:<12} {r.case:<44} {r.ms:9.3f} {r.p95_ms:9.3f} {ratio:>8}  {r.goal}")
+    return "\n".join(lines)
+
+
+def to_json(rows: list[BenchRow]) -> str:
+    return json.dumps([asdict(r) for r in rows], indent=2)
+
+
+def bench_osc(quick: bool) -> list[BenchRow]:
+    """Encoding and sending one frame of each OSC output to a local UDP socket (nobody reads
+    it; the kernel drops what overflows), and the participant table's per-frame snapshot."""
+    import socket
+
+    import numpy as np
+
+    from fanfive.capture.points import POINT_NAMES
+    from fanfive.control.outputs.avatar_copies import AvatarCopies, AvatarCopiesSender
+    from fanfive.control.outputs.vmc import HUMAN_BODY_BONES, VmcSender
+    from fanfive.control.outputs.vmt import VmtSender
+    from fanfive.control.outputs.vrchat_osc import VRCHAT_TRACKERS, VrchatTrackerSender
+    from fanfive.control.participants.osc import HEAD, RIGHT_HAND, LiveParticipants
+
+    repeat = 100 if quick else 1000
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    port = sink.getsockname()[1]
+    pose = (np.array([0.1, 1.0, 2.0]), np.array([0.0, 0.0, 0.0, 1.0]))
+    clock = iter(range(10**9))
+    vmc = VmcSender("127.0.0.1", port, rate_hz=None)
+    bones = dict.fromkeys(HUMAN_BODY_BONES, pose)
+    vrchat = VrchatTrackerSender("127.0.0.1", port, rate_hz=None)
+    trackers = dict.fromkeys(VRCHAT_TRACKERS, pose)
+    vmt = VmtSender("127.0.0.1", port, rate_hz=None)
+    points = dict.fromkeys(vmt.devices, pose)
+    copies_out = AvatarCopiesSender("127.0.0.1", port, rate_hz=None)
+    n = 64
+    arm = ("RightUpperArm", "RightLowerArm", "RightHand")
+    copies = AvatarCopies(
+        tuple(f"p{k}" for k in range(n)),
+        np.tile(pose[0], (n, 1)),
+        np.tile(pose[1], (n, 1)),
+        arm,
+        np.tile(pose[0], (n, len(arm), 1)),
+        np.tile(pose[1], (n, len(arm), 1)),
+        POINT_NAMES,
+        np.tile(pose[0], (n, 6, 1)),
+        np.tile(pose[1], (n, 6, 1)),
+    )
+    table = LiveParticipants(max_participants=n)
+    for k in range(n):
+        table.update(HEAD, f"p{k}", [0.0, 1.6, 2.0], 0.0)
+        table.update(RIGHT_HAND, f"p{k}", [0.2, 1.2, 1.8], 0.0)
+    ref = row("osc", "VMC frame, 55 bones", lambda: vmc.send(next(clock), *pose, bones), repeat)
+    rows = [
+        ref,
+        row(
+            "osc",
+            "VRChat frame, 8 trackers + head",
+            lambda: vrchat.send(next(clock), trackers, pose),
+            repeat,
+        ),
+        row("osc", "VMT frame, 5 devices", lambda: vmt.send(next(clock), points), repeat),
+        with_ratio(
+            row(
+                "osc",
+                f"avatar copies frame, N={n} x 10 poses",
+                lambda: copies_out.send(next(clock), copies),
+                repeat,
+            ),
+            ref,
+            f"<= {n * 10 / 56:.1f} (per pose no dearer than a VMC bone)",
+        ),
+        row("osc", f"participants snapshot, N={n}", lambda: table.snapshot(0.5), repeat),
+    ]
+    for out in (vmc, vrchat, vmt, copies_out):
+        out.close()
+    sink.close()
+    return rows
+
+
+STAGES["osc"] = bench_osc
+
+
+def bench_synthetic(quick: bool) -> list[BenchRow]:
+    """Synthetic renderer: one 1280x720 frame of the show script, clean, with every image
+    degradation on, and through a distorted lens (remap)."""
+    from fanfive.capture.synthetic.source import SynthOptions
+
+    repeat = 10 if quick else 60
+    clean = SynthOptions()
+    variants = {
+        "clean": clean,
+        "degraded": SynthOptions(noise=2, blur=0.7, exposure=1 / 60, light=0.2, occlude=True),
+        "distorted": SynthOptions(k1=-0.2, k2=0.05),
+    }
+
+    def frames(opts: SynthOptions) -> Callable[[], object]:
+        renderer = opts.renderer()
+        clock = iter(range(10**7))
+        return lambda: renderer.render(next(clock) / 30.0 % renderer.performer.duration)
+
+    rows = [
+        row("synthetic", f"render 1280x720 {name}", frames(o), repeat, goal="< 30 ms")
+        for name, o in variants.items()
+    ]
+    return [rows[0]] + [with_ratio(r, rows[0], "< 30 ms") for r in rows[1:]]
+
+
+STAGES["synthetic"] = bench_synthetic
+
+
+def bench_controller_mj(quick: bool) -> list[BenchRow]:
+    """Per-frame minimum-jerk tracker update at 90 fps for 1 to 100,000 participants (the
+    median is an ordinary frame; one frame in 18 also starts the next Yeo et al. plan). The
+    jittered case draws each frame interval from 1/90 s +- 2 ms, as camera timestamps do: in
+    "constant_horizon" every new interval costs one matrix exponential."""
+    import numpy as np
+
+    from fanfive.control.controller.minimum_jerk import MinimumJerkTracker
+
+    rng = np.random.default_rng(0)
+    repeat = 40 if quick else 300
+    goals = {10_000: "<= 2 ms", 100_000: "<= 20 ms"}
+
+    def frames(mode: str, n: int, jitter_s: float) -> Callable[[], object]:
+        tracker = MinimumJerkTracker(rng.normal(size=(n, 3)), mode=mode)
+        target = rng.normal(size=(n, 3))
+        steps = 1 / 90.0 + rng.uniform(-jitter_s, jitter_s, 10**5)
+        clock = iter(np.cumsum(steps))
+        return lambda: tracker.update(next(clock), target)
+
+    cases = [("feedback", n, 0.0) for n in (1, 100, 10_000, 100_000)]
+    cases += [(mode, 100_000, 0.0) for mode in ("superposition", "constant_horizon")]
+    cases += [(mode, 100_000, 0.002) for mode in ("feedback", "constant_horizon")]
+    rows = [
+        row(
+            "controller_mj",
+            f"update N={n} {mode}{' jittered dt' if jitter else ''}",
+            frames(mode, n, jitter),
+            repeat,
+            goal=goals.get(n, ""),
+        )
+        for mode, n, jitter in cases
+    ]
+    # N=100,000 also as a ratio to N=10,000: ~10 when the cost is linear in N.
+    rows[3] = with_ratio(rows[3], rows[2], "<= 20 ms; ratio ~10 (linear)")
+    return rows
+
+
+STAGES["controller_mj"] = bench_controller_mj
+
+
+def bench_filter(quick: bool) -> list[BenchRow]:
+    """The six-point filter for one performer, per frame (``PointFilter.update``).
+
+    Inputs: six points 2.5 m from the camera with 1 cm noise and slowly turning rotations at
+    60 fps, prepared beforehand; each call filters the next sample in time order. Cases: the
+    markers preset with rotations, the model preset (positions only), and the markers preset
+    while the right hand is lost one frame in three (gates, prediction and blend-in at work);
+    then the first case again on the numpy path (``compiled=False``) the default numba-compiled
+    path is tested equal to (compiled or loaded from numba's cache when it is imported).
+    """
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from fanfive.capture.points import RIGHT_HAND, SixPoints
+    from fanfive.pose.filter.point_filter import PointFilter
+
+    repeat = 300 if quick else 3000
+    n = repeat + 10  # row() warms up with two calls
+    rng = np.random.default_rng(0)
+    t = np.arange(n) / 60.0
+    spots = [
+        [0, 1.6, 2.5],
+        [0.3, 1, 2.5],
+        [-0.3, 1, 2.5],
+        [0, 1, 2.5],
+        [0.1, 0, 2.5],
+        [-0.1, 0, 2.5],
+    ]
+    positions = np.array(spots) + rng.normal(0.0, 0.01, (n, 6, 3))
+    turning = Rotation.from_rotvec(np.outer(t, [0.0, 0.5, 0.1]))
+    quats = np.stack(
+        [(turning * Rotation.from_rotvec([0, i / 3, 0])).as_quat() for i in range(6)], 1
+    )
+    no_quats = np.full((n, 6, 4), np.nan)
+
+    def case(
+        label: str, preset: str, rotations: np.ndarray, lost_every: int, compiled: bool = True
+    ) -> BenchRow:
+        samples = []
+        for k in range(n):
+            p, c = positions[k].copy(), np.ones(6)
+            if lost_every and k % lost_every == 0:
+                p[RIGHT_HAND], c[RIGHT_HAND] = np.nan, 0.0
+            samples.append(SixPoints(t[k], p, rotations[k], c))
+        f = PointFilter(preset, compiled=compiled)
+        feed = iter(samples)
+        return row("filter", label, lambda: f.update(next(feed)), repeat)
+
+    return [
+        case("PointFilter markers, six points + rotations", "markers", quats, 0),
+        case("PointFilter model, six points, no rotations", "model", no_quats, 0),
+        case("PointFilter markers, right hand lost 1 in 3", "markers", quats, 3),
+        case(
+            "numpy path (compiled=False), markers + rotations", "markers", quats, 0, compiled=False
+        ),
+    ]
+
+
+STAGES["filter"] = bench_filter
+
+
+def bench_markers(quick: bool) -> list[BenchRow]:
+    """The whole marker stage beside bare ``detectMarkers`` with each corner refinement.
+
+    Same frames for every row: four 1280x720 BGR renders of six 0.10 m markers at 2.5 m (blur
+    1 px, noise 2 grey levels), cycled; ``detectMarkers`` converts them to grey itself, as the
+    stage does. The stage is grey conversion, detection, fanfive's
+    corner refinement, IPPE poses, ambiguity choice and fusion to six world points. The cases
+    are timed round-robin (one call of each per round, on the same frame) and each ratio is the
+    median over rounds of the case's time over SUBPIX's in that round, so that load from other
+    processes falls on all of them alike; APRILTAG, 100 times slower, is timed after them.
+    """
+    import math
+
+    import cv2
+    import numpy as np
+
+    from fanfive.capture.camera_model import CameraModel
+    from fanfive.pose.evaluation.markers import random_marker_poses, render_markers
+    from fanfive.pose.markers.detection import REFINEMENTS, MarkerTracker
+    from fanfive.pose.markers.marker_set import MarkerSet
+
+    rounds = 30 if quick else 150
+    camera = CameraModel.from_fov(1280, 720, math.radians(70))
+    marker_set = MarkerSet.default()
+    rng = np.random.default_rng(0)
+    images = []
+    for _ in range(4):
+        rots, centres = random_marker_poses(rng, camera, 2.5, 6)
+        images.append(render_markers(camera, marker_set, np.arange(6), rots, centres, rng=rng))
+    detectors = {}
+    for name, method in REFINEMENTS.items():
+        if name != "fanfive":
+            params = cv2.aruco.DetectorParameters()
+            params.cornerRefinementMethod = method
+            detectors[name] = cv2.aruco.ArucoDetector(marker_set.cv_dictionary, params)
+    tracker = MarkerTracker(marker_set)
+    stage = "fanfive stage: detect+refine+PnP+fusion"
+    calls: dict[str, Callable[[np.ndarray], object]] = {
+        n: d.detectMarkers for n, d in detectors.items() if n != "apriltag"
+    }
+    calls[stage] = lambda image: tracker.measure(image, camera, 0.0)
+    times: dict[str, list[float]] = {name: [] for name in [*detectors, stage]}
+    for i in range(rounds + 1):
+        # Each round calls every case once on the same frame, in turn first.
+        names = list(calls)
+        for name in names[i % len(names) :] + names[: i % len(names)]:
+            t0 = time.perf_counter()
+            calls[name](images[i % len(images)])
+            times[name].append((time.perf_counter() - t0) * 1e3)
+    for i in range(max(6, rounds // 10)):
+        t0 = time.perf_counter()
+        detectors["apriltag"].detectMarkers(images[i % len(images)])
+        times["apriltag"].append((time.perf_counter() - t0) * 1e3)
+    ref_times = np.array(times["subpix"][1:])
+
+    def measured(case: str, name: str, goal: str = "") -> BenchRow:
+        t = np.array(times[name][1:])  # the first call of each warms up
+        if name in calls and name != "subpix":
+            # Ratio: median over rounds of this case's time over SUBPIX's in the same round.
+            ratio, reference = float(np.median(t / ref_times)), "markers/bare detectMarkers SUBPIX"
+        else:
+            ratio, reference = float("nan"), ""
+        return BenchRow(
+            "markers",
+            case,
+            float(np.median(t)),
+            float(np.percentile(t, 95)),
+            t.size,
+            reference,
+            ratio,
+            goal,
+        )
+
+    rows = [measured(f"bare detectMarkers {n.upper()}", n) for n in detectors]
+    rows[-1] = with_ratio(rows[-1], rows[1])  # APRILTAG, timed apart: ratio of medians
+    return [*rows, measured(stage, stage, "<= 2")]
+
+
+STAGES["markers"] = bench_markers
+
+
+def bench_ik(quick: bool) -> list[BenchRow]:
+    """Six-point IK for one performer: one live frame (``PoseSolver.solve``, SixPoints ->
+    SkeletonPose, the numba kernel, compiled or loaded by the warm-up calls) and, for
+    comparison, the same frames through the numpy batch path as tracks of one sample
+    (``solve_track``) and a recorded track solved in one batch (per frame).
+
+    Inputs: a 1.7 m skeleton's own walk-like motion (every limb swinging), six points with
+    rotations and, for the second live case, without (the pose model's output), prepared
+    beforehand; each call solves the next sample.
+    """
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from fanfive.capture.points import PointsTrack
+    from fanfive.pose.body.ik import PoseSolver
+    from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton
+
+    repeat = 200 if quick else 2000
+    n = repeat + 10
+    skeleton = Skeleton.from_height(1.7)
+    t = np.arange(n) / 60.0
+    phase = np.random.default_rng(0).uniform(0, 2 * np.pi, size=(N_BONES, 3))
+    local = Rotation.from_rotvec(
+        (0.4 * np.sin(3 * t[:, None, None] + phase)).reshape(-1, 3)
+    ).as_quat()
+    world = skeleton.world_rotations(local.reshape(n, N_BONES, 4))
+    root = np.stack((0.2 * t, 0.93 + 0.0 * t, 2.5 + 0.0 * t), axis=1)
+    joints = skeleton.forward_kinematics(root, world)
+    idx = [BONE[b] for b in ("Head", "LeftHand", "RightHand", "Hips", "LeftFoot", "RightFoot")]
+    with_rot = PointsTrack(t, joints[:, idx], world[:, idx], np.ones((n, 6)))
+    no_rot = PointsTrack(t, joints[:, idx], np.full((n, 6, 4), np.nan), np.ones((n, 6)))
+    solver = PoseSolver(skeleton)
+
+    def live(track: PointsTrack) -> Callable[[], object]:
+        samples = iter([track[k] for k in range(n)])
+        return lambda: solver.solve(next(samples))
+
+    def batch_of_one(track: PointsTrack) -> Callable[[], object]:
+        tracks = iter([PointsTrack.from_samples([track[k]]) for k in range(n)])
+        return lambda: solver.solve_track(next(tracks))
+
+    batch_rows = row(
+        "ik", f"solve_track {n} frames, batch", lambda: solver.solve_track(with_rot), 5
+    )
+    per_frame = BenchRow(
+        "ik",
+        "solve_track batch, per frame",
+        batch_rows.ms / n,
+        batch_rows.p95_ms / n,
+        batch_rows.calls,
+    )
+    return [
+        row("ik", "solve one frame, six points + rotations", live(with_rot), repeat),
+        row("ik", "solve one frame, positions only", live(no_rot), repeat),
+        row("ik", "solve_track of one frame (numpy path)", batch_of_one(with_rot), repeat),
+        per_frame,
+    ]
+
+
+STAGES["ik"] = bench_ik
+
+
+def _summary_row(stage: str, case: str, times_ms: list[float], calls: int) -> BenchRow:
+    ordered = sorted(times_ms)
+    p95 = ordered[min(len(ordered) - 1, int(0.95 * len(ordered)))]
+    return BenchRow(stage, case, statistics.median(ordered), p95, calls)
+
+
+def bench_model(quick: bool) -> list[BenchRow]:
+    """BlazePose at 640x480 in tracking mode (the detector does not run): one frame to the six
+    points in the room, against the ``session.run`` calls of the landmark model made inside
+    those very frames (timed where they are made). The full and lite trackers take turns frame
+    by frame on the same image, so both see the same machine load; and the detector's
+    ``session.run`` on its own."""
+    import math
+    from typing import Any
+
+    import cv2
+
+    from fanfive.capture.camera_model import CameraModel
+    from fanfive.capture.errors import InputError
+    from fanfive.capture.frame import Frame
+    from fanfive.fixtures import POSE_PHOTO
+    from fanfive.pose.model.six_points import ModelPointsTracker
+
+    class _TimedSession:
+        """An onnxruntime session whose ``run`` calls are timed (milliseconds in ``times``)."""
+
+        def __init__(self, session: Any) -> None:
+            self.session = session
+            self.times: list[float] = []
+
+        def run(self, *args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            out = self.session.run(*args, **kwargs)
+            self.times.append((time.perf_counter() - t0) * 1e3)
+            return out
+
+    path = POSE_PHOTO
+    image = cv2.imread(str(path))
+    if image is None:
+        raise InputError(f"bench model: {path} is missing")
+    camera = CameraModel.from_fov(640, 480, math.radians(60))
+    repeat = 30 if quick else 200
+    names = ("full", "lite")
+    trackers = {name: ModelPointsTracker(name) for name in names}
+    sessions = {name: _TimedSession(trackers[name].pose.model.landmarker) for name in names}
+    for name in names:
+        trackers[name].pose.model.landmarker = sessions[name]
+    frame_ms: dict[str, list[float]] = {name: [] for name in names}
+    for i in range(repeat + 2):  # the first two frames (detection, warm-up) are not timed
+        for name in names:
+            frame = Frame(image, i / 30, i, camera)
+            t0 = time.perf_counter()
+            points = trackers[name].measure(frame)
+            frame_ms[name].append((time.perf_counter() - t0) * 1e3)
+            if i == 0 and points.confidence.sum() == 0:
+                raise InputError(f"bench model: no person found in {path}")
+    rows = []
+    for name in names:
+        if trackers[name].pose.detector_runs != 1:
+            raise InputError(f"bench model: tracking lost in {path}")
+        runs = sessions[name].times[-repeat:]
+        frames = frame_ms[name][-repeat:]
+        bare = _summary_row("model", f"landmark {name} session.run in those frames", runs, repeat)
+        full = _summary_row("model", f"tracking 640x480 {name} to six points", frames, repeat)
+        outside = [f - r for f, r in zip(frames, runs, strict=True)]
+        rows += [
+            bare,
+            with_ratio(full, bare, f"<= 1.15; >= 50 fps (here {1e3 / full.ms:.0f})"),
+            _summary_row("model", f"{name}: per frame outside session.run", outside, repeat),
+        ]
+    model = trackers["full"].pose.model
+    det_x, _ = model.detector_input(image)
+    det_feed = {model.detector.get_inputs()[0].name: det_x}
+    rows.append(
+        row("model", "detector session.run", lambda: model.detector.run(None, det_feed), repeat)
+    )
+    return rows
+
+
+STAGES["model"] = bench_model
+
+
+def bench_controller(quick: bool) -> list[BenchRow]:
+    """The whole per-frame high-five controller update (placement, orientation, minimum-jerk
+    hands, arm reach, contact events) at 60 fps for 1 to 100,000 participants of a simulated
+    crowd, everyone present (joins happen before timing); plus N=100,000 with every output
+    materialised (world hands and targets, head quaternions, elbows, arm bone rotations)."""
+    import numpy as np
+
+    from fanfive.capture.points import SixPoints
+    from fanfive.control.controller.copies_controller import CopiesController
+    from fanfive.control.controller.placement import InFrontPlacement
+    from fanfive.control.crowd.simulated import SimulatedCrowd
+    from fanfive.control.participants.table import ParticipantsSample
+    from fanfive.pose.body.skeleton import Skeleton
+
+    repeat = 20 if quick else 100
+    goals = {10_000: "<= 2 ms", 100_000: "<= 20 ms"}
+    # Standing 2.5 m from the camera facing it, right hand 0.3 m forward.
+    positions = np.array(
+        [
+            [0.0, 1.5, 2.5],
+            [0.3, 0.9, 2.5],
+            [-0.25, 1.35, 2.2],
+            [0.0, 0.95, 2.5],
+            [0.1, 0.08, 2.5],
+            [-0.1, 0.08, 2.5],
+        ]
+    )
+    performer = SixPoints(0.0, positions, np.full((6, 4), np.nan), np.ones(6))
+
+    def frames(n: int, outputs: bool) -> Callable[[], object]:
+        crowd = SimulatedCrowd(n)
+        samples = [crowd.sample(k / 60.0) for k in range(8)]
+        controller = CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
+        controller.update(0.0, performer, samples[0])
+        clock = iter(range(1, 10**9))
+
+        def step() -> object:
+            k = next(clock)
+            s = samples[k % len(samples)]
+            now = ParticipantsSample(k / 60.0, s.ids, s.head, s.right_hand)
+            out = controller.update(now.t, performer, now).copies
+            if outputs:
+                arm = out.limbs["right_arm"]
+                return out.head_rotation, arm.hand, arm.target, arm.positions, arm.rotations
+            return out
+
+        return step
+
+    rows = [
+        row("controller", f"update N={n}", frames(n, False), repeat, goal=goals.get(n, ""))
+        for n in (1, 100, 10_000, 100_000)
+    ]
+    rows[3] = with_ratio(rows[3], rows[2], "<= 20 ms; ratio ~10 (linear)")
+    rows.append(row("controller", "update+outputs N=100000", frames(100_000, True), repeat))
+    return rows
+
+
+STAGES["controller"] = bench_controller
+
+
+class _PacedFrames(FrameSource):
+    """Frames rendered beforehand, handed out at their own timestamps on the wall clock: a
+    camera costs the host no rendering, so the live loop is measured on its own work."""
+
+    def __init__(self, frames: list[Frame], camera: CameraModel) -> None:
+        self.frames, self.camera, self.name, self.dropped = frames, camera, "paced", 0
+
+    def __iter__(self) -> Iterator[Frame]:
+        start = time.monotonic() - self.frames[0].t
+        for frame in self.frames:
+            delay = start + frame.t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            yield frame
+
+    def close(self) -> None:
+        self.frames = self.frames[:1]
+
+
+def bench_live(quick: bool) -> list[BenchRow]:
+    """The live loop on a real-time synthetic 60 fps 1280x720 source with a crowd of 20:
+    capture-to-send latency against one frame interval plus the measured tracking time."""
+    import itertools
+
+    from fanfive.capture.sources.base import open_source
+    from fanfive.control.crowd.simulated import SimulatedCrowd
+    from fanfive.control.live.loop import LiveLoop
+    from fanfive.control.live.outputs import VmcOutput
+    from fanfive.control.live.session import SessionSettings
+    from fanfive.control.live.show import CrowdFeed, build_pipeline
+    from fanfive.control.outputs.vmc import VmcSender
+
+    fps, seconds = 60.0, 4.0 if quick else 8.0
+    spec = f"synthetic:seconds={seconds},fps={fps:g},size=1280x720,pitch=6,script=session"
+    with open_source(spec) as rendered:
+        frames = list(itertools.islice(rendered, int(seconds * fps)))
+        camera = rendered.camera
+    source = _PacedFrames(frames, camera)
+    crowd = SimulatedCrowd(20)
+    pipeline = build_pipeline(SessionSettings(source=spec, crowd=20), camera, crowd)
+    # A VMC receiver nobody runs: the datagrams still leave through the loopback.
+    vmc = VmcOutput(VmcSender("127.0.0.1", 39539))
+    loop = LiveLoop(source, pipeline, [vmc], CrowdFeed(crowd))
+    summary = loop.run()
+    track = summary.stage_p50_ms.get("track", float("nan"))
+    bound = 1e3 / fps + track
+    s, n = loop.stats, summary.frames_out
+    return [
+        BenchRow(
+            "live",
+            f"track per frame, {s.fps_in():.1f} fps in, {s.fps_out():.1f} out",
+            track,
+            1e3 * s.percentile("track", 95),
+            n,
+        ),
+        BenchRow(
+            "live",
+            f"capture->send, {summary.dropped} stale skipped of {summary.frames_in}",
+            summary.latency_p50_ms,
+            summary.latency_p95_ms,
+            n,
+            "frame interval + track",
+            summary.latency_p95_ms / bound,
+            "p95 / (1/60 s + track) <= 1",
+        ),
+    ]
+
+
+STAGES["live"] = bench_live

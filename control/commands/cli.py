@@ -1,0 +1,504 @@
+"""The ``fanfive`` command line: parse, call one library function, print.
+
+Every user mistake (missing file, malformed field, bad option) ends as one line on stderr
+naming the file, field or option, and exit status 2. Ctrl-C ends with status 130.
+
+The commands are one table, :data:`COMMANDS`: each entry's ``options`` adds its arguments to
+its parser and its ``run`` calls the library and returns the text to print.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from fanfive.capture.errors import InputError, StreamError
+
+if TYPE_CHECKING:
+    from fanfive.pose.calibration.board import Board
+
+log = logging.getLogger("fanfive")
+
+SOURCE_HELP = "webcam:N, a video path, oak or synthetic[:options]"
+
+
+@dataclass(frozen=True)
+class Command:
+    """One ``fanfive`` subcommand: its name, one-line help, options and work."""
+
+    name: str
+    help: str
+    options: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], str]
+
+
+def _add_common(parser: argparse.ArgumentParser, top: bool = False) -> None:
+    # Subcommands must not reset what the top level parsed: their defaults are suppressed.
+    default = 0 if top else argparse.SUPPRESS
+    parser.add_argument("-v", "--verbose", action="count", default=default, help="more log output")
+    parser.add_argument("-q", "--quiet", action="count", default=default, help="less log output")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line, naming the option."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="fanfive", description=__doc__.splitlines()[0])
+    _add_common(parser, top=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for command in COMMANDS:
+        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        _add_common(p)
+        command.options(p)
+        p.set_defaults(run=command.run)
+    return parser
+
+
+def _setup_logging(verbose: int, quiet: int) -> None:
+    level = logging.INFO - 10 * verbose + 10 * quiet
+    logging.basicConfig(level=max(level, logging.DEBUG), format="%(levelname)s %(message)s")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _setup_logging(args.verbose, args.quiet)
+    run: Callable[[argparse.Namespace], str] | None = getattr(args, "run", None)
+    if run is None:
+        parser.print_help()
+        return 2
+    try:
+        print(run(args))
+        return 0
+    except InputError as exc:
+        print(f"fanfive {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except StreamError as exc:
+        print(f"fanfive {args.command}: stream error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"fanfive {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+# ---- each command's options and work (the work is in the library) ----------------------------
+
+
+def _probe_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", help=SOURCE_HELP)
+    p.add_argument("--camera", help="camera.yaml (default: the source's own)")
+    p.add_argument("--frames", type=int, default=60, help="frames to read (default 60)")
+
+
+def _probe(args: argparse.Namespace) -> str:
+    from fanfive.capture.camera_model import CameraModel
+    from fanfive.capture.sources.probe import probe_source
+
+    camera = CameraModel.load(args.camera) if args.camera else None
+    return probe_source(args.source, camera, args.frames)
+
+
+def _bench_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("stages", nargs="*", help="stages to run (default: all)")
+    p.add_argument("--quick", action="store_true", help="fewer repeats")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def _bench(args: argparse.Namespace) -> str:
+    from . import bench
+
+    rows = bench.run(args.stages or None, quick=args.quick)
+    return bench.to_json(rows) if args.json else bench.format_table(rows)
+
+
+_SYNTH_OPTIONS = (
+    ("seconds", "S", "length in seconds (default 10)"),
+    ("fps", "F", "nominal frame rate (default 30)"),
+    ("size", "WxH", "image size in pixels (default 1280x720)"),
+    ("seed", "N", "seed of every random choice (default 0)"),
+    ("script", "NAME", "show, idle, static, reach or turn (default show)"),
+    ("fov", "DEG", "horizontal field of view in degrees (default 70)"),
+    ("pitch", "DEG", "camera tilt down in degrees (default 0)"),
+    ("k1", "K", "radial lens distortion k1 (also --k2, --p1, --p2, --k3; default 0)"),
+    ("k2", "K", argparse.SUPPRESS),
+    ("p1", "P", argparse.SUPPRESS),
+    ("p2", "P", argparse.SUPPRESS),
+    ("k3", "K", argparse.SUPPRESS),
+    ("height", "M", "performer height in metres (default 1.65)"),
+    ("distance", "M", "performer distance from the camera in metres (default 2.5)"),
+    ("speed", "M/S", "palm speed of the reach script (default 1)"),
+    ("marker", "M", "black-square side of every marker in metres (default 0.10)"),
+    ("dictionary", "NAME", "ArUco dictionary (default DICT_4X4_50)"),
+    ("noise", "DN", "sensor noise standard deviation in grey levels (default 0)"),
+    ("blur", "PX", "defocus Gaussian sigma in pixels (default 0)"),
+    ("exposure", "S", "motion-blur exposure in seconds (default 0)"),
+    ("light", "A", "lighting change amplitude, fraction of brightness (default 0)"),
+    ("occlude", "0|1", "a disc passes in front now and then (default 0)"),
+    ("leave", "0|1", "side-step so the right-hand marker leaves the image (default 0)"),
+    ("drop", "P", "probability of a dropped frame (default 0)"),
+    ("jitter", "S", "timestamp jitter standard deviation in seconds (default 0)"),
+)
+
+
+def _synth_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    for name, metavar, help_text in _SYNTH_OPTIONS:
+        p.add_argument(f"--{name}", metavar=metavar, help=help_text)
+
+
+def _synth(args: argparse.Namespace) -> str:
+    from fanfive.capture.synthetic.recording import write_recording
+    from fanfive.capture.synthetic.source import SynthOptions
+
+    given = {n: getattr(args, n) for n, _, _ in _SYNTH_OPTIONS if getattr(args, n) is not None}
+    video = write_recording(args.out, SynthOptions.from_strings(given), progress=not args.quiet)
+    return f"wrote {video} with camera.yaml, video.timestamps.csv, truth.csv, visibility.csv"
+
+
+def _track_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", help=SOURCE_HELP)
+    p.add_argument(
+        "--method",
+        choices=("markers", "model"),
+        default="markers",
+        help="printed markers (default) or the BlazePose model (no markers worn)",
+    )
+    p.add_argument(
+        "--model-landmarks",
+        choices=("lite", "full", "heavy"),
+        default="full",
+        help="BlazePose landmark model for --method model (default full)",
+    )
+    p.add_argument("--threads", type=int, default=1, help="onnxruntime threads (--method model)")
+    p.add_argument("--camera", help="camera.yaml (default: the source's own)")
+    p.add_argument("--markers", help="marker set TOML (default: DICT_4X4_50 ids 0-5, 0.10 m)")
+    p.add_argument("--out", required=True, help="points file to write (CSV)")
+    p.add_argument("--annotated", help="also write a video with markers, axes and points")
+    p.add_argument("--raw", action="store_true", help="per-frame measurements, unfiltered")
+    p.add_argument(
+        "--refinement",
+        default="fanfive",
+        help="corner refinement: fanfive (default), none, subpix, contour, apriltag",
+    )
+
+
+def _track(args: argparse.Namespace) -> str:
+    if args.method == "model":
+        from fanfive.pose.tracking.model import track_model
+
+        return track_model(
+            args.source, args.out, args.camera, args.annotated, args.raw,
+            args.model_landmarks, args.threads,
+        ).report()  # fmt: skip
+    from fanfive.pose.tracking.markers import track_markers
+
+    return track_markers(
+        args.source, args.out, args.camera, args.markers, args.annotated, args.raw, args.refinement
+    ).report()
+
+
+def _board_source_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--board", help="board file written by 'fanfive board' (board.toml)")
+    p.add_argument("--chessboard", metavar="COLSxROWS", help="plain chessboard, inner corners")
+    p.add_argument("--charuco", metavar="COLSxROWS", help="ChArUco board squares (default 7x5)")
+    p.add_argument("--square", type=float, help="square side in metres, as printed")
+    p.add_argument("--marker", type=float, help="ChArUco marker side in metres")
+    p.add_argument("--dictionary", help="ChArUco marker dictionary (default DICT_5X5_100)")
+
+
+def _board_of(args: argparse.Namespace) -> Board:
+    from fanfive.pose.calibration.board import board_from_options
+
+    return board_from_options(
+        args.board, args.chessboard, args.square, args.charuco, args.marker, args.dictionary
+    )
+
+
+def _board_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, help="image to write (board.png); board.toml beside")
+    p.add_argument("--dpi", type=float, default=300.0, help="print resolution (default 300)")
+    p.add_argument("--charuco", metavar="COLSxROWS", help="squares (default 7x5)")
+    p.add_argument("--square", type=float, help="square side in metres (default 0.035)")
+    p.add_argument("--marker", type=float, help="marker side in metres (default 0.026)")
+    p.add_argument("--dictionary", help="marker dictionary (default DICT_5X5_100)")
+
+
+def _board(args: argparse.Namespace) -> str:
+    from fanfive.pose.calibration.board import board_from_options, write_board
+
+    board = board_from_options(None, None, args.square, args.charuco, args.marker, args.dictionary)
+    spec = write_board(board, args.out, args.dpi)
+    return f"{board.describe()}: wrote {args.out} and {spec}"
+
+
+def _calibrate_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", help="a video, webcam:N, an image folder or a glob like 'shots/*.jpg'")
+    p.add_argument("--out", required=True, help="camera file to write (camera.yaml)")
+    _board_source_options(p)
+    p.add_argument("--step", type=int, default=1, help="use every N-th frame (default 1)")
+    p.add_argument("--max-views", type=int, default=40, help="views to calibrate with (40)")
+
+
+def _calibrate(args: argparse.Namespace) -> str:
+    from fanfive.pose.calibration.camera import calibrate_file
+
+    result = calibrate_file(args.source, args.out, _board_of(args), args.step, args.max_views)
+    return f"{result.report()}\nwrote {args.out}"
+
+
+def _calibrate_world_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", nargs="?", help="video/images showing the ChArUco board on the floor")
+    p.add_argument("--camera", required=True, help="camera file to update (camera.yaml)")
+    p.add_argument("--out", help="write here instead of updating --camera")
+    p.add_argument("--height", type=float, help="camera height above the floor, metres")
+    p.add_argument("--pitch", type=float, default=0.0, help="downward tilt, degrees (default 0)")
+    _board_source_options(p)
+
+
+def _calibrate_world(args: argparse.Namespace) -> str:
+    import math
+
+    from fanfive.pose.calibration.world import calibrate_world_file
+
+    board = _board_of(args) if args.height is None else None
+    return calibrate_world_file(
+        args.camera, args.out, args.source, board, args.height, math.radians(args.pitch)
+    )
+
+
+def _markers_accuracy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--frames", type=int, default=20, help="frames per cell (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--quick", action="store_true", help="one marker size, 5 frames per cell")
+
+
+def _markers_accuracy(args: argparse.Namespace) -> str:
+    from fanfive.pose.evaluation.markers import accuracy_report
+
+    return accuracy_report(args.frames, args.seed, args.quick)
+
+
+def _filter_accuracy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--distances",
+        default="1.5,2.5,3.5",
+        metavar="M,M,...",
+        help="camera distances in metres (default 1.5,2.5,3.5)",
+    )
+    p.add_argument("--seconds", type=float, default=10.0, help="length per distance (default 10)")
+    p.add_argument(
+        "--video", action="store_true", help="track the frames after mp4v coding, as on disk"
+    )
+
+
+def _filter_accuracy(args: argparse.Namespace) -> str:
+    from fanfive.pose.evaluation.filter import (
+        filter_accuracy,
+        format_filter_accuracy,
+        parse_distances,
+        session_options,
+    )
+
+    distances = parse_distances(args.distances)
+    options = session_options(args.seconds)
+    return format_filter_accuracy(filter_accuracy(distances, options, through_video=args.video))
+
+
+def _highfive_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--performer", required=True, metavar="FILE", help="performer points file")
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--participants", metavar="FILE", help="participants file (CSV)")
+    who.add_argument("--crowd", type=int, metavar="N", help="simulated crowd of N participants")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument(
+        "--placement", choices=("in_front", "booths"), default="in_front", help="copy placement"
+    )
+    p.add_argument("--distance", type=float, metavar="M", help="in-front distance (default 0.8)")
+    p.add_argument("--spacing", type=float, metavar="M", help="booth spacing (default 2)")
+    p.add_argument("--seed", type=int, default=0, help="crowd seed (default 0)")
+    p.add_argument("--churn", action="store_true", help="crowd members join and leave")
+    p.add_argument("--height", type=float, metavar="M", help="performer height (default: head)")
+    p.add_argument("--plot-participant", metavar="ID", help="whose hand the plot shows")
+    p.add_argument(
+        "--mode",
+        choices=("feedback", "superposition", "constant_horizon"),
+        default="feedback",
+        help="minimum-jerk tracker mode (default feedback: Yeo et al. re-planning)",
+    )
+
+
+def _highfive(args: argparse.Namespace) -> str:
+    from .highfive import run_highfive
+
+    return run_highfive(
+        args.performer,
+        args.out,
+        participants=args.participants,
+        crowd=args.crowd,
+        seed=args.seed,
+        churn=args.churn,
+        placement=args.placement,
+        distance=args.distance,
+        spacing=args.spacing,
+        height=args.height,
+        plot_participant=args.plot_participant,
+        mode=args.mode,
+        progress=args.quiet == 0,
+    ).line()
+
+
+def _solve_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("points", metavar="POINTS_CSV", help="points file (fanfive track output)")
+    p.add_argument("--out", required=True, metavar="BVH", help="BVH file to write")
+    p.add_argument(
+        "--height",
+        type=float,
+        metavar="M",
+        help="performer height; default: measure from the first 2 s (T- or A-pose)",
+    )
+    p.add_argument("--fps", type=float, metavar="F", help="BVH frame rate (default: the points')")
+
+
+def _solve(args: argparse.Namespace) -> str:
+    from fanfive.pose.body.solve import solve_points_to_bvh
+
+    summary = solve_points_to_bvh(args.points, args.out, height=args.height, fps=args.fps)
+    return f"{args.out}: {summary.line()}"
+
+
+def _live_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", nargs="?", help=SOURCE_HELP)
+    p.add_argument("--config", metavar="SESSION_TOML", help="session file; options here win")
+    p.add_argument("--camera", metavar="YAML", help="camera.yaml")
+    p.add_argument("--markers", metavar="TOML", help="marker set (marker method)")
+    p.add_argument(
+        "--method", choices=("markers", "model"), help="six points from markers or model"
+    )
+    p.add_argument("--filter", metavar="PRESET", help="filter preset (default: the method's)")
+    p.add_argument("--seconds", type=float, help="stop after this many seconds")
+    p.add_argument("--height", type=float, metavar="M", help="performer height (default: measure)")
+    p.add_argument("--placement", choices=("booths", "in_front"), help="where copies stand")
+    p.add_argument("--spacing", type=float, metavar="M", help="metres between booths")
+    p.add_argument("--distance", type=float, metavar="M", help="metres in front (in_front)")
+    p.add_argument("--crowd", type=int, metavar="N", help="a simulated crowd of N participants")
+    p.add_argument("--record", metavar="DIR", help="record the session (loss-free) into DIR")
+    p.add_argument("--vmc", metavar="HOST:PORT", help="VMC performer out (e.g. 127.0.0.1:39539)")
+    p.add_argument("--vrchat", metavar="HOST:PORT", help="VRChat OSC trackers (127.0.0.1:9000)")
+    p.add_argument("--vmt", metavar="HOST:PORT", help="SteamVR VMT trackers (127.0.0.1:39570)")
+    p.add_argument("--avatars", metavar="HOST:PORT", help="per-participant copies (:39541)")
+    p.add_argument("--listen", metavar="HOST:PORT", help="participants in over OSC (:39600)")
+
+
+def _live(args: argparse.Namespace) -> str:
+    from fanfive.control.live.session import SessionSettings, load_settings, merge
+    from fanfive.control.live.show import run_show
+
+    base = load_settings(args.config) if args.config else SessionSettings()
+    return run_show(merge(base, vars(args))).line()
+
+
+def _replay_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("recording", metavar="DIR", help="a directory written by live --record")
+    p.add_argument("--out", required=True, metavar="DIR", help="where to write the outputs")
+
+
+def _replay(args: argparse.Namespace) -> str:
+    from fanfive.control.live.show import replay_recording
+
+    return replay_recording(args.recording, args.out).line()
+
+
+def _demo_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default="fanfive-demo", metavar="DIR", help="default ./fanfive-demo")
+    p.add_argument("--recording", metavar="DIR", help="a fanfive synth directory instead")
+    p.add_argument("--crowd", type=int, default=40, metavar="N", help="simulated participants")
+
+
+def _demo(args: argparse.Namespace) -> str:
+    from fanfive.fixtures import DEMO_RECORDING
+
+    from .demo import run_demo
+
+    return run_demo(args.out, args.recording or DEMO_RECORDING, args.crowd).report()
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command("probe", "open a frame source and report what it delivers", _probe_options, _probe),
+    Command(
+        "bench",
+        "time every pipeline stage in one run (ratios between stages)",
+        _bench_options,
+        _bench,
+    ),
+    Command(
+        "synth", "render a synthetic recording with exact ground truth", _synth_options, _synth
+    ),
+    Command(
+        "track",
+        "six points from markers or a pose model: a source to points.csv",
+        _track_options,
+        _track,
+    ),
+    Command(
+        "board",
+        "write a printable ChArUco board and its parameters beside it",
+        _board_options,
+        _board,
+    ),
+    Command(
+        "calibrate",
+        "camera intrinsics from ChArUco or chessboard views",
+        _calibrate_options,
+        _calibrate,
+    ),
+    Command(
+        "calibrate-world",
+        "place the camera in the world: floor board, or height and pitch",
+        _calibrate_world_options,
+        _calibrate_world,
+    ),
+    Command(
+        "markers-accuracy",
+        "marker 3D error on rendered frames: fanfive vs bare OpenCV refinements, by distance",
+        _markers_accuracy_options,
+        _markers_accuracy,
+    ),
+    Command(
+        "filter-accuracy",
+        "raw vs filtered point error on rendered session recordings, per point and distance",
+        _filter_accuracy_options,
+        _filter_accuracy,
+    ),
+    Command(
+        "highfive",
+        "run the per-participant high-five controller over a recorded performer",
+        _highfive_options,
+        _highfive,
+    ),
+    Command(
+        "solve",
+        "solve a points file into a full-body BVH (IK every sample)",
+        _solve_options,
+        _solve,
+    ),
+    Command(
+        "live",
+        "run the live show: capture -> track -> IK -> controller -> VR",
+        _live_options,
+        _live,
+    ),
+    Command("replay", "reproduce a recorded live session's outputs", _replay_options, _replay),
+    Command("demo", "the whole pipeline on the bundled synthetic recording", _demo_options, _demo),
+)
+"""Every ``fanfive`` subcommand, in the order ``fanfive --help`` lists them."""
+
+if __name__ == "__main__":
+    sys.exit(main())

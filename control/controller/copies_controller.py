@@ -1,0 +1,154 @@
+"""The controller that runs every copy of the avatar, one per participant, per frame.
+
+:class:`CopiesController` per frame: who is present (joins and leaves), where each copy stands
+(:mod:`.placement`), which way it faces (:mod:`.orientation`), every interaction's limb targets
+(:mod:`.interaction`; default one :class:`~.high_five.HighFive`), the limbs re-solved with
+two-bone IK for all copies at once (:mod:`.limbs`), contact events. The rest of each copy's body
+is the performer's pose re-rooted at the copy's spot and turned to its yaw. No Python loop per
+participant anywhere in :meth:`CopiesController.update`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from fanfive.capture.errors import InputError
+from fanfive.capture.points import SixPoints
+from fanfive.control.participants.table import (
+    DEFAULT_CAPACITY,
+    ParticipantsSample,
+    ParticipantTable,
+)
+from fanfive.pose.body.skeleton import BONE, Skeleton, SkeletonPose
+
+from .contact import ContactEvents
+from .copy_poses import CopyPoses, FrameOutput
+from .high_five import HighFive
+from .interaction import LIMBS, FrameContext, Interaction, PerformerFrame
+from .limbs import ARM_BONES, ArmRig, LimbPose, within_reach
+from .orientation import OrientationController
+from .placement import Placement
+
+
+class PerformerUnseen(InputError):
+    """No performer sample yet with the waist (or head) and the right hand seen."""
+
+
+class CopiesController:
+    """Runs every copy of the avatar, one per participant, per frame.
+
+    Args:
+        placement: where copies stand (:class:`~fanfive.control.controller.placement.BoothPlacement`
+        or
+            :class:`~fanfive.control.controller.placement.InFrontPlacement`).
+        skeleton: the performer's skeleton (bone lengths for the re-solved limbs, and the body
+            when no solved pose is given).
+        interactions: the interactions, each driving its own limb (default: one
+            :class:`HighFive`).
+        orientation: body and head turning (default limits).
+        capacity: most participants present at once.
+    """
+
+    def __init__(
+        self,
+        placement: Placement,
+        skeleton: Skeleton,
+        interactions: Sequence[Interaction] | None = None,
+        orientation: OrientationController | None = None,
+        capacity: int = DEFAULT_CAPACITY,
+    ) -> None:
+        self.placement = placement
+        self.skeleton = skeleton
+        self.interactions = tuple(interactions) if interactions is not None else (HighFive(),)
+        limbs = [i.limb for i in self.interactions]
+        for limb in limbs:
+            if limb not in LIMBS:
+                raise InputError(f"interaction limb {limb!r}: expected one of {', '.join(LIMBS)}")
+        if len(set(limbs)) != len(limbs):
+            raise InputError(f"two interactions drive the same limb: {', '.join(limbs)}")
+        self.orientation = orientation or OrientationController()
+        self.table = ParticipantTable(capacity)
+        self._rigs = {limb: ArmRig.of(skeleton, limb) for limb in limbs}
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every participant, the performer and the clock."""
+        self.table.reset()
+        self.placement.reset()
+        self.orientation.reset()
+        for interaction in self.interactions:
+            interaction.reset()
+        self._t: float | None = None
+        self._performer: PerformerFrame | None = None
+
+    def _performer_frame(
+        self, sample: SixPoints, pose: SkeletonPose | None
+    ) -> tuple[PerformerFrame, bool]:
+        frame = PerformerFrame.from_six_points(sample, self.skeleton, pose)
+        if frame.complete:
+            self._performer = frame
+            return frame, False
+        if self._performer is None:
+            raise PerformerUnseen(
+                f"performer at t={sample.t}: waist (or head) and right hand not seen yet"
+            )
+        return self._performer, True
+
+    def update(
+        self,
+        t: float,
+        performer: SixPoints,
+        participants: ParticipantsSample,
+        pose: SkeletonPose | None = None,
+    ) -> FrameOutput:
+        """Advance every copy to time ``t`` (seconds).
+
+        ``performer``: the six points now (world frame); ``pose``: the performer's solved
+        skeleton pose now, if the pipeline has one (otherwise the skeleton's rest pose stands
+        at the waist for the body); ``participants``: who is present and where, now.
+        Raises :class:`PerformerUnseen` until a performer sample shows the waist (or head) and
+        the right hand; later gaps reuse the last complete sample (``performer_stale``).
+        """
+        t = float(t)
+        if self._t is not None and t < self._t:
+            raise InputError(f"controller: time went backwards from {self._t} to {t}")
+        perf, stale = self._performer_frame(performer, pose)
+        dt = 0.0 if self._t is None else t - self._t
+        self._t = t
+        change = self.table.sync(participants.ids)
+        head = self.table.in_row_order(participants.head)
+        hand = self.table.in_row_order(participants.right_hand)
+        head_offset = perf.joints[BONE["Head"]]
+        if change is not None:
+            k = change.n_joined
+            new_heads = head[len(head) - k :]
+            self.placement.apply(change, new_heads)
+            self.orientation.apply(
+                change, self.placement.roots[len(head) - k :], new_heads, head_offset
+            )
+        copies = self.orientation.update(dt, self.placement.roots, head, head_offset)
+        ctx = FrameContext(t, dt, self.table.ids, perf, copies, head, hand)
+        limbs: dict[str, LimbPose] = {}
+        events = []
+        for interaction in self.interactions:
+            if change is not None:
+                interaction.apply(change, ctx)
+            rig = self._rigs[interaction.limb]
+            shoulder = perf.joints[BONE[ARM_BONES[rig.limb][0]]]
+            target = interaction.targets(ctx)
+            reached = within_reach(shoulder, target, rig.upper + rig.lower)
+            limbs[interaction.limb] = LimbPose(rig, copies, shoulder, target, reached)
+            events.append(interaction.events(ctx, reached))
+        o = self.orientation
+        out = CopyPoses(
+            t,
+            self.table.ids,
+            copies.roots,
+            copies.yaw,
+            o.head_yaw,
+            o.head_pitch,
+            limbs,
+            perf,
+            stale,
+        )
+        return FrameOutput(out, ContactEvents.concat(events))

@@ -1,0 +1,210 @@
+"""The plug-in interface of per-participant interactions (high-five first; shoulder tap and head
+pat, the seed paper's future work, plug in beside it without touching it).
+
+An :class:`Interaction` drives one limb of every copy of the avatar. Each frame the controller
+gives it a :class:`FrameContext` (the performer in their body frame, each copy's facing frame,
+each participant's head and hand), asks for the limb's effector targets in each copy's own
+frame (:meth:`Interaction.targets`), solves the limb for all copies at once, then hands back
+where the effectors got to, in the same frames, for contact events
+(:meth:`Interaction.events`). Working in the copies' frames keeps the per-frame cost to what
+the interaction itself needs; world positions are made only when an output asks for them.
+Joins and leaves reach it through :meth:`Interaction.apply`. All arrays are row-aligned with
+the controller's participant table; no loop per participant.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from fanfive.capture.errors import InputError
+from fanfive.capture.points import HEAD, RIGHT_HAND, WAIST, SixPoints
+from fanfive.control.participants.table import Membership, row_blocks
+from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton, SkeletonPose
+
+from .contact import ContactEvents
+
+LIMBS: tuple[str, ...] = ("right_arm", "left_arm")
+"""Limbs an interaction may drive (two-bone chains UpperArm-LowerArm-Hand of each side)."""
+PERFORMER_DEFAULT_YAW = math.pi
+"""Facing when no point tells it: the performer faces the camera, world -z."""
+
+
+def rotate_yaw(v: np.ndarray, cos: np.ndarray | float, sin: np.ndarray | float) -> np.ndarray:
+    """``v`` (..., 3) turned by the yaw whose cosine and sine are given (broadcast over rows)."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([cos * x + sin * z, y, cos * z - sin * x], axis=-1)
+
+
+@dataclass(frozen=True)
+class PerformerFrame:
+    """The performer at one time in their own body frame: origin the floor point under the
+    waist, x right, y up, z forward (metres).
+
+    Attributes:
+        t: seconds.
+        origin: (3,) world position of the body frame's origin (y = 0).
+        yaw: world yaw of the performer's facing, radians.
+        points: (6, 3) the six points in the body frame; NaN where unseen.
+        joints: (J, 3) skeleton joints (``BONE_NAMES`` order) in the body frame: the solved
+            pose's when one was given, else the skeleton's rest pose standing at the waist.
+    """
+
+    t: float
+    origin: np.ndarray
+    yaw: float
+    points: np.ndarray
+    joints: np.ndarray
+
+    def __post_init__(self) -> None:
+        shapes = ((self.origin, (3,)), (self.points, (6, 3)), (self.joints, (N_BONES, 3)))
+        if any(np.shape(a) != s for a, s in shapes):
+            raise InputError(
+                f"PerformerFrame: origin must be (3,), points (6, 3), joints ({N_BONES}, 3)"
+            )
+
+    @classmethod
+    def from_six_points(
+        cls, sample: SixPoints, skeleton: Skeleton, pose: SkeletonPose | None = None
+    ) -> PerformerFrame:
+        """The body frame of a sample.
+
+        With ``pose`` (the performer's solved skeleton pose at this time, world frame): origin
+        under its Hips joint, facing its Hips rotation, ``joints`` its joints. Without: origin
+        under the waist (or the head when the waist is unseen), facing from the waist's
+        rotation, else the head's (point rotations relative to the rest pose, which faces +z,
+        as in :mod:`fanfive.pose.body.skeleton`), else :data:`PERFORMER_DEFAULT_YAW`; ``joints`` the
+        skeleton's rest pose standing at the waist.
+        """
+        p, q = sample.positions, sample.rotations
+        waist_seen = bool(np.all(np.isfinite(p[WAIST])))
+        if pose is not None:
+            anchor, facing = pose.root_position, [pose.local_rotations[0]]
+        else:
+            anchor = p[WAIST] if waist_seen else p[HEAD]
+            facing = [q[k] for k in (WAIST, HEAD) if sample.confidence[k] > 0]
+        origin = np.array([anchor[0], 0.0, anchor[2]])
+        yaw = PERFORMER_DEFAULT_YAW
+        for x, y, z, w in facing:
+            fx, fz = 2 * (x * z + w * y), 1 - 2 * (x * x + y * y)
+            if math.isfinite(fx + fz) and math.hypot(fx, fz) > 1e-6:
+                yaw = math.atan2(fx, fz)
+                break
+        c, s = math.cos(yaw), -math.sin(yaw)
+        if pose is None:
+            rest = skeleton.rest_positions()
+            hips = rotate_yaw(p[WAIST] - origin, c, s) if waist_seen else rest[BONE["Hips"]]
+            joints = hips + rest - rest[BONE["Hips"]]
+        else:
+            joints = rotate_yaw(pose.joint_positions - origin, c, s)
+        return cls(sample.t, origin, yaw, rotate_yaw(p - origin, c, s), joints)
+
+    @property
+    def complete(self) -> bool:
+        """Whether the origin and the right hand are known (what every copy needs)."""
+        return bool(
+            np.all(np.isfinite(self.origin)) and np.all(np.isfinite(self.points[RIGHT_HAND]))
+        )
+
+
+@dataclass(frozen=True)
+class CopyFrames:
+    """Each copy's facing frame: origin ``roots`` (N, 3) on the floor, world yaw ``yaw`` (N,);
+    x right, y up, z toward its participant (metres). ``cos`` and ``sin`` of the yaw are
+    computed unless given."""
+
+    roots: np.ndarray
+    yaw: np.ndarray
+    cos: np.ndarray = None  # type: ignore[assignment]
+    sin: np.ndarray = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        n = len(self.yaw)
+        if self.roots.shape != (n, 3):
+            raise InputError(f"CopyFrames: roots must be ({n}, 3), got {self.roots.shape}")
+        if self.cos is None or self.sin is None:
+            # float32 trigonometry (about 1e-7, i.e. 0.1 micrometre per metre): much faster.
+            yaw = np.asarray(self.yaw, dtype=np.float32)
+            object.__setattr__(self, "cos", np.cos(yaw).astype(float))
+            object.__setattr__(self, "sin", np.sin(yaw).astype(float))
+
+    def to_local(self, world: np.ndarray) -> np.ndarray:
+        """World points (N, 3) into each copy's frame."""
+        out = np.empty((3, len(self.yaw)))
+        for b in row_blocks(len(self.yaw)):
+            r, c, s = self.roots[b], self.cos[b], self.sin[b]
+            dx, dz = world[b, 0] - r[:, 0], world[b, 2] - r[:, 2]
+            np.subtract(c * dx, s * dz, out=out[0, b])
+            np.subtract(world[b, 1], r[:, 1], out=out[1, b])
+            np.add(s * dx, c * dz, out=out[2, b])
+        return out.T
+
+    def to_world(self, local: np.ndarray) -> np.ndarray:
+        """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
+        out = np.empty((3, len(self.yaw)))
+        shared = np.ndim(local) == 1
+        for b in row_blocks(len(self.yaw)):
+            r, c, s = self.roots[b], self.cos[b], self.sin[b]
+            p = local if shared else local[b]
+            x, y, z = p[..., 0], p[..., 1], p[..., 2]
+            np.add(r[:, 0], c * x + s * z, out=out[0, b])
+            np.add(r[:, 1], y, out=out[1, b])
+            np.add(r[:, 2], c * z - s * x, out=out[2, b])
+        return out.T
+
+
+@dataclass(frozen=True)
+class FrameContext:
+    """What every interaction sees in one frame (row-aligned arrays, world frame unless said).
+
+    Attributes:
+        t: seconds; dt: seconds since the previous frame (0 on the first).
+        ids: participant ids in row order.
+        performer: the performer in their body frame.
+        copies: each copy's facing frame (after this frame's turn).
+        participant_head, participant_right_hand: (N, 3) metres.
+    """
+
+    t: float
+    dt: float
+    ids: tuple[str, ...]
+    performer: PerformerFrame
+    copies: CopyFrames
+    participant_head: np.ndarray
+    participant_right_hand: np.ndarray
+
+    @cached_property
+    def participant_right_hand_local(self) -> np.ndarray:
+        """(N, 3) each participant's right hand in their copy's frame, metres."""
+        return self.copies.to_local(self.participant_right_hand)
+
+
+class Interaction(ABC):
+    """One kind of body interaction driving one limb of every copy.
+
+    Subclasses set ``kind`` (the event kind written to events.csv) and ``limb`` (one of
+    :data:`LIMBS`); two interactions in one controller must drive different limbs.
+    """
+
+    kind: str
+    limb: str
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget every participant."""
+
+    @abstractmethod
+    def apply(self, change: Membership, ctx: FrameContext) -> None:
+        """Drop left rows, append ``change.n_joined`` rows (the last rows of ``ctx``)."""
+
+    @abstractmethod
+    def targets(self, ctx: FrameContext) -> np.ndarray:
+        """Effector targets (N, 3) of the limb, metres, each in its copy's frame."""
+
+    @abstractmethod
+    def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
+        """Events of this frame given where the effectors got to, (N, 3) copy frames."""

@@ -1,0 +1,161 @@
+"""A copy's limb re-solved for an interaction's target: two-bone IK for every copy at once.
+
+The interaction asks for an effector target per copy; the limb reaches it or the nearest point
+in reach (:func:`within_reach`), the elbow bends toward :data:`ELBOW_HINT`, and the bones'
+rotations follow (:class:`LimbPose`, computed on first access). Metres, copy and world frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from fanfive.capture.errors import InputError
+from fanfive.control.participants.table import row_blocks
+from fanfive.pose.body import quaternion as quat
+from fanfive.pose.body.ik import solve_two_bone
+from fanfive.pose.body.skeleton import BONE, Skeleton
+
+from .interaction import CopyFrames
+
+ARM_BONES: dict[str, tuple[str, str, str]] = {
+    "right_arm": ("RightUpperArm", "RightLowerArm", "RightHand"),
+    "left_arm": ("LeftUpperArm", "LeftLowerArm", "LeftHand"),
+}
+"""The joints of each limb's two-bone chain: shoulder, elbow, wrist (Unity bone names)."""
+ELBOW_HINT = np.array([0.5, -1.0, -0.3])
+"""Where a re-solved right elbow points, in the copy's frame (out, down, a little back); the
+left arm mirrors x. A high-five elbow hangs below and outside the hand."""
+
+
+@dataclass(frozen=True)
+class ArmRig:
+    """Rest-pose quantities of one limb of the performer's skeleton.
+
+    Attributes:
+        limb: ``"right_arm"`` or ``"left_arm"``.
+        upper, lower: bone lengths, metres.
+        rest_upper, rest_lower: (3,) the bones' rest directions (T-pose facing +z).
+        rest_side: (3,) the elbow's rest swivel: :data:`ELBOW_HINT` (mirrored for the left arm)
+            across the rest arm, so an arm bent toward the hint in the rest direction has no
+            twist.
+        mirror: (3,) (1, 1, 1) for the right arm, (-1, 1, 1) for the left.
+    """
+
+    limb: str
+    upper: float
+    lower: float
+    rest_upper: np.ndarray
+    rest_lower: np.ndarray
+    rest_side: np.ndarray
+    mirror: np.ndarray
+
+    @classmethod
+    def of(cls, skeleton: Skeleton, limb: str) -> ArmRig:
+        _, elbow, wrist = ARM_BONES[limb]
+        o = skeleton.offsets
+        mirror = np.array([1.0 if limb == "right_arm" else -1.0, 1.0, 1.0])
+        axis = (o[BONE[elbow]] + o[BONE[wrist]]) / np.linalg.norm(o[BONE[elbow]] + o[BONE[wrist]])
+        hint = ELBOW_HINT * mirror
+        return cls(
+            limb,
+            skeleton.length(elbow),
+            skeleton.length(wrist),
+            o[BONE[elbow]],
+            o[BONE[wrist]],
+            hint - (hint @ axis) * axis,
+            mirror,
+        )
+
+
+@dataclass(frozen=True)
+class LimbPose:
+    """One re-solved limb of every copy.
+
+    ``target_local`` and ``hand_local`` are computed every frame; everything in the world
+    frame, the elbows and the bone rotations on first access (elbows by two-bone IK,
+    :func:`fanfive.pose.body.ik.solve_two_bone`), so a frame whose outputs need none of them does
+    not pay for them.
+
+    Attributes:
+        rig: the limb's rest quantities.
+        copies: the copies' facing frames this frame.
+        shoulder_local: (3,) the chain's root joint (UpperArm) in every copy's frame, metres.
+        target_local: (N, 3) effector targets the interaction asked for, copy frames, metres.
+        hand_local: (N, 3) where the wrist gets to: the target, or the nearest point in reach.
+    """
+
+    rig: ArmRig
+    copies: CopyFrames
+    shoulder_local: np.ndarray
+    target_local: np.ndarray
+    hand_local: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.copies.yaw)
+        for name in ("target_local", "hand_local"):
+            if np.shape(getattr(self, name)) != (n, 3):
+                raise InputError(f"LimbPose.{name} must have shape ({n}, 3)")
+
+    @cached_property
+    def target(self) -> np.ndarray:
+        """(N, 3) effector targets, metres, world frame."""
+        return self.copies.to_world(self.target_local)
+
+    @cached_property
+    def hand(self) -> np.ndarray:
+        """(N, 3) where the wrists got to, metres, world frame."""
+        return self.copies.to_world(self.hand_local)
+
+    @cached_property
+    def shoulder(self) -> np.ndarray:
+        """(N, 3) shoulder (UpperArm) joints, metres, world frame."""
+        return self.copies.to_world(self.shoulder_local)
+
+    @cached_property
+    def pole(self) -> np.ndarray:
+        """(N, 3) directions the elbows bend toward (:data:`ELBOW_HINT`), world frame."""
+        return (
+            self.copies.to_world(self.shoulder_local + ELBOW_HINT * self.rig.mirror) - self.shoulder
+        )
+
+    @cached_property
+    def elbow(self) -> np.ndarray:
+        """(N, 3) elbow (LowerArm) joints, metres, world frame."""
+        rig = self.rig
+        return solve_two_bone(self.shoulder, self.target, self.pole, rig.upper, rig.lower)[0]
+
+    @cached_property
+    def positions(self) -> np.ndarray:
+        """(N, 3, 3) shoulder, elbow and wrist joints, metres, world frame."""
+        return np.stack([self.shoulder, self.elbow, self.hand], axis=1)
+
+    @cached_property
+    def rotations(self) -> np.ndarray:
+        """(N, 2, 4) world rotations (x, y, z, w) of the upper and lower arm bones relative to
+        the rest pose (T-pose facing +z), as ``SkeletonPose`` world rotations."""
+        # The swivel side: the pole's part across the shoulder-wrist line (defined for a
+        # straight arm too), as fanfive.pose.body.ik takes it.
+        rig = self.rig
+        reach = self.hand - self.shoulder
+        along = np.einsum("ij,ij->i", self.pole, reach) / np.einsum("ij,ij->i", reach, reach)
+        side = self.pole - along[:, None] * reach
+        upper = quat.aligning(rig.rest_upper, rig.rest_side, self.elbow - self.shoulder, side)
+        lower = quat.aligning(rig.rest_lower, rig.rest_side, self.hand - self.elbow, side)
+        return np.stack([upper, lower], axis=1)
+
+
+def within_reach(root: np.ndarray, target: np.ndarray, reach: float) -> np.ndarray:
+    """Where a two-bone limb from ``root`` ((3,) or (N, 3)) of ``reach`` metres gets to for
+    ``target`` (N, 3): the target itself, or the point at ``reach`` on the line toward it
+    (a straight limb). A new array."""
+    out = np.empty_like(target)
+    for b in row_blocks(len(target)):
+        r = root if np.ndim(root) == 1 else root[b]
+        d = target[b] - r
+        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+        scale = np.minimum(1.0, reach / np.maximum(dist, 1e-12))
+        np.add(r, d * scale[:, None], out=out[b])
+    return out

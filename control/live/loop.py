@@ -1,0 +1,247 @@
+"""The real-time loop: capture -> track -> filter -> IK -> controller -> outputs.
+
+Two threads: the capture thread reads the source as fast as it delivers, records every frame
+(when recording) and hands the newest to the processing thread through a
+:class:`~fanfive.control.live.latest.LatestSlot`, so a slow stage skips stale frames instead of
+queueing them and latency never creeps. The processing thread runs the pipeline on the newest
+frame and sends the results. Latency is measured on the session clock (``time.monotonic``)
+from the moment the capture thread received a frame to the moment its messages were sent.
+
+The loop survives a frame that fails in any stage (counted, logged once per kind of error),
+a source that stops (it ends the session cleanly) and a malformed network message (the
+participant listener ignores it). Ctrl-C and SIGTERM stop it cleanly: the recording is closed
+with every captured frame in it.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from types import FrameType
+from typing import Any, Protocol
+
+from fanfive.capture.errors import StreamError
+from fanfive.capture.frame import Frame
+from fanfive.capture.points import SixPoints
+from fanfive.capture.sources.base import FrameSource
+
+from .latency import LatencyStats
+from .latest import LatestSlot
+from .recording import SessionRecorder
+
+log = logging.getLogger(__name__)
+
+
+class FrameResult(Protocol):
+    """What the pipeline produced for one frame."""
+
+    @property
+    def points(self) -> SixPoints: ...
+    @property
+    def stage_seconds(self) -> dict[str, float]: ...
+
+
+class Pipeline(Protocol):
+    def process(self, frame: Frame, participants: Any) -> FrameResult: ...
+    def reset(self) -> None: ...
+
+
+class Output(Protocol):
+    def send(self, result: Any) -> None: ...
+    def close(self) -> None: ...
+
+
+class ParticipantFeed(Protocol):
+    """Where the participants come from (e.g. the OSC listener); ``snapshot`` is thread-safe."""
+
+    def snapshot(self, clock: float) -> Any: ...
+
+
+@dataclass
+class LiveSummary:
+    frames_in: int = 0
+    frames_out: int = 0
+    dropped: int = 0
+    failed: int = 0
+    latency_p50_ms: float = float("nan")
+    latency_p95_ms: float = float("nan")
+    stage_p50_ms: dict[str, float] = field(default_factory=dict)
+
+    def line(self) -> str:
+        return (
+            f"{self.frames_in} frames in, {self.frames_out} processed, {self.dropped} skipped "
+            f"as stale, {self.failed} failed; capture->send p50 {self.latency_p50_ms:.1f} ms, "
+            f"p95 {self.latency_p95_ms:.1f} ms"
+        )
+
+
+class LiveLoop:
+    """Runs a pipeline on a live source until the source ends, ``stop()`` or a signal.
+
+    Args:
+        source: the frame source (already open).
+        pipeline: turns a frame and the participants into a :class:`FrameResult`.
+        outputs: each gets every result (VMC, VRChat OSC, VMT, files ...).
+        participants: the participant feed, or None.
+        recorder: records every captured frame and every processed result, or None.
+        seconds: stop after this much session time, or None.
+        status_interval: seconds between status lines in the log.
+    """
+
+    def __init__(
+        self,
+        source: FrameSource,
+        pipeline: Pipeline,
+        outputs: Sequence[Output] = (),
+        participants: ParticipantFeed | None = None,
+        recorder: SessionRecorder | None = None,
+        seconds: float | None = None,
+        status_interval: float = 1.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.source, self.pipeline, self.outputs = source, pipeline, list(outputs)
+        self.participants, self.recorder = participants, recorder
+        self.seconds, self.status_interval, self.clock = seconds, status_interval, clock
+        self.stats = LatencyStats()
+        self.failed = 0
+        self._slot: LatestSlot[tuple[int, float, Frame]] = LatestSlot()
+        self._stop = threading.Event()
+        self._errors_seen: set[str] = set()
+        self._points_seen = 0
+        self._participants_seen = 0
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    # ---- capture thread -----------------------------------------------------------------
+    def _capture(self) -> None:
+        try:
+            for number, frame in enumerate(self.source):
+                if self._stop.is_set():
+                    break
+                now = self.clock()
+                self.stats.frame_in(now)
+                if self.recorder is not None:
+                    number = self.recorder.next_number()
+                # Hand over first, then encode: recording adds no latency to the pipeline.
+                self._slot.put((number, now, frame))
+                if self.recorder is not None:
+                    self.recorder.frame(frame, number)
+        except StreamError as exc:
+            log.error("%s", exc)
+        except Exception as exc:
+            log.exception("capture stopped: %s", exc)
+        finally:
+            self._slot.close()
+
+    # ---- processing -------------------------------------------------------------------------
+    def _process_one(self, number: int, captured: float, frame: Frame) -> None:
+        took = self.clock()
+        snapshot = self.participants.snapshot(took) if self.participants is not None else None
+        try:
+            result = self.pipeline.process(frame, snapshot)
+        except Exception as exc:  # a bad frame must not end a live show
+            self.failed += 1
+            kind = type(exc).__name__
+            if kind not in self._errors_seen:
+                self._errors_seen.add(kind)
+                log.warning(
+                    "frame %d failed (%s: %s); further %s are counted", number, kind, exc, kind
+                )
+            return
+        for out in self.outputs:
+            try:
+                out.send(result)
+            except Exception as exc:
+                kind = f"{type(out).__name__}:{type(exc).__name__}"
+                if kind not in self._errors_seen:
+                    self._errors_seen.add(kind)
+                    log.warning("output %s failed: %s", type(out).__name__, exc)
+        sent = self.clock()
+        if self.recorder is not None:
+            self.recorder.processed(number, took, result.points, snapshot)
+        stages = dict(result.stage_seconds)
+        stages["capture->send"] = sent - captured
+        stages["wait"] = took - captured
+        self.stats.frame_out(sent, stages)
+        self._points_seen = int((result.points.confidence > 0).sum())
+        self._participants_seen = len(getattr(snapshot, "ids", ()) or ())
+
+    def _status(self) -> str:
+        s = self.stats
+        return (
+            f"fps in {s.fps_in():5.1f} out {s.fps_out():5.1f} | capture->send p50 "
+            f"{1e3 * s.percentile('capture->send', 50):5.1f} ms p95 "
+            f"{1e3 * s.percentile('capture->send', 95):5.1f} ms | skipped {self._slot.dropped} "
+            f"| failed {self.failed} | points {self._points_seen}/6 "
+            f"| participants {self._participants_seen}"
+        )
+
+    def run(self) -> LiveSummary:
+        """Run until the source ends, the time is up, ``stop()``, Ctrl-C or SIGTERM."""
+        previous = self._install_signal_handlers()
+        capture = threading.Thread(target=self._capture, name="capture", daemon=True)
+        start = self.clock()
+        next_status = start + self.status_interval
+        capture.start()
+        try:
+            while not self._stop.is_set():
+                item = self._slot.take(timeout=0.2)
+                now = self.clock()
+                if item is None:
+                    if not capture.is_alive():
+                        break
+                else:
+                    self._process_one(*item)
+                if self.seconds is not None and now - start >= self.seconds:
+                    break
+                if now >= next_status:
+                    log.info("%s", self._status())
+                    next_status = now + self.status_interval
+        except KeyboardInterrupt:
+            log.info("interrupted")
+        finally:
+            self._stop.set()
+            self.source.close()
+            capture.join(timeout=5.0)
+            if self.recorder is not None:
+                self.recorder.close()
+            for out in self.outputs:
+                out.close()
+            self._restore_signal_handlers(previous)
+        return self.summary()
+
+    def summary(self) -> LiveSummary:
+        s = self.stats
+        return LiveSummary(
+            frames_in=s.frames_in,
+            frames_out=s.frames_out,
+            dropped=self._slot.dropped,
+            failed=self.failed,
+            latency_p50_ms=1e3 * s.percentile("capture->send", 50),
+            latency_p95_ms=1e3 * s.percentile("capture->send", 95),
+            stage_p50_ms={k: 1e3 * s.percentile(k, 50) for k in s.stages()},
+        )
+
+    # ---- signals ------------------------------------------------------------------------------
+    def _install_signal_handlers(self) -> dict[int, Any]:
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+
+        def handler(signum: int, frame: FrameType | None) -> None:
+            log.info("signal %d: stopping", signum)
+            self._stop.set()
+
+        previous: dict[int, Any] = {}
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            previous[sig] = signal.signal(sig, handler)
+        return previous
+
+    @staticmethod
+    def _restore_signal_handlers(previous: dict[int, Any]) -> None:
+        for sig, old in previous.items():
+            signal.signal(sig, old)

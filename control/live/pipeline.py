@@ -1,0 +1,147 @@
+"""One performer frame through the whole pipeline: six points -> filter -> IK -> controller.
+
+The live loop and ``fanfive replay`` run this per frame. The session starts with
+:data:`~fanfive.pose.body.solve.CALIBRATION_SECONDS` of T- or A-pose: the first seconds of filtered
+points measure the performer's skeleton (unless a height is given) and how each marker is worn;
+until then there is no skeleton pose and no avatar copy, only points.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fanfive.capture.errors import InputError
+from fanfive.capture.frame import Frame
+from fanfive.capture.points import PointsTrack, SixPoints
+from fanfive.control.controller.contact import ContactEvents
+from fanfive.control.controller.copies_controller import CopiesController, PerformerUnseen
+from fanfive.control.controller.copy_poses import CopyPoses
+from fanfive.control.controller.placement import Placement
+from fanfive.control.participants.table import ParticipantsSample
+from fanfive.pose.body.calibration import calibrate_skeleton, measure_mounting
+from fanfive.pose.body.ik import PoseSolver, load_frame_kernel
+from fanfive.pose.body.skeleton import Skeleton, SkeletonPose
+from fanfive.pose.body.solve import CALIBRATION_SECONDS
+from fanfive.pose.filter.point_filter import PointFilter
+
+log = logging.getLogger(__name__)
+
+DEFAULT_HEIGHT_M = 1.7
+"""Performer height used when the calibration pose cannot be measured and none is given."""
+
+
+@dataclass(frozen=True)
+class LiveResult:
+    """What one frame produced.
+
+    Attributes:
+        t: the frame's time, seconds.
+        raw: the six points measured in this frame alone.
+        points: the filtered six points (what the rest of the pipeline uses).
+        pose: the performer's skeleton pose, None while calibrating.
+        copies: every participant's avatar copy, None while calibrating or with nobody there.
+        events: high-five contacts in this frame, None when there are no copies.
+        participant_hands: (N, 3) the participants' right hands in ``copies.ids`` order.
+        stage_seconds: time each stage took (``track``, ``filter``, ``ik``, ``control``).
+    """
+
+    t: float
+    raw: SixPoints
+    points: SixPoints
+    pose: SkeletonPose | None = None
+    copies: CopyPoses | None = None
+    events: ContactEvents | None = None
+    participant_hands: np.ndarray | None = None
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+
+
+class LivePipeline:
+    """Per-frame pipeline for one performer and any number of participants.
+
+    Args:
+        measure: frame to six measured points (a marker or pose-model tracker).
+        point_filter: the filter for the measured points.
+        placement: where each participant's copy stands.
+        height: the performer's height in metres; None measures it from the calibration pose.
+        calibration_seconds: length of the calibration pose at the start, seconds.
+        reset_measure: forgets the tracker's own state (ambiguity, ROI) on :meth:`reset`.
+    """
+
+    def __init__(
+        self,
+        measure: Callable[[Frame], SixPoints],
+        point_filter: PointFilter,
+        placement: Placement,
+        height: float | None = None,
+        calibration_seconds: float = CALIBRATION_SECONDS,
+        reset_measure: Callable[[], None] | None = None,
+    ) -> None:
+        self.measure, self.filter, self.placement = measure, point_filter, placement
+        self.height, self.calibration_seconds = height, calibration_seconds
+        self._reset_measure = reset_measure
+        load_frame_kernel()  # compiled or loaded now, not on the first solved live frame
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every state: the tracker's, the filter's, the calibration and the copies."""
+        if self._reset_measure is not None:
+            self._reset_measure()
+        self.filter.reset()
+        self.placement.reset()
+        self._calibration: list[SixPoints] = []
+        self.skeleton: Skeleton | None = None
+        self.solver: PoseSolver | None = None
+        self.controller: CopiesController | None = None
+
+    def _calibrate(self, points: SixPoints) -> None:
+        self._calibration.append(points)
+        if points.t - self._calibration[0].t < self.calibration_seconds:
+            return
+        track = PointsTrack.from_samples(self._calibration)
+        if self.height is not None:
+            skeleton = Skeleton.from_height(self.height)
+        else:
+            try:
+                skeleton = calibrate_skeleton(track)
+            except InputError as exc:
+                log.warning(
+                    "calibration pose not measurable (%s); assuming %.2f m", exc, DEFAULT_HEIGHT_M
+                )
+                skeleton = Skeleton.from_height(DEFAULT_HEIGHT_M)
+        self.skeleton = skeleton
+        self.solver = PoseSolver(skeleton, measure_mounting(track, skeleton))
+        self.controller = CopiesController(self.placement, skeleton)
+        log.info("calibrated: skeleton %.2f m from %d samples", skeleton.height, len(track))
+
+    def process(self, frame: Frame, participants: ParticipantsSample | None) -> LiveResult:
+        """Run every stage on ``frame`` with the participants present now."""
+        clock = time.perf_counter
+        t0 = clock()
+        raw = self.measure(frame)
+        t1 = clock()
+        points = self.filter.update(raw)
+        t2 = clock()
+        stages = {"track": t1 - t0, "filter": t2 - t1}
+        if self.solver is None:
+            self._calibrate(points)
+            return LiveResult(frame.t, raw, points, stage_seconds=stages)
+        if not np.any(points.confidence > 0):  # nobody in view: no body to send, not a guess
+            return LiveResult(frame.t, raw, points, stage_seconds=stages)
+        pose = self.solver.solve(points)
+        t3 = clock()
+        stages["ik"] = t3 - t2
+        copies = events = hands = None
+        if participants is not None and self.controller is not None:
+            try:
+                out = self.controller.update(frame.t, points, participants, pose)
+                copies, events = out.copies, out.events
+                hands = self.controller.table.in_row_order(participants.right_hand)
+            except PerformerUnseen:
+                pass
+            stages["control"] = clock() - t3
+        return LiveResult(frame.t, raw, points, pose, copies, events, hands, stages)

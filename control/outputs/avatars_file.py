@@ -1,0 +1,97 @@
+"""``avatars.csv`` and ``events.csv``: what every avatar copy did, frame by frame.
+
+``avatars.csv``: ``t,participant,root_x,root_y,root_z,body_yaw,right_hand_x,right_hand_y,
+right_hand_z`` then ``target_x,target_y,target_z,head_yaw,head_pitch,participant_hand_x,
+participant_hand_y,participant_hand_z``: one row per copy per frame; metres and radians, world
+frame; ``right_hand`` is where the copy's wrist got to, ``target`` where the interaction asked for
+it, ``head_yaw`` relative to the body.
+
+``events.csv``: ``t,participant,kind,speed`` (seconds, m/s closing speed of the hands).
+
+Both are flushed after every frame, so a show stopped at any moment keeps what it did.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from fanfive.control.controller.contact import ContactEvents
+from fanfive.control.controller.copy_poses import CopyPoses
+
+AVATAR_COLUMNS: tuple[str, ...] = (
+    "t",
+    "participant",
+    "root_x",
+    "root_y",
+    "root_z",
+    "body_yaw",
+    "right_hand_x",
+    "right_hand_y",
+    "right_hand_z",
+    "target_x",
+    "target_y",
+    "target_z",
+    "head_yaw",
+    "head_pitch",
+    "participant_hand_x",
+    "participant_hand_y",
+    "participant_hand_z",
+)
+EVENT_COLUMNS: tuple[str, ...] = ("t", "participant", "kind", "speed")
+
+
+class AvatarsWriter:
+    """Writes ``avatars.csv`` and ``events.csv`` into ``out_dir``."""
+
+    def __init__(self, out_dir: str | Path) -> None:
+        out = Path(out_dir)
+        self.avatars_csv, self.events_csv = out / "avatars.csv", out / "events.csv"
+        self._af = self.avatars_csv.open("w", newline="")
+        self._ef = self.events_csv.open("w", newline="")
+        self._aw, self._ew = csv.writer(self._af), csv.writer(self._ef)
+        self._aw.writerow(AVATAR_COLUMNS)
+        self._ew.writerow(EVENT_COLUMNS)
+
+    def write(
+        self, copies: CopyPoses, participant_hands: np.ndarray, events: ContactEvents
+    ) -> None:
+        """One frame: every copy (rows in ``copies.ids`` order, ``participant_hands`` (N, 3) in
+        the same order) and the frame's events."""
+        if len(copies):
+            values = np.column_stack(
+                [
+                    copies.roots,
+                    copies.body_yaw,
+                    copies.right_hand,
+                    copies.right_hand_target,
+                    copies.head_yaw,
+                    copies.head_pitch,
+                    participant_hands,
+                ]
+            )
+            t = repr(copies.t)
+            text = [[f"{v:.6f}" for v in row] for row in values.tolist()]
+            self._aw.writerows([t, pid, *row] for pid, row in zip(copies.ids, text, strict=True))
+        if len(events):
+            self._ew.writerows(
+                [repr(t), pid, kind, f"{speed:.6g}"]
+                for t, pid, kind, speed in zip(
+                    events.t.tolist(), events.participant, events.kind, events.speed.tolist(),
+                    strict=True,
+                )
+            )  # fmt: skip
+        self._af.flush()
+        self._ef.flush()
+
+    def close(self) -> None:
+        self._af.close()
+        self._ef.close()
+
+    def __enter__(self) -> AvatarsWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,7 @@
+"""fanfive.pose.model — the BlazePose model on onnxruntime: a frame to the six points, no markers.
+
+Takes: a :class:`~fanfive.capture.frame.Frame`. Gives: landmarks
+(:class:`~fanfive.pose.model.blazepose.PoseLandmarks`, pixels) and the six points
+(:class:`~fanfive.pose.model.six_points.ModelPointsTracker`, world frame, metres). The ONNX
+weights (MediaPipe's, converted) are package data in ``weights/``.
+"""

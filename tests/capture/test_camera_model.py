@@ -1,0 +1,130 @@
+"""CameraModel: frame conversion, projection, OpenCV YAML files and their errors."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from fanfive.capture.camera_model import CameraModel, camera_pose
+from fanfive.capture.errors import InputError
+
+
+def test_level_camera_maps_opencv_axes_to_unity_axes():
+    cam = CameraModel.from_fov(640, 480, math.radians(60))
+    origin = cam.world_from_camera[:3, 3]
+    # OpenCV x right, y down, z forward -> world x right, y up, z forward.
+    np.testing.assert_allclose(cam.camera_to_world([1.0, 0, 0]) - origin, [1, 0, 0])
+    np.testing.assert_allclose(cam.camera_to_world([0, 1.0, 0]) - origin, [0, -1, 0])
+    np.testing.assert_allclose(cam.camera_to_world([0, 0, 1.0]) - origin, [0, 0, 1])
+    assert np.linalg.det(cam.world_from_camera[:3, :3]) == pytest.approx(-1.0)
+
+
+def test_positive_pitch_looks_down_and_positive_yaw_looks_toward_plus_x():
+    down = CameraModel.from_fov(640, 480, 1.0, camera_pose(pitch=0.3))
+    forward = down.camera_to_world([0, 0, 1.0]) - down.world_from_camera[:3, 3]
+    assert forward[1] == pytest.approx(-math.sin(0.3))
+    right = CameraModel.from_fov(640, 480, 1.0, camera_pose(yaw=0.3))
+    forward = right.camera_to_world([0, 0, 1.0]) - right.world_from_camera[:3, 3]
+    assert forward[0] == pytest.approx(math.sin(0.3))
+
+
+def test_world_camera_round_trip_and_projection_agree_with_pinhole_formula():
+    rng = np.random.default_rng(1)
+    cam = CameraModel.from_fov(1280, 720, math.radians(70), camera_pose((0.3, 1.4, -0.2), 0.2, 0.1))
+    pw = rng.uniform([-1, 0, 2], [1, 2, 4], size=(50, 3))
+    pc = cam.world_to_camera(pw)
+    np.testing.assert_allclose(cam.camera_to_world(pc), pw, atol=1e-12)
+    px = cam.project(pw)
+    expected = np.stack(
+        [cam.fx * pc[:, 0] / pc[:, 2] + cam.cx, cam.fy * pc[:, 1] / pc[:, 2] + cam.cy], axis=1
+    )
+    np.testing.assert_allclose(px, expected, atol=1e-9)
+
+
+def test_point_behind_camera_projects_to_nan():
+    cam = CameraModel.from_fov(640, 480, 1.0)
+    assert np.all(np.isnan(cam.project([0.0, 1.2, -1.0])))
+
+
+def test_rotation_round_trip_and_marker_normal_faces_the_camera():
+    cam = CameraModel.from_fov(640, 480, 1.0, camera_pose(yaw=0.4, pitch=0.2))
+    # A marker seen face-on: its OpenCV axes equal the camera's but z points back at the camera.
+    r_cam = Rotation.from_matrix(np.diag([1.0, -1.0, -1.0]))
+    r_world = cam.rotation_camera_to_world(r_cam)
+    assert np.linalg.det(r_world.as_matrix()) == pytest.approx(1.0)
+    # The world z axis of the marker (into the marker) points along the camera's view direction.
+    view = cam.camera_to_world([0, 0, 1.0]) - cam.world_from_camera[:3, 3]
+    np.testing.assert_allclose(r_world.apply([0, 0, 1.0]), view, atol=1e-12)
+    back = cam.rotation_world_to_camera(r_world)
+    np.testing.assert_allclose(back.as_matrix(), r_cam.as_matrix(), atol=1e-12)
+
+
+def test_yaml_round_trip_keeps_opencv_keys(tmp_path):
+    cam = CameraModel(
+        np.array([[800.0, 0, 640], [0, 805.0, 360], [0, 0, 1]]),
+        np.array([0.1, -0.05, 0.001, 0.002, 0.01]),
+        (1280, 720),
+        camera_pose((0.1, 1.5, 0.0), 0.1, 0.2),
+    )
+    path = tmp_path / "camera.yaml"
+    cam.save(path)
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    assert fs.getNode("image_width").real() == 1280
+    np.testing.assert_allclose(fs.getNode("camera_matrix").mat(), cam.matrix)
+    fs.release()
+    back = CameraModel.load(path)
+    np.testing.assert_allclose(back.matrix, cam.matrix)
+    np.testing.assert_allclose(back.distortion, cam.distortion)
+    np.testing.assert_allclose(back.world_from_camera, cam.world_from_camera)
+    assert back.image_size == (1280, 720)
+
+
+def test_file_without_pose_gets_level_camera_and_one_warning(tmp_path, caplog):
+    import fanfive.capture.camera_model as cm
+
+    path = tmp_path / "intrinsics.yml"
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 640)
+    fs.write("image_height", 480)
+    fs.write("camera_matrix", np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]))
+    fs.write("distortion_coefficients", np.zeros((1, 5)))
+    fs.release()
+    cm._warned_default_pose = False
+    with caplog.at_level("WARNING"):
+        a = CameraModel.load(path)
+        CameraModel.load(path)
+    assert sum("no world_from_camera" in r.message for r in caplog.records) == 1
+    assert a.world_from_camera[1, 3] == pytest.approx(cm.DEFAULT_CAMERA_HEIGHT_M)
+
+
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        ("%YAML:1.0\nimage_width: 640\nimage_height: 480\n", "camera_matrix"),
+        ("%YAML:1.0\nimage_height: 480\n", "image_width"),
+        ("this is : not : yaml : [", "YAML"),
+        (
+            "%YAML:1.0\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n"
+            "  rows: 2\n  cols: 2\n  dt: d\n  data: [1, 0, 0, 1]\n",
+            "camera_matrix",
+        ),
+    ],
+)
+def test_malformed_camera_file_is_one_line_error_naming_the_key(tmp_path, text, field):
+    path = tmp_path / "camera.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        CameraModel.load(path)
+    message = str(err.value)
+    assert "\n" not in message
+    assert str(path) in message
+    assert field in message
+
+
+def test_missing_camera_file_names_it(tmp_path):
+    with pytest.raises(InputError, match="camera file not found"):
+        CameraModel.load(tmp_path / "nope.yaml")

@@ -1,0 +1,91 @@
+"""The command line: bad input is one line naming it with exit status 2; the demo runs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from fanfive.capture.points import read_points_csv
+from fanfive.control.commands.cli import main
+from fanfive.fixtures import DEMO_RECORDING
+
+DEMO = DEMO_RECORDING
+
+
+def _one_line_error(capsys, argv: list[str], *needles: str) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    errors = [line for line in err if "error" in line]
+    assert len(errors) == 1, err
+    for needle in needles:
+        assert needle in errors[0], errors[0]
+
+
+def test_missing_video(capsys, tmp_path):
+    missing = tmp_path / "nope.mp4"
+    _one_line_error(capsys, ["track", str(missing), "--out", str(tmp_path / "p.csv")], str(missing))
+
+
+def test_corrupt_video(capsys, tmp_path):
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a video at all" * 100)
+    _one_line_error(capsys, ["probe", str(bad)], str(bad), "not a readable video")
+
+
+def test_malformed_camera_yaml(capsys, tmp_path):
+    cam = tmp_path / "camera.yaml"
+    cam.write_text("%YAML:1.0\nimage_width: 1280\nimage_height: 720\n")
+    _one_line_error(
+        capsys,
+        ["track", str(DEMO / "video.mp4"), "--camera", str(cam), "--out", str(tmp_path / "p.csv")],
+        str(cam),
+        "camera_matrix",
+    )
+
+
+def test_points_file_missing_column(capsys, tmp_path):
+    text = (DEMO / "truth.csv").read_text().splitlines()
+    header = text[0].split(",")
+    drop = header.index("waist_qz")
+    bad = tmp_path / "points.csv"
+    bad.write_text(
+        "\n".join(",".join(v for i, v in enumerate(r.split(",")) if i != drop) for r in text[:20])
+    )
+    _one_line_error(capsys, ["solve", str(bad), "--out", str(tmp_path / "p.bvh")], "waist_qz")
+    _one_line_error(
+        capsys,
+        ["highfive", "--performer", str(bad), "--crowd", "3", "--out", str(tmp_path / "h")],
+        "waist_qz",
+    )
+
+
+def test_bad_option_is_one_line(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bench", "--nope"])
+    assert exit_info.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) <= 2  # usage line + the error
+
+
+def test_python_dash_m_runs_the_cli():
+    run = subprocess.run(
+        [sys.executable, "-m", "fanfive.control", "--help"], capture_output=True, text=True
+    )
+    assert run.returncode == 0 and "demo" in run.stdout and "live" in run.stdout
+
+
+def test_demo_runs_the_whole_pipeline_and_scores_it_against_truth(tmp_path):
+    from fanfive.control.commands.demo import run_demo
+
+    out = tmp_path / "demo"
+    summary = run_demo(out, DEMO, crowd=8, progress=False)
+    for name in ("points.csv", "points_raw.csv", "annotated.mp4", "pose.bvh"):
+        assert (out / name).stat().st_size > 0, name
+    for name in ("avatars.csv", "events.csv", "highfive.png"):
+        assert (out / "highfive" / name).stat().st_size > 0, name
+    assert len(read_points_csv(out / "points.csv")) == summary.frames == 300
+    # Raw markers at 2.5 m on this recording: a few millimetres (measured 1.5-1.7 mm median).
+    assert (summary.raw.median < 0.005).all()
+    assert (summary.raw.seen > 0.9).all()
+    assert "fanfive demo: 300 frames" in summary.report()

@@ -1,0 +1,276 @@
+"""BlazePose on onnxruntime: its pre/post-processing pieces, agreement with MediaPipe's own Pose
+on real photos and a real video, and the six points placed in the room."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from functools import cache
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from fanfive.capture.camera_model import CameraModel, camera_pose
+from fanfive.capture.errors import InputError
+from fanfive.capture.points import LEFT_HAND, RIGHT_HAND, read_points_csv
+from fanfive.pose.model.blazepose import (
+    BlazePoseModel,
+    BlazePoseTracker,
+    PoseLandmarks,
+    Roi,
+    estimate_landmarks,
+    refine_from_heatmap,
+    ssd_anchors,
+)
+from fanfive.pose.model.six_points import (
+    MIN_VISIBILITY,
+    SIX_LANDMARKS,
+    depth_at,
+    model_six_points,
+    place_world_landmarks,
+    six_points_2d,
+)
+
+from data_cache import (
+    CACHE,
+    mediapipe_pose_reference,
+    pose2sim_cam01_mp4,
+    skimage_astronaut_png,
+)
+from synthetic_landmarks import synthetic_landmarks
+
+SIMULATED_DT = 0.033333  # MediaPipe's Python solution stamps frames 33333 µs apart
+
+
+@cache
+def _model() -> BlazePoseModel:
+    return BlazePoseModel("full")
+
+
+@cache
+def _video_frames() -> list[np.ndarray]:
+    cap = cv2.VideoCapture(str(pose2sim_cam01_mp4()))
+    frames = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        frames.append(img)
+    cap.release()
+    return frames
+
+
+@cache
+def _tracked_video() -> list[PoseLandmarks | None]:
+    tracker = BlazePoseTracker(_model())
+    return [tracker(img, (i + 1) * SIMULATED_DT) for i, img in enumerate(_video_frames())]
+
+
+def _six_xy(image: np.ndarray) -> np.ndarray:
+    """(..., 6, 2) six-point pixels from (..., 33, >=2) landmarks, as six_points_2d pairs them."""
+    idx = np.array(SIX_LANDMARKS)
+    return (image[..., idx[:, 0], :2] + image[..., idx[:, 1], :2]) / 2.0
+
+
+def _still_images() -> list[Path]:
+    frames = _video_frames()
+    folder = CACHE / "pose2sim-0.10.49"
+    paths = []
+    for i in (0, 33, 66, 99):
+        p = folder / f"cam01_frame{i:03d}.png"
+        if not p.is_file():
+            cv2.imwrite(str(p), frames[i])
+        paths.append(p)
+    return [*paths, skimage_astronaut_png()]
+
+
+# ---- pieces against independent formulas --------------------------------------------------
+
+
+def test_ssd_anchors_cover_the_three_feature_maps_of_the_224_input() -> None:
+    a = ssd_anchors()
+    assert a.shape == (28 * 28 * 2 + 14 * 14 * 2 + 7 * 7 * 6, 2)
+    np.testing.assert_allclose(a[0], [0.5 / 28, 0.5 / 28])
+    np.testing.assert_allclose(a[1], a[0])  # two anchors per cell at stride 8
+    np.testing.assert_allclose(a[2], [1.5 / 28, 0.5 / 28])
+    np.testing.assert_allclose(a[1568], [0.5 / 14, 0.5 / 14])
+    last = a[-6:]
+    np.testing.assert_allclose(last, np.tile([6.5 / 7, 6.5 / 7], (6, 1)))
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.7, 2.0, -2.5, math.pi / 2])
+def test_roi_points_from_hip_centre_towards_the_scale_point(angle: float) -> None:
+    kp0 = np.array([300.0, 200.0])
+    direction = np.array([math.cos(angle), math.sin(angle)])
+    roi = Roi.from_keypoints(kp0, kp0 + 80.0 * direction)
+    assert roi.size == pytest.approx(2 * 80 * 1.25)
+    m = roi.crop_matrix(256)
+    to_image = lambda u, v: m[:, :2] @ [u, v] + m[:, 2]  # noqa: E731
+    np.testing.assert_allclose(to_image(128, 128), kp0, atol=1e-9)
+    # The crop's top centre lies half a side from the centre towards kp1: the body stands up.
+    np.testing.assert_allclose(to_image(128, 0), kp0 + roi.size / 2 * direction, atol=1e-9)
+    corners = np.array([to_image(0, 0), to_image(256, 0), to_image(256, 256)])
+    assert np.linalg.norm(corners[1] - corners[0]) == pytest.approx(roi.size)
+    assert np.linalg.norm(corners[2] - corners[1]) == pytest.approx(roi.size)
+
+
+def test_heatmap_refinement_moves_to_the_weighted_centre_only_when_confident() -> None:
+    hm = np.full((64, 64, 3), -20.0, dtype=np.float32)
+    # Landmark 0: a confident symmetric blob centred between cells 40 and 41 in x, at row 20.
+    for dc, logit in ((0, 3.0), (1, 3.0), (-1, 0.0), (2, 0.0)):
+        hm[20, 40 + dc, 0] = logit
+    # Landmark 1: a weak blob (peak sigmoid 0.27 < 0.5) stays where the regression put it.
+    hm[10, 10, 1] = -1.0
+    xy = np.array([[41.3 / 64, 20.2 / 64], [10.4 / 64, 10.4 / 64], [-0.5, 0.5]])
+    out = refine_from_heatmap(xy, hm)
+    np.testing.assert_allclose(out[0], [40.5 / 64, 20 / 64], atol=1e-6)
+    np.testing.assert_allclose(out[1:], xy[1:])
+
+
+def test_detector_finds_one_person_and_the_roi_covers_them() -> None:
+    img = cv2.imread(str(_still_images()[0]))
+    rois = _model().detect(img)
+    assert len(rois) >= 1
+    lm = _model().landmarks(img, rois[0])
+    assert lm is not None
+    inside = np.linalg.norm(lm.image[:, :2] - rois[0].centre, axis=1) < rois[0].size / 2 * 1.5
+    assert inside.all()
+
+
+# ---- against MediaPipe's own Pose -----------------------------------------------------------
+
+
+def test_six_points_match_mediapipe_on_real_photos() -> None:
+    paths = _still_images()
+    ref = np.load(mediapipe_pose_reference("stills", paths, video=False))
+    errors = []
+    for k, path in enumerate(paths):
+        lm = estimate_landmarks(cv2.imread(str(path)), _model())
+        assert (lm is not None) == bool(ref["found"][k]), path.name
+        assert lm is not None
+        ref_seen = six_points_2d_from(ref["image"][k], ref["visibility"][k])
+        ours = _six_xy(lm.image)
+        err = np.linalg.norm(ours - _six_xy(ref["image"][k]), axis=1)
+        errors.extend(err[ref_seen])
+    assert len(errors) >= 20
+    assert np.median(errors) <= 2.0, np.round(errors, 2)
+
+
+def six_points_2d_from(image: np.ndarray, visibility: np.ndarray) -> np.ndarray:
+    """Which of the six points MediaPipe itself sees (visibility of the pair >= 0.5)."""
+    idx = np.array(SIX_LANDMARKS)
+    return np.minimum(visibility[idx[:, 0]], visibility[idx[:, 1]]) >= MIN_VISIBILITY
+
+
+def test_tracking_matches_mediapipe_on_the_real_video_within_2_px_median() -> None:
+    ref = np.load(mediapipe_pose_reference("cam01", [pose2sim_cam01_mp4()], video=True))
+    ours = _tracked_video()
+    assert len(ours) == len(ref["found"]) == 100
+    both = [i for i, lm in enumerate(ours) if lm is not None and ref["found"][i]]
+    assert len(both) >= 95
+    mine = np.stack([_six_xy(ours[i].image) for i in both])  # type: ignore[union-attr]
+    err = np.linalg.norm(mine - _six_xy(ref["image"][both]), axis=2)  # (frames, 6)
+    per_point = np.median(err, axis=0)
+    assert np.all(per_point <= 2.0), np.round(per_point, 2)
+
+
+def test_six_points_found_in_95_percent_of_video_frames_left_and_right_the_subjects_own() -> None:
+    ours = _tracked_video()
+    found = np.array(
+        [lm is not None and bool(np.all(six_points_2d(lm)[1] > 0)) for lm in ours], dtype=bool
+    )
+    assert found.mean() >= 0.95
+    # The man faces the camera throughout (his blurred face is in view), so his own left
+    # shoulder and hip are on the image's right.
+    lms = [lm for lm in ours if lm is not None]
+    faces = np.mean([lm.world[0, 2] < (lm.world[23, 2] + lm.world[24, 2]) / 2 for lm in lms])
+    shoulders = np.mean([lm.image[11, 0] > lm.image[12, 0] for lm in lms])
+    hips = np.mean([lm.image[23, 0] > lm.image[24, 0] for lm in lms])
+    assert faces >= 0.95 and shoulders >= 0.95 and hips >= 0.95
+
+
+def test_detector_runs_only_on_the_first_frame_while_tracking_holds() -> None:
+    tracker = BlazePoseTracker(_model())
+    frames = _video_frames()[:10]
+    results = [tracker(img, i * SIMULATED_DT) for i, img in enumerate(frames)]
+    assert all(r is not None for r in results)
+    assert tracker.detector_runs == 1
+    tracker.reset()
+    assert tracker(frames[0], 1.0) is not None
+    assert tracker.detector_runs == 2
+
+
+def test_track_method_model_writes_points_and_annotated_video(tmp_path: Path) -> None:
+    clip = tmp_path / "clip.mp4"
+    frames = _video_frames()[:12]
+    h, w = frames[0].shape[:2]
+    out = cv2.VideoWriter(str(clip), cv2.VideoWriter.fourcc(*"mp4v"), 60.0, (w, h))
+    for f in frames:
+        out.write(f)
+    out.release()
+    points, video = tmp_path / "points.csv", tmp_path / "annotated.mp4"
+    cmd = [sys.executable, "-m", "fanfive.control", "-q", "track", str(clip), "--method"]
+    res = subprocess.run(
+        [*cmd, "model", "--out", str(points), "--annotated", str(video)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    track = read_points_csv(points)
+    assert len(track) == 12
+    assert np.all(track.confidence > 0)
+    cap = cv2.VideoCapture(str(video))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 12
+    cap.release()
+
+
+# ---- six points in the room -----------------------------------------------------------------
+
+
+def test_pnp_places_the_world_landmarks_where_the_body_stands() -> None:
+    cam = CameraModel.from_fov(640, 480, math.radians(70), camera_pose((0.2, 1.3, -0.1), 0.1, 0.15))
+    lm, truth_cam = synthetic_landmarks(cam, np.array([0.4, 0.95, 2.6]))
+    placed = place_world_landmarks(lm, cam)
+    assert placed is not None
+    np.testing.assert_allclose(placed, truth_cam, atol=1e-4)
+    sample = model_six_points(lm, cam, 0.5)
+    idx = np.array(SIX_LANDMARKS)
+    truth_world = cam.camera_to_world((truth_cam[idx[:, 0]] + truth_cam[idx[:, 1]]) / 2)
+    np.testing.assert_allclose(sample.positions, truth_world, atol=1e-4)
+    assert np.all(np.isnan(sample.rotations))
+
+
+def test_low_visibility_points_are_unseen_not_zero() -> None:
+    cam = CameraModel.from_fov(640, 480, math.radians(70))
+    lm, _ = synthetic_landmarks(cam, np.array([0.0, 1.0, 2.5]))
+    vis = lm.visibility.copy()
+    vis[16] = 0.2  # right wrist occluded
+    lm = PoseLandmarks(lm.image, vis, lm.presence, lm.world, 1.0, lm.roi, lm.aux)
+    xy, conf = six_points_2d(lm)
+    assert conf[RIGHT_HAND] == 0 and np.all(np.isnan(xy[RIGHT_HAND]))
+    sample = model_six_points(lm, cam, 0.0)
+    assert sample.confidence[RIGHT_HAND] == 0 and np.all(np.isnan(sample.positions[RIGHT_HAND]))
+    assert sample.confidence[LEFT_HAND] == 1.0
+    assert model_six_points(None, cam, 0.0).confidence.sum() == 0
+
+
+def test_depth_at_ignores_holes_and_the_background_behind_an_edge() -> None:
+    depth = np.full((100, 100), 3.0, dtype=np.float32)  # wall
+    depth[:, :50] = 1.80  # a body filling the left half
+    depth[40:60, 46:50] = np.nan  # a hole at the body's edge
+    depth[50, 48] = 0.0  # a zero (no measurement)
+    z = depth_at(depth, np.array([[49.0, 50.0], [75.0, 50.0], [np.nan, 1.0], [-30.0, -30.0]]))
+    assert z[0] == pytest.approx(1.80)
+    assert z[1] == pytest.approx(3.0)
+    assert np.isnan(z[2]) and np.isnan(z[3])
+
+
+def test_unknown_or_missing_landmark_model_is_an_input_error() -> None:
+    with pytest.raises(InputError, match="choose one of lite, full, heavy"):
+        BlazePoseModel("medium")
+    with pytest.raises(InputError, match="threads"):
+        BlazePoseModel("lite", threads=0)
