@@ -502,6 +502,7 @@ def bench_model(quick: bool) -> list[BenchRow]:
     from fanfive.capture.errors import InputError
     from fanfive.capture.frame import Frame
     from fanfive.fixtures import POSE_PHOTO
+    from fanfive.pose.model.blazepose import BlazePoseModel
     from fanfive.pose.model.six_points import ModelPointsTracker
 
     class _TimedSession:
@@ -524,10 +525,17 @@ def bench_model(quick: bool) -> list[BenchRow]:
     camera = CameraModel.from_fov(640, 480, math.radians(60))
     repeat = 30 if quick else 200
     names = ("full", "lite")
-    trackers = {name: ModelPointsTracker(name) for name in names}
-    sessions = {name: _TimedSession(trackers[name].pose.model.landmarker) for name in names}
-    for name in names:
-        trackers[name].pose.model.landmarker = sessions[name]
+    sessions: dict[str, _TimedSession] = {}
+
+    def timed(name: str, session: Any) -> Any:
+        if name == "detection":
+            return session
+        sessions[name] = _TimedSession(session)
+        return sessions[name]
+
+    trackers = {
+        name: ModelPointsTracker(model=BlazePoseModel(name, wrap_session=timed)) for name in names
+    }
     frame_ms: dict[str, list[float]] = {name: [] for name in names}
     for i in range(repeat + 2):  # the first two frames (detection, warm-up) are not timed
         for name in names:

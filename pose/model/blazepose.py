@@ -24,6 +24,7 @@ Pixel coordinates are OpenCV's (x right, y down, pixel centres at integers), in 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -225,18 +226,29 @@ class BlazePoseModel:
     Args:
         landmarks: ``lite``, ``full`` or ``heavy`` (heavy only if converted locally).
         threads: onnxruntime intra-op threads (1 by default: two were erratic on 2-core machines).
+        wrap_session: called as ``wrap_session(name, session)`` for ``"detection"`` and the
+            landmark model's name; what it returns runs instead (e.g. a session that times its
+            ``run`` calls, as ``fanfive bench model`` does). Default: the sessions themselves.
     """
 
-    def __init__(self, landmarks: str = "full", threads: int = 1) -> None:
+    def __init__(
+        self,
+        landmarks: str = "full",
+        threads: int = 1,
+        wrap_session: Callable[[str, Any], Any] | None = None,
+    ) -> None:
         if threads < 1:
             raise InputError(f"pose model threads must be >= 1, got {threads}")
+        wrap = wrap_session or (lambda _name, session: session)
         self.landmarks_name = landmarks
-        self.detector = _session(model_path("detection"), threads)
-        self.landmarker = _session(model_path(landmarks), threads)
-        self._det_input = self.detector.get_inputs()[0].name
+        detector = _session(model_path("detection"), threads)
+        landmarker = _session(model_path(landmarks), threads)
+        self._det_input = detector.get_inputs()[0].name
         self._lm_crop = np.empty((_LM_SIZE, _LM_SIZE, 3), dtype=np.uint8)
         self._lm_tensor = np.empty((1, _LM_SIZE, _LM_SIZE, 3), dtype=np.float32)
-        self._lm_feed = {self.landmarker.get_inputs()[0].name: self._lm_tensor}
+        self._lm_feed = {landmarker.get_inputs()[0].name: self._lm_tensor}
+        self.detector = wrap("detection", detector)
+        self.landmarker = wrap(landmarks, landmarker)
 
     # ---- detector ------------------------------------------------------------------------
     def detector_input(self, image_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

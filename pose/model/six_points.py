@@ -142,8 +142,10 @@ class ModelPointsTracker:
     ``last`` holds the landmarks of the latest frame (None if no person), for drawing.
     """
 
-    def __init__(self, landmarks: str = "full", threads: int = 1) -> None:
-        self.pose = BlazePoseTracker(BlazePoseModel(landmarks, threads))
+    def __init__(
+        self, landmarks: str = "full", threads: int = 1, model: BlazePoseModel | None = None
+    ) -> None:
+        self.pose = BlazePoseTracker(model or BlazePoseModel(landmarks, threads))
         self.last: PoseLandmarks | None = None
 
     def reset(self) -> None:
