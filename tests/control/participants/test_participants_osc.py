@@ -1,10 +1,14 @@
 """Participants over OSC: messages drive the table over loopback; joins, leaves, timeouts,
-bounds and rate; 10,000 malformed packets are counted and leave the table unchanged."""
+bounds and rate; of 10,000 malformed packets each is counted as malformed or was dropped before
+the listener saw it, and none changes the table."""
 
 from __future__ import annotations
 
+import dataclasses
 import socket
+import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -107,36 +111,114 @@ def test_a_future_time_tag_does_not_stall_the_listener(listener) -> None:
     assert listener.stats.accepted == 1
 
 
+MALFORMED_COUNTERS = (
+    "not_osc",
+    "parse_errors",
+    "empty",
+    "bad_address",
+    "bad_arguments",
+    "bad_id",
+    "out_of_range",
+)
+"""The counters a malformed packet may land in (never accepted, rate-limited, table-full ...)."""
+
+
+def _udp_queue_and_drops(address: tuple[str, int]) -> tuple[int, int] | None:
+    """(bytes waiting in the receive queue, datagrams the kernel dropped) of the UDP socket bound
+    to ``address``, from Linux's /proc/net/udp; None where the kernel does not tell."""
+    host, port = address
+    local = f"{int.from_bytes(socket.inet_aton(host), sys.byteorder):08X}:{port:04X}"
+    try:
+        with open("/proc/net/udp") as f:
+            rows = [line.split() for line in f.read().splitlines()[1:]]
+    except OSError:
+        return None
+    for cols in rows:
+        if len(cols) >= 13 and cols[1] == local:
+            return int(cols[4].split(":")[1], 16), int(cols[12])
+    return None
+
+
+def _drain(listener: ParticipantsListener, packets: int, timeout_s: float = 60.0) -> None:
+    """Wait until the listener has counted ``packets`` packets, or until its counters stop
+    changing (with its socket's receive queue empty, where the kernel tells): the rest were
+    dropped. Fails only if the listener is still busy after ``timeout_s``."""
+    end = time.monotonic() + timeout_s
+    seen, unchanged = None, 0
+    while listener.stats.packets < packets:
+        counts = dataclasses.astuple(listener.stats)
+        unchanged = unchanged + 1 if counts == seen else 0
+        seen = counts
+        if unchanged >= 50:  # fifty polls in a row without a change
+            queue = _udp_queue_and_drops(listener.address)
+            if queue is None or queue[0] == 0:
+                return
+        assert time.monotonic() < end, f"listener still busy after {timeout_s} s: {seen}"
+        time.sleep(0.002)
+
+
+def _eventually(condition: Callable[[], bool], timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.002)
+    return True
+
+
 def test_ten_thousand_malformed_packets_are_counted_and_change_nothing(listener) -> None:
     client = SimpleUDPClient(*listener.address)
     client.send_message(ADDRESS_HEAD, ["keep", 0.5, 1.5, 2.5])
     client.send_message(ADDRESS_RIGHT_HAND, ["keep", 0.25, 1.25, 2.0])
-    _wait(listener, 2)
+    assert _eventually(lambda: listener.stats.accepted == 2, 30.0), listener.stats
     before = listener.snapshot()
+    assert before.ids == ("keep",)
+    base = dataclasses.replace(listener.stats)
     rng = np.random.default_rng(9)
+    sent = 0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         for start in range(0, 10_000, 250):
             for k in range(start, start + 250):
                 s.sendto(malformed_packet(rng, k), listener.address)
-            _wait(listener, 2 + start + 250)
+                sent += 1
+            _drain(listener, base.packets + sent)
     assert listener.running
+    flooded = listener.snapshot()  # the flood changed no participant
+    assert flooded.ids == before.ids
+    np.testing.assert_array_equal(flooded.head, before.head)
+    np.testing.assert_array_equal(flooded.right_hand, before.right_hand)
+
+    # Still listening; and once a message sent after the flood is applied, every packet before
+    # it was handled (one thread, in order). Sent again if it too was dropped.
+    probes, end = 0, time.monotonic() + 60.0
+    while True:
+        client.send_message(ADDRESS_HEAD, ["keep", 1.0, 1.5, 2.5])
+        probes += 1
+        if _eventually(lambda: listener.snapshot().head[0, 0] == 1.0, 2.0):
+            break
+        assert time.monotonic() < end, f"{probes} probes, none applied"
+    kernel = _udp_queue_and_drops(listener.address)
+    listener.close()  # the thread is joined: the counts are final
     stats = listener.stats
-    assert stats.packets == 10_002
-    assert stats.ignored == 10_000
-    assert stats.accepted == 2 and stats.joins == 1
+    d = {f.name: getattr(stats, f.name) - getattr(base, f.name) for f in dataclasses.fields(stats)}
+
+    # Only the probes were accepted; nothing joined, left or touched the table's limits.
+    assert 1 <= d["accepted"] <= probes, (d, probes)
+    for name in ("joins", "leaves", "rate_limited", "table_full", "unknown_leave"):
+        assert d[name] == 0, (name, d)
+    # Every malformed packet sent was either received and counted as malformed (exactly once),
+    # or dropped before the listener saw it.
+    received = d["packets"] - d["accepted"]
+    dropped = sent - received
+    assert sent == 10_000
+    assert 0 <= received <= sent, (received, sent)
+    assert sum(d[name] for name in MALFORMED_COUNTERS) == received, d
+    assert stats.ignored - base.ignored == received, d
+    if kernel is not None:  # the kernel's own drop count: at most the packets never counted
+        assert stats.packets + kernel[1] <= base.packets + sent + probes, (kernel, d, probes)
+    for name in set(MALFORMED_COUNTERS) - {"empty"}:  # each kind of malformed input came
+        assert d[name] > 0, (name, d, dropped)
     after = listener.snapshot()
     assert after.ids == before.ids
-    np.testing.assert_array_equal(after.head, before.head)
+    np.testing.assert_array_equal(after.head, [[1.0, 1.5, 2.5]])
     np.testing.assert_array_equal(after.right_hand, before.right_hand)
-    for name in (
-        "not_osc",
-        "parse_errors",
-        "bad_address",
-        "bad_arguments",
-        "bad_id",
-        "out_of_range",
-    ):
-        assert getattr(stats, name) > 0, name
-    client.send_message(ADDRESS_HEAD, ["keep", 1.0, 1.5, 2.5])  # still listening
-    _wait(listener, 10_003)
-    assert listener.snapshot().head[0, 0] == 1.0
