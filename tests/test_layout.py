@@ -73,6 +73,7 @@ def _stage_graph() -> dict[str, set[str]]:
     return graph
 
 
+@pytest.mark.slow
 def test_imports_point_downward_control_pose_capture() -> None:
     upward = [
         (a, b)
@@ -131,6 +132,7 @@ def _loaded_after(statement: str, names: tuple[str, ...]) -> list[str]:
     return done.stdout.split()
 
 
+@pytest.mark.slow
 def test_the_controller_loads_no_wire_format_camera_or_model_library() -> None:
     controller = sorted(
         n
@@ -143,6 +145,7 @@ def test_the_controller_loads_no_wire_format_camera_or_model_library() -> None:
     assert _loaded_after("import fanfive.control.outputs.vmc", ("pythonosc",)) == ["pythonosc"]
 
 
+@pytest.mark.slow
 def test_capture_errors_load_no_opencv() -> None:
     assert _loaded_after("import fanfive.capture.errors", ("cv2",)) == []
     assert _loaded_after("import fanfive.capture.camera_model", ("cv2",)) == ["cv2"]

@@ -152,6 +152,7 @@ def _truth_errors(renderer: Renderer, tmp_path: Path) -> tuple[np.ndarray, int]:
         ),
     ],
 )
+@pytest.mark.slow
 def test_true_corners_projected_with_saved_camera_land_on_rendered_corners(
     lens: dict[str, float], markers: MarkerSet, tmp_path: Path
 ) -> None:
@@ -164,6 +165,7 @@ def test_true_corners_projected_with_saved_camera_land_on_rendered_corners(
     assert errors.max() < 0.25  # the requirement is 0.5 px
 
 
+@pytest.mark.slow
 def test_marker_pose_from_rendered_corners_is_the_true_rotation(tmp_path: Path) -> None:
     """IPPE_SQUARE on measured corners, converted by rotation_camera_to_world, is the truth."""
     source = SyntheticSource(SynthOptions(pitch=8.0, distance=2.0))
@@ -239,6 +241,7 @@ def test_leave_takes_the_right_hand_marker_out_of_the_image() -> None:
     assert np.all((inside.corners[..., 0] > 0) & (inside.corners[..., 0] < w))
 
 
+@pytest.mark.slow
 def test_drops_leave_gaps_in_timestamps_not_in_indices() -> None:
     opts = SynthOptions(seconds=3, fps=30, size="160x90", drop=0.25, seed=2)
     source = SyntheticSource(opts)
@@ -299,6 +302,7 @@ def test_recording_files_agree_with_the_source(tmp_path: Path) -> None:
     assert np.allclose(times, stamps, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_occluder_hides_part_of_a_marker_and_visibility_says_how_much() -> None:
     clear = SyntheticSource(SynthOptions(script="static", pitch=8.0, size="640x360"))
     occluded = SyntheticSource(

@@ -11,6 +11,7 @@ from fanfive.control.commands import bench
 from fanfive.control.commands.cli import main
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("stage", sorted(bench.STAGES))
 def test_every_bench_stage_runs_quick_and_reports_its_rows(stage: str) -> None:
     rows = bench.run([stage], quick=True)
@@ -21,6 +22,7 @@ def test_every_bench_stage_runs_quick_and_reports_its_rows(stage: str) -> None:
         assert r.p95_ms >= 0 and r.calls >= 1, r
 
 
+@pytest.mark.slow
 def test_bench_json_and_unknown_stage_through_the_cli(capsys) -> None:
     assert main(["bench", "--quick", "--json", "ik"]) == 0
     rows = json.loads(capsys.readouterr().out)

@@ -75,6 +75,7 @@ def test_python_dash_m_runs_the_cli():
     assert run.returncode == 0 and "demo" in run.stdout and "live" in run.stdout
 
 
+@pytest.mark.slow
 def test_demo_runs_the_whole_pipeline_and_scores_it_against_truth(tmp_path):
     from fanfive.control.commands.demo import run_demo
 

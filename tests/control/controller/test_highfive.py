@@ -233,6 +233,7 @@ def test_contact_events_match_a_scripted_approach() -> None:
 # ---- membership ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_participants_copy_does_not_depend_on_who_else_is_there() -> None:
     """Many participants join and leave; each one's copy (spot, yaw, hand) is exactly what it
     would be alone."""
@@ -311,6 +312,7 @@ def _performer_file(path) -> None:
     write_points_csv(path, PointsTrack.from_samples(samples))
 
 
+@pytest.mark.slow
 def test_highfive_command_writes_avatars_events_and_plot(tmp_path, capsys) -> None:
     perf = tmp_path / "points.csv"
     _performer_file(perf)
@@ -327,6 +329,7 @@ def test_highfive_command_writes_avatars_events_and_plot(tmp_path, capsys) -> No
     assert (out / "highfive.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_highfive_command_participants_file_and_errors(tmp_path, capsys) -> None:
     perf = tmp_path / "points.csv"
     _performer_file(perf)
@@ -364,6 +367,7 @@ def test_copies_convert_to_the_vr_output_structure() -> None:
     np.testing.assert_allclose(vr.point_rotations[0, 0], out.head_rotation[0])
 
 
+@pytest.mark.slow
 def test_marker_performer_faces_the_right_way_through_the_mounting(tmp_path) -> None:
     """The synthetic performer's point rotations are its markers' (identity facing the camera,
     world -z); the run measures the mounting as `fanfive solve` does, so the performer's
@@ -386,6 +390,7 @@ def test_marker_performer_faces_the_right_way_through_the_mounting(tmp_path) -> 
     assert local[:, 2].max() > 0.2  # the performer's push reaches forward
 
 
+@pytest.mark.slow
 def test_whole_controller_is_frame_rate_independent_within_2_mm() -> None:
     """The same crowd and performer at 30 and 240 fps: the copies' hand targets agree at the
     common times within 2 mm (the issue's figure for the minimum-jerk hand, here end to end)."""

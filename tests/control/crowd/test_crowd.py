@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from fanfive.control.crowd.simulated import REACH_FORWARD_M, SimulatedCrowd
 
@@ -21,6 +22,7 @@ def test_crowd_is_deterministic_and_independent_of_sampling_order() -> None:
     assert not np.allclose(other.right_hand, a.sample(3.0).right_hand)
 
 
+@pytest.mark.slow
 def test_crowd_reaches_are_minimum_jerk_like_toward_the_front() -> None:
     crowd = SimulatedCrowd(20, seed=3)
     t = np.arange(0.0, 12.0, 1 / 240)

@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import pytest
 
 from fanfive.capture.points import SixPoints
 from fanfive.capture.sources.video import VideoFileSource
@@ -88,6 +89,7 @@ def test_recording_keeps_every_captured_frame_bit_exact(tmp_path):
     assert np.all(np.diff(recording.processed_clock) > 0)
 
 
+@pytest.mark.slow
 def test_a_live_pipeline_has_its_per_frame_kernels_compiled_before_the_first_frame():
     """numba compiles the filter and IK kernels (seconds after installing) or loads them from its
     cache when the live pipeline is built, not on the first live frames: in a fresh process,

@@ -4,6 +4,7 @@ VRChat trackers and VMT devices, each decoding to what the pipeline computed."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from fanfive.capture.sources.video import VideoFileSource
@@ -44,6 +45,7 @@ def _messages(server: RecordingServer) -> list[tuple[str, list]]:
     return [m for d in server.datagrams for m in bundle_messages(d)]
 
 
+@pytest.mark.slow
 def test_pipeline_poses_decode_from_vmc_vrchat_and_vmt():
     collect = Collect()
     with RecordingServer() as vmc, RecordingServer() as vrchat, RecordingServer() as vmt:

@@ -9,6 +9,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from pythonosc.udp_client import SimpleUDPClient
 
 from fanfive.capture.sources.video import VideoFileSource
@@ -42,6 +43,7 @@ class Collect:
         pass
 
 
+@pytest.mark.slow
 def test_osc_participant_drives_the_controller_through_a_flood_of_bad_packets():
     stop = threading.Event()
     with ParticipantsListener("127.0.0.1", 0) as listener:

@@ -24,6 +24,7 @@ def _rows(path: Path) -> int:
     return max(0, len(path.read_text().splitlines()) - 1) if path.is_file() else 0
 
 
+@pytest.mark.slow
 def test_sigterm_mid_run_loses_nothing_and_replays_to_the_same_outputs(tmp_path):
     rec = tmp_path / "rec"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -60,6 +61,7 @@ def test_sigterm_mid_run_loses_nothing_and_replays_to_the_same_outputs(tmp_path)
     assert (tmp_path / "replay" / "events.csv").read_text() == (rec / "events.csv").read_text()
 
 
+@pytest.mark.slow
 def test_bad_session_file_is_one_line_error(tmp_path):
     bad = tmp_path / "session.toml"
     bad.write_text('source = "synthetic"\nvmc = "localhost:notaport"\n')

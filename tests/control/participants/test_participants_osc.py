@@ -166,6 +166,7 @@ def _eventually(condition: Callable[[], bool], timeout_s: float) -> bool:
     return True
 
 
+@pytest.mark.slow
 def test_ten_thousand_malformed_packets_are_counted_and_change_nothing(listener) -> None:
     client = SimpleUDPClient(*listener.address)
     client.send_message(ADDRESS_HEAD, ["keep", 0.5, 1.5, 2.5])

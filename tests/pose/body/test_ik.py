@@ -236,6 +236,7 @@ def joint_errors(skeleton: Skeleton, true_p: np.ndarray, true_q: np.ndarray | No
     return {g: err[:, [BONE[b] for b in bones]].ravel() for g, bones in GROUPS.items()}
 
 
+@pytest.mark.slow
 def test_real_mocap_joints_from_six_points_with_rotations() -> None:
     skeleton, p, q = _lafan_truth(slice(0, None, 12))
     # Forward kinematics of the calibrated skeleton reproduces the clip exactly.
@@ -248,6 +249,7 @@ def test_real_mocap_joints_from_six_points_with_rotations() -> None:
     assert np.median(e["chest"]) <= 0.03
 
 
+@pytest.mark.slow
 def test_real_mocap_elbow_95th_percentile_within_10_cm() -> None:
     skeleton, p, q = _lafan_truth(slice(0, None, 12))
     assert np.percentile(joint_errors(skeleton, p, q)["elbows"], 95) <= 0.10
@@ -287,6 +289,7 @@ def _swivel_data(skeleton: Skeleton, p: np.ndarray, q: np.ndarray, limbs: list[i
     return tuple(np.concatenate(parts) for parts in out)
 
 
+@pytest.mark.slow
 def test_swivel_weights_are_the_fit_to_the_first_half_and_hold_on_the_second() -> None:
     skeleton, p, q = _lafan_truth(slice(0, None))
     half = len(p) // 2
@@ -341,6 +344,7 @@ def test_single_frame_solve_equals_the_batch_solve_on_random_frames() -> None:
     _assert_same_poses(PoseSolver(skeleton, Rotation.random(N_POINTS, rng).as_quat()), track)
 
 
+@pytest.mark.slow
 def test_single_frame_solve_equals_the_batch_solve_on_real_frames() -> None:
     skeleton, p, q = _lafan_truth(slice(0, None, 60))
     _assert_same_poses(PoseSolver(skeleton), _points_track(p, q))
@@ -360,6 +364,7 @@ def test_aligning_equals_the_frame_construction() -> None:
     np.testing.assert_allclose(quat.normalize(fast), quat.normalize(slow), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_markers_worn_at_any_angle_are_mounted_from_the_calibration_pose() -> None:
     skeleton, p, q = _lafan_truth(slice(0, None, 12))
     calibration_skeleton, p0, q0 = _lafan_truth(slice(0, 30))

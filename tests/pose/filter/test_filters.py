@@ -456,6 +456,7 @@ def interp(at: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(at, t, x[:, k]) for k in range(x.shape[1])], -1)
 
 
+@pytest.mark.slow
 def test_markers_preset_adds_no_lag_to_fanfive_marker_output_on_a_rendered_reach(tmp_path):
     """The shipped preset on fanfive's own marker stage (rendered 1280x720 frames, 0.10 m
     markers at 2.5 m): the 1 m/s reach is not delayed by more than 30 ms and not made worse."""
@@ -509,6 +510,7 @@ def _random_samples(seed: int, n: int) -> list[SixPoints]:
     return samples
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["markers", "model"])
 def test_compiled_frame_path_equals_the_numpy_path(preset):
     """On random tracks with dropouts, swaps, flips and unknown rotations (a reset halfway):
@@ -525,6 +527,7 @@ def test_compiled_frame_path_equals_the_numpy_path(preset):
         assert np.allclose(a.confidence, b.confidence, rtol=0, atol=1e-12), k
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("compiled", [True, False])
 def test_reset_forgets_all_state(compiled):
     """A filter that ran on one track and was reset gives, on another track starting at an
@@ -540,6 +543,7 @@ def test_reset_forgets_all_state(compiled):
         assert np.array_equal(a.confidence, b.confidence), k
 
 
+@pytest.mark.slow
 def test_filter_accuracy_scores_rendered_session_against_truth():
     """fanfive filter-accuracy's harness: on 3 s of the rendered session at 2.5 m (the A-pose
     and the show's start), every point seen is scored, the raw marker stage is within a few

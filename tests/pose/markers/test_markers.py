@@ -143,6 +143,7 @@ def _corner_errors(refinement: str, distance: float, size: float, seed: int) -> 
     return np.concatenate(errors)
 
 
+@pytest.mark.slow
 def test_edge_fit_corners_beat_opencv_subpix_and_match_apriltag() -> None:
     ours = np.median(_corner_errors("fanfive", 2.5, 0.10, 4))
     subpix = np.median(_corner_errors("subpix", 2.5, 0.10, 4))
@@ -152,6 +153,7 @@ def test_edge_fit_corners_beat_opencv_subpix_and_match_apriltag() -> None:
     assert ours < 0.1  # pixels
 
 
+@pytest.mark.slow
 def test_fanfive_at_least_as_accurate_as_the_best_bare_opencv_refinement() -> None:
     rows = marker_accuracy(distances=(1.5, 3.0), sizes=(0.10,), frames=3)
     for d in (1.5, 3.0):
@@ -215,6 +217,7 @@ def test_ambiguity_keeps_the_solution_closest_to_the_last_one_until_reset() -> N
     assert resolver.choose(_two_solutions(close, swap=True), 0.09)[0] == 0
 
 
+@pytest.mark.slow
 def test_track_on_a_synthetic_recording_writes_raw_and_filtered_points(tmp_path) -> None:
     spec = "synthetic:seconds=0.5,fps=12,blur=1,noise=2,distance=2.5,seed=3"
     truth = open_source(spec).truth()  # type: ignore[attr-defined]
@@ -259,6 +262,7 @@ def test_every_supported_dictionary_gives_accurate_points(dictionary: str) -> No
     assert np.median(err) < 0.005
 
 
+@pytest.mark.slow
 def test_turning_round_never_swaps_left_and_right_nor_reads_zero() -> None:
     with open_source("synthetic:script=turn,seconds=6,fps=3,blur=1,noise=2") as src:
         tracker = MarkerTracker()

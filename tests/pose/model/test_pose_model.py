@@ -130,6 +130,7 @@ def test_heatmap_refinement_moves_to_the_weighted_centre_only_when_confident() -
     np.testing.assert_allclose(out[1:], xy[1:])
 
 
+@pytest.mark.slow
 def test_detector_finds_one_person_and_the_roi_covers_them() -> None:
     img = cv2.imread(str(_still_images()[0]))
     rois = _model().detect(img)
@@ -143,6 +144,7 @@ def test_detector_finds_one_person_and_the_roi_covers_them() -> None:
 # ---- against MediaPipe's own Pose -----------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_six_points_match_mediapipe_on_real_photos() -> None:
     paths = _still_images()
     ref = np.load(mediapipe_pose_reference("stills", paths, video=False))
@@ -165,6 +167,7 @@ def six_points_2d_from(image: np.ndarray, visibility: np.ndarray) -> np.ndarray:
     return np.minimum(visibility[idx[:, 0]], visibility[idx[:, 1]]) >= MIN_VISIBILITY
 
 
+@pytest.mark.slow
 def test_tracking_matches_mediapipe_on_the_real_video_within_2_px_median() -> None:
     ref = np.load(mediapipe_pose_reference("cam01", [pose2sim_cam01_mp4()], video=True))
     ours = _tracked_video()
@@ -203,6 +206,7 @@ def test_detector_runs_only_on_the_first_frame_while_tracking_holds() -> None:
     assert tracker.detector_runs == 2
 
 
+@pytest.mark.slow
 def test_track_method_model_writes_points_and_annotated_video(tmp_path: Path) -> None:
     clip = tmp_path / "clip.mp4"
     frames = _video_frames()[:12]
