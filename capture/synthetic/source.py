@@ -7,10 +7,13 @@ Options (``synthetic:key=value,...``; every one optional, units in brackets):
 ``fps``         nominal frame rate [1/s], default 30
 ``size``        ``WxH`` pixels, default 1280x720
 ``fov``         horizontal field of view [degrees], default 70
-``pitch``       camera tilt down [degrees], default 0 (camera at (0, 1.2, 0) looking +z)
+``pitch``       camera tilt down [degrees]; default: aimed at the middle of the performer's
+                height at their distance, so the whole body is in view (8.5 for the defaults;
+                camera at (0, 1.2, 0) looking +z)
 ``k1`` ...      lens distortion ``k1, k2, p1, p2, k3`` (OpenCV's model), default 0
 ``seed``        seeds sway, noise, drops, lighting, occluder; default 0
-``script``      performer script: show, idle, static, reach, turn; default show
+``script``      performer script (``SCRIPTS``): show, session, idle, static, reach, turn;
+                default show
 ``height``      performer height [m], default 1.65
 ``distance``    performer distance in front of the camera [m], default 2.5
 ``speed``       palm speed of the ``reach`` script [m/s], default 1
@@ -41,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from fanfive.capture.camera_model import CameraModel, camera_pose
+from fanfive.capture.camera_model import DEFAULT_CAMERA_HEIGHT_M, CameraModel, camera_pose
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import N_POINTS, PointsTrack, SixPoints
@@ -63,7 +66,7 @@ class SynthOptions:
     fps: float = 30.0
     size: str = "1280x720"
     fov: float = 70.0
-    pitch: float = 0.0
+    pitch: float = math.nan
     k1: float = 0.0
     k2: float = 0.0
     p1: float = 0.0
@@ -86,6 +89,8 @@ class SynthOptions:
     jitter: float = 0.0
 
     def __post_init__(self) -> None:
+        if math.isnan(self.pitch):
+            object.__setattr__(self, "pitch", self.framing_pitch())
         if not (self.seconds > 0 and math.isfinite(self.seconds)):
             raise InputError(f"synthetic option 'seconds' must be > 0, got {self.seconds}")
         if not 0 < self.fps <= 1000:
@@ -105,6 +110,12 @@ class SynthOptions:
                 f"synthetic option 'jitter' must be in [0, {0.45 / self.fps:.4g}) s, "
                 f"got {self.jitter}"
             )
+
+    def framing_pitch(self) -> float:
+        """The camera tilt (degrees down) that aims the optical axis at the middle of the
+        performer's height at their distance: the default, which keeps the whole body in view
+        (the feet drop out of a level 70-degree 16:9 camera at 2.5 m)."""
+        return math.degrees(math.atan2(DEFAULT_CAMERA_HEIGHT_M - self.height / 2, self.distance))
 
     @classmethod
     def from_strings(cls, options: dict[str, str]) -> SynthOptions:

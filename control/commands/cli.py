@@ -1,7 +1,9 @@
 """The ``fanfive`` command line: parse, call one library function, print.
 
 Every user mistake (missing file, malformed field, bad option) ends as one line on stderr
-naming the file, field or option, and exit status 2. Ctrl-C ends with status 130.
+naming the file, field or option, and exit status 2; a stream that fails (a camera unplugged
+for good) exits 1; Ctrl-C exits 130. Anything else is fanfive's own bug: one line saying so and
+where its traceback was written, exit status 70 (``EX_SOFTWARE``).
 
 The commands are one table, :data:`COMMANDS`: each entry's ``options`` adds its arguments to
 its parser and its ``run`` calls the library and returns the text to print.
@@ -12,8 +14,12 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fanfive.capture.errors import InputError, StreamError
@@ -23,7 +29,16 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("fanfive")
 
-SOURCE_HELP = "webcam:N, a video path, oak or synthetic[:options]"
+SOURCE_HELP = "webcam:N, a video path or URL, oak or synthetic[:options]"
+DESCRIPTION = (
+    "fanfive: one VTuber, a whole crowd of high-fives. Six tracked points from a webcam with "
+    "markers, a pose model or an OAK camera, solved onto a skeleton, and one copy of the avatar "
+    "per participant, streamed to VR apps and files. Start with 'fanfive demo'."
+)
+INTERNAL_ERROR = 70
+"""Exit status of an unexpected exception (a fanfive bug), as sysexits' EX_SOFTWARE."""
+CRASH_DIR = Path.home() / ".cache" / "fanfive" / "crashes"
+"""Where the traceback of an internal error is written."""
 
 
 @dataclass(frozen=True)
@@ -50,12 +65,34 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+class _Help(argparse.HelpFormatter):
+    """Help that states each option's default where it has one."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        shown = default not in (None, False, argparse.SUPPRESS, [], "")
+        if shown and "default" not in text and action.option_strings:
+            text += " (default: %(default)s)"
+        return text
+
+
+def _version() -> str:
+    try:
+        return version("fanfive")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="fanfive", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="fanfive", description=DESCRIPTION, formatter_class=_Help)
     _add_common(parser, top=True)
+    parser.add_argument("--version", action="version", version=f"fanfive {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for command in COMMANDS:
-        p = sub.add_parser(command.name, help=command.help, description=command.help)
+        p = sub.add_parser(
+            command.name, help=command.help, description=command.help, formatter_class=_Help
+        )
         _add_common(p)
         command.options(p)
         p.set_defaults(run=command.run)
@@ -87,6 +124,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"fanfive {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a fanfive bug: said as one, with where its traceback went
+        print(f"fanfive {args.command}: internal error ({_crash_report(exc)})", file=sys.stderr)
+        return INTERNAL_ERROR
+
+
+def _crash_report(exc: Exception) -> str:
+    """Write ``exc``'s traceback under :data:`CRASH_DIR`; a short line saying what and where."""
+    what = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
+    try:
+        CRASH_DIR.mkdir(parents=True, exist_ok=True)
+        path = CRASH_DIR / f"{time.strftime('%Y%m%d-%H%M%S')}-{id(exc):x}.log"
+        path.write_text("".join(traceback.format_exception(exc)))
+    except OSError:
+        return f"{what}; traceback not saved"
+    return f"{what}; traceback in {path}; please report it"
 
 
 # ---- each command's options and work (the work is in the library) ----------------------------
@@ -124,9 +176,9 @@ _SYNTH_OPTIONS = (
     ("fps", "F", "nominal frame rate (default 30)"),
     ("size", "WxH", "image size in pixels (default 1280x720)"),
     ("seed", "N", "seed of every random choice (default 0)"),
-    ("script", "NAME", "show, idle, static, reach or turn (default show)"),
+    ("script", "NAME", "show, session, idle, static, reach or turn (default show)"),
     ("fov", "DEG", "horizontal field of view in degrees (default 70)"),
-    ("pitch", "DEG", "camera tilt down in degrees (default 0)"),
+    ("pitch", "DEG", "camera tilt down in degrees (default: aimed at the body's middle)"),
     ("k1", "K", "radial lens distortion k1 (also --k2, --p1, --p2, --k3; default 0)"),
     ("k2", "K", argparse.SUPPRESS),
     ("p1", "P", argparse.SUPPRESS),
@@ -374,27 +426,57 @@ def _solve(args: argparse.Namespace) -> str:
     return f"{args.out}: {summary.line()}"
 
 
+_STREAMS = (
+    ("vmc", "VMC performer out"),
+    ("vrchat", "VRChat OSC trackers out"),
+    ("vmt", "SteamVR virtual trackers out (VMT)"),
+    ("avatars", "every participant's avatar copy out"),
+    ("listen", "participants in over OSC"),
+)
+
+
 def _live_options(p: argparse.ArgumentParser) -> None:
+    from fanfive.control.live.session import DEFAULT_ENDPOINTS, SessionSettings
+
+    d = SessionSettings()
     p.add_argument("source", nargs="?", help=SOURCE_HELP)
     p.add_argument("--config", metavar="SESSION_TOML", help="session file; options here win")
-    p.add_argument("--camera", metavar="YAML", help="camera.yaml")
-    p.add_argument("--markers", metavar="TOML", help="marker set (marker method)")
     p.add_argument(
-        "--method", choices=("markers", "model"), help="six points from markers or model"
+        "--camera", metavar="YAML", help="camera.yaml (default: a level camera 1.2 m up)"
+    )
+    p.add_argument("--markers", metavar="TOML", help="marker set (default: DICT_4X4_50 ids 0-5)")
+    p.add_argument(
+        "--method",
+        choices=("markers", "model"),
+        help=f"six points from markers or model (default: {d.method})",
     )
     p.add_argument("--filter", metavar="PRESET", help="filter preset (default: the method's)")
-    p.add_argument("--seconds", type=float, help="stop after this many seconds")
+    p.add_argument("--seconds", type=float, help="stop after this many seconds (default: never)")
     p.add_argument("--height", type=float, metavar="M", help="performer height (default: measure)")
-    p.add_argument("--placement", choices=("booths", "in_front"), help="where copies stand")
-    p.add_argument("--spacing", type=float, metavar="M", help="metres between booths")
-    p.add_argument("--distance", type=float, metavar="M", help="metres in front (in_front)")
+    p.add_argument(
+        "--placement",
+        choices=("booths", "in_front"),
+        help=f"where copies stand (default: {d.placement})",
+    )
+    p.add_argument(
+        "--spacing", type=float, metavar="M", help=f"metres between booths (default: {d.spacing})"
+    )
+    p.add_argument(
+        "--distance",
+        type=float,
+        metavar="M",
+        help=f"metres in front, for in_front (default: {d.distance})",
+    )
     p.add_argument("--crowd", type=int, metavar="N", help="a simulated crowd of N participants")
-    p.add_argument("--record", metavar="DIR", help="record the session (loss-free) into DIR")
-    p.add_argument("--vmc", metavar="HOST:PORT", help="VMC performer out (e.g. 127.0.0.1:39539)")
-    p.add_argument("--vrchat", metavar="HOST:PORT", help="VRChat OSC trackers (127.0.0.1:9000)")
-    p.add_argument("--vmt", metavar="HOST:PORT", help="SteamVR VMT trackers (127.0.0.1:39570)")
-    p.add_argument("--avatars", metavar="HOST:PORT", help="per-participant copies (:39541)")
-    p.add_argument("--listen", metavar="HOST:PORT", help="participants in over OSC (:39600)")
+    p.add_argument("--record", metavar="DIR", help="record the session (loss-free) into a new DIR")
+    for name, what in _STREAMS:
+        p.add_argument(
+            f"--{name}",
+            nargs="?",
+            const=DEFAULT_ENDPOINTS[name],
+            metavar="HOST:PORT",
+            help=f"{what}; off unless given; bare --{name} means {DEFAULT_ENDPOINTS[name]}",
+        )
 
 
 def _live(args: argparse.Namespace) -> str:

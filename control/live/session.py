@@ -35,6 +35,18 @@ from typing import Any
 from fanfive.capture.errors import InputError
 from fanfive.capture.toml_file import read_toml
 
+DEFAULT_ENDPOINTS: dict[str, str] = {
+    "vmc": "127.0.0.1:39539",
+    "vrchat": "127.0.0.1:9000",
+    "vmt": "127.0.0.1:39570",
+    "avatars": "127.0.0.1:39541",
+    "listen": "127.0.0.1:39600",
+}
+"""Where each stream goes (or, for ``listen``, is received) when its option is given without a
+value: the receivers' own default ports (VMC Marionette, VRChat's OSC input, VMT, fanfive's
+avatar copies and participant listener; the same numbers as each sender's ``default_port``).
+Every stream is off unless asked for."""
+
 
 @dataclass(frozen=True)
 class Endpoint:
@@ -135,7 +147,8 @@ def load_settings(path: str | Path) -> SessionSettings:
         if want is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, want) or isinstance(value, bool):
-            raise InputError(f"{path}: key '{key}' must be a {want.__name__}")
+            kind = {"float": "number", "int": "whole number"}.get(want.__name__, "string")
+            raise InputError(f"{path}: key '{key}' must be a {kind}, got {value!r}")
         if key in _PATH_KEYS and isinstance(value, str) and value and not Path(value).is_absolute():
             value = str(path.parent / value)
         values[key] = value
