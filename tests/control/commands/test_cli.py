@@ -90,3 +90,70 @@ def test_demo_runs_the_whole_pipeline_and_scores_it_against_truth(tmp_path):
     assert (summary.raw.median < 0.005).all()
     assert (summary.raw.seen > 0.9).all()
     assert "fanfive demo: 300 frames" in summary.report()
+
+
+def test_version_and_top_level_help_say_what_fanfive_is(capsys) -> None:
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.startswith("fanfive ")
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "high-fives" in out and "fanfive demo" in out and "``" not in out
+
+
+def test_help_states_the_defaults(capsys) -> None:
+    with pytest.raises(SystemExit):
+        main(["highfive", "--help"])
+    highfive = " ".join(capsys.readouterr().out.split())
+    assert "copy placement (default: in_front)" in highfive
+    with pytest.raises(SystemExit):
+        main(["live", "--help"])
+    live = " ".join(capsys.readouterr().out.split())
+    assert "where copies stand (default: booths)" in live
+    assert "bare --vmc means 127.0.0.1:39539" in live
+
+
+def test_a_bare_stream_option_takes_its_default_endpoint(monkeypatch) -> None:
+    from fanfive.control.live import session, show
+    from fanfive.control.outputs import avatar_copies, vmc, vmt, vrchat_osc
+    from fanfive.control.participants import osc
+
+    seen = {}
+
+    def fake_show(settings):
+        seen["settings"] = settings
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(show, "run_show", fake_show)
+    assert main(["live", "synthetic", "--vmc", "--vrchat", "--vmt", "--avatars"]) == 130
+    s = seen["settings"]
+    ports = {name: s.endpoint(name).port for name in ("vmc", "vrchat", "vmt", "avatars")}
+    assert ports == {
+        "vmc": vmc.DEFAULT_VMC_PORT,
+        "vrchat": vrchat_osc.DEFAULT_VRCHAT_PORT,
+        "vmt": vmt.DEFAULT_VMT_PORT,
+        "avatars": avatar_copies.DEFAULT_AVATARS_PORT,
+    }
+    assert session.DEFAULT_ENDPOINTS["listen"].endswith(f":{osc.DEFAULT_LISTEN_PORT}")
+    assert main(["live", "synthetic", "--vmc", "127.0.0.1:7000"]) == 130
+    assert seen["settings"].endpoint("vmc").port == 7000
+
+
+def test_an_unexpected_exception_is_an_internal_error_not_a_traceback(
+    monkeypatch, capsys, tmp_path
+) -> None:
+    from fanfive.capture.sources import probe
+    from fanfive.control.commands import cli
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("a fanfive bug")
+
+    monkeypatch.setattr(probe, "probe_source", broken)
+    monkeypatch.setattr(cli, "CRASH_DIR", tmp_path / "crashes")
+    assert main(["probe", "synthetic"]) == cli.INTERNAL_ERROR == 70
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "internal error (ZeroDivisionError: a fanfive bug" in err[0]
+    (log,) = (tmp_path / "crashes").iterdir()
+    assert str(log) in err[0] and "Traceback" in log.read_text()
