@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from fanfive.capture.errors import InputError
+from fanfive.capture.output_file import writable_output, written_whole
 from fanfive.capture.points import PointsTrack, read_points_csv
 
 from .bvh import write_bvh
@@ -72,6 +73,7 @@ def solve_points_to_bvh(
     are resampled to ``fps`` (default: the points' own median rate): BVH needs a fixed frame
     time.
     """
+    writable_output(out_path, "--out")
     track = read_points_csv(points_path)
     if len(track) == 0:
         raise InputError(f"{points_path}: no samples")
@@ -91,7 +93,8 @@ def solve_points_to_bvh(
     gap = np.linalg.norm(solved.joint_positions[:, POINT_BONES] - track.positions, axis=-1)
     gap = gap[np.isfinite(gap)]
     poses = solved.resampled(skeleton, rate)
-    write_bvh(out_path, skeleton, poses)
+    with written_whole(out_path, "--out") as partial:
+        write_bvh(partial, skeleton, poses)
     return SolveSummary(
         len(poses),
         rate,

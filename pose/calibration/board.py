@@ -18,6 +18,8 @@ Board file (TOML, written beside ``board.png`` by ``fanfive board``)::
 
 from __future__ import annotations
 
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +27,7 @@ import cv2
 import numpy as np
 
 from fanfive.capture.errors import InputError
+from fanfive.capture.output_file import written_whole
 from fanfive.capture.toml_file import read_toml
 from fanfive.pose.markers.marker_set import DICTIONARIES
 
@@ -117,21 +120,18 @@ class Board:
             cells = ((ix + iy) % 2 == 0).astype(np.uint8) * 255
             w, h = (self.squares_x + 1) * square_px, (self.squares_y + 1) * square_px
             board = cv2.resize(cells, (w, h), interpolation=cv2.INTER_NEAREST)
-        text_h = round(0.012 * px_per_m)
-        out = np.full((h + 2 * margin + text_h, w + 2 * margin), 255, np.uint8)
+        lines = (self.describe(), "print at 100 %, then check the square with a ruler")
+        font, text_h = cv2.FONT_HERSHEY_SIMPLEX, round(0.006 * px_per_m)
+        widest = max(cv2.getTextSize(line, font, 1.0, 2)[0][0] for line in lines)
+        # The caption's scale: its line height, shrunk if the widest line would not fit.
+        scale = min(text_h / 22.0, 0.98 * w / widest)
+        thickness = max(1, round(scale * 2))
+        line_px = round(34 * scale)
+        out = np.full((h + 2 * margin + line_px * len(lines), w + 2 * margin), 255, np.uint8)
         out[margin : margin + h, margin : margin + w] = board
-        label = f"{self.describe()}  -  print at 100 %, check the square with a ruler"
-        scale = text_h / 40.0
-        cv2.putText(
-            out,
-            label,
-            (margin, h + margin + int(0.75 * text_h)),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            scale,
-            0,
-            max(1, round(scale * 2)),
-            cv2.LINE_AA,
-        )
+        for k, line in enumerate(lines):
+            y = h + margin + round((k + 0.8) * line_px)
+            cv2.putText(out, line, (margin, y), font, scale, 0, thickness, cv2.LINE_AA)
         return out
 
     def describe(self) -> str:
@@ -229,13 +229,28 @@ def board_from_options(
     )
 
 
+def with_png_dpi(png: bytes, dpi: float) -> bytes:
+    """``png`` with a ``pHYs`` chunk saying ``dpi`` (as pixels per metre), so viewers and
+    printers print it at its true size; placed right after ``IHDR``, as the PNG standard asks."""
+    ppm = round(dpi / 0.0254)
+    body = b"pHYs" + struct.pack(">IIB", ppm, ppm, 1)  # unit 1: metre
+    chunk = struct.pack(">I", 9) + body + struct.pack(">I", zlib.crc32(body))
+    end_of_ihdr = 8 + 4 + 4 + 13 + 4
+    return png[:end_of_ihdr] + chunk + png[end_of_ihdr:]
+
+
 def write_board(board: Board, out: str | Path, dpi: float = 300.0) -> Path:
     """Write the printable image ``out`` and the board file beside it (same name, ``.toml``)."""
     out = Path(out)
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
         raise InputError(f"--out: '{out}' must be an image file (.png)")
-    if not cv2.imwrite(str(out), board.image(dpi)):
-        raise InputError(f"--out: cannot write '{out}'")
     spec = out.with_suffix(".toml")
-    board.save(spec)
+    ok, encoded = cv2.imencode(out.suffix, board.image(dpi))
+    if not ok:
+        raise InputError(f"--out {out}: OpenCV could not encode the image")
+    data = encoded.tobytes()
+    with written_whole(out, "--out") as partial:
+        partial.write_bytes(with_png_dpi(data, dpi) if out.suffix.lower() == ".png" else data)
+    with written_whole(spec, "--out") as partial:
+        board.save(partial)
     return spec

@@ -20,6 +20,7 @@ import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
+from fanfive.capture.output_file import writable_output, written_whole
 
 from .board import Board, BoardDetector, BoardView
 
@@ -207,6 +208,8 @@ def calibrate_file(
     """Calibrate from ``source`` with ``board`` and write the camera file ``out`` (YAML)."""
     if step < 1 or max_views < MIN_VIEWS:
         raise InputError(f"--step must be >= 1 and --max-views >= {MIN_VIEWS}")
+    writable_output(out, "--out")  # before the work, so a bad --out costs none of it
     result = calibrate_source(source, BoardDetector(board), step, max_views)
-    result.camera.save(out)
+    with written_whole(out, "--out") as partial:
+        result.camera.save(partial)
     return result

@@ -25,6 +25,7 @@ import numpy as np
 
 from fanfive.capture.camera_model import CameraModel, camera_pose
 from fanfive.capture.errors import InputError
+from fanfive.capture.output_file import writable_output, written_whole
 
 from .board import Board, BoardDetector, BoardView
 
@@ -113,6 +114,8 @@ def calibrate_world_file(
     ``pitch`` (radians, positive looks down). Returns a one-paragraph report.
     """
     camera = CameraModel.load(camera_file)
+    target = out or camera_file
+    writable_output(target, "--out" if out else "--camera")
     if height is not None:
         if source is not None:
             raise InputError("calibrate-world: give SOURCE (floor board) or --height, not both")
@@ -127,11 +130,13 @@ def calibrate_world_file(
             source_images(source), camera, BoardDetector(board or Board())
         )
         note = f"from the floor board in {name} (RMS reprojection error {err:.2f} px)"
-    placed.save(out or camera_file)
+    with written_whole(target, "--out" if out else "--camera") as partial:
+        placed.save(partial)
     m = placed.world_from_camera
     forward = m[:3, :3] @ np.array([0.0, 0.0, 1.0])
-    pitch_deg = np.degrees(np.arcsin(-forward[1]))
-    yaw_deg = np.degrees(np.arctan2(forward[0], forward[2]))
+    # Rounded, then + 0.0: a level camera reads "0.0", never "-0.0".
+    pitch_deg = round(float(np.degrees(np.arcsin(-forward[1]))), 1) + 0.0
+    yaw_deg = round(float(np.degrees(np.arctan2(forward[0], forward[2]))), 1) + 0.0
     return (
         f"camera at height {m[1, 3]:.3f} m, pitch {pitch_deg:.1f} deg down, "
         f"yaw {yaw_deg:.1f} deg, {note}; written to {out or camera_file}"
