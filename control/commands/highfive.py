@@ -113,8 +113,22 @@ def run_highfive(
     if len(track) == 0:
         raise InputError(f"{performer}: no performer samples")
     recording = read_participants_csv(participants) if participants is not None else None
+    if recording is not None and len(recording.samples):
+        first, last = float(recording.times[0]), float(recording.times[-1])
+        if last < track.t[0] or first > track.t[-1]:
+            raise InputError(
+                f"{participants}: its times ({first:.3f} to {last:.3f} s) do not overlap the "
+                f"performer's ({track.t[0]:.3f} to {track.t[-1]:.3f} s in {performer}); "
+                "both files must share one time base"
+            )
     sim = SimulatedCrowd(crowd, seed, churn=churn) if crowd is not None else None
     ids = recording.ids if recording is not None else ()
+    known = ids if recording is not None else sim.ids  # type: ignore[union-attr]
+    if plot_participant is not None and plot_participant not in known:
+        raise InputError(
+            f"--plot-participant {plot_participant}: no such participant "
+            f"(ids: {', '.join(known[:3])}{' ...' if len(known) > 3 else ''})"
+        )
     gap = spacing if spacing is not None else (CROWD_SPACING_M if sim else DEFAULT_BOOTH_SPACING_M)
     skeleton = Skeleton.from_height(height or _height(track.positions[:, HEAD, 1]))
     # As `fanfive solve`: the markers' mounting (marker axes to bone axes) from the first
@@ -151,6 +165,8 @@ def run_highfive(
             plot.add(copies, hands, controller, result.events)
     if frames == 0:
         raise InputError(f"{performer}: the performer's waist and right hand are never seen")
+    if not seen:
+        raise InputError(f"{participants}: no participant is present at any performer frame")
     png = out / "highfive.png"
     plot.write(png)
     return HighFiveSummary(
@@ -166,16 +182,30 @@ def run_highfive(
     )
 
 
+_TRACE_KEYS = ("t", "copy", "theirs", "target", "ev")
+PLOT_CANDIDATES = 64
+"""Participants traced for the plot when none is named: the first this many to join; the plot
+shows the one of them with the most high-fives."""
+
+
 class _PlotTrace:
-    """One participant's hand and copy hand over the run, in the copy's frame."""
+    """Participants' hands and their copies' hands over the run, in each copy's frame: the
+    named participant's, or the first :data:`PLOT_CANDIDATES`' (the plot then shows the one
+    with the most events)."""
 
     def __init__(self, pid: str | None) -> None:
-        self.pid = pid
-        self.t: list[float] = []
-        self.copy: list[np.ndarray] = []
-        self.target: list[np.ndarray] = []
-        self.theirs: list[np.ndarray] = []
-        self.events: list[float] = []
+        self.named = pid
+        self.traces: dict[str, dict[str, list]] = {}
+
+    def _traced(self, ids: tuple[str, ...]) -> list[str]:
+        """Who of ``ids`` is traced, starting a trace for a newly joined candidate."""
+        candidates = [self.named] if self.named is not None else ids
+        for pid in candidates:
+            if len(self.traces) >= PLOT_CANDIDATES:
+                break
+            if pid in ids:
+                self.traces.setdefault(pid, {k: [] for k in _TRACE_KEYS})
+        return [pid for pid in ids if pid in self.traces]
 
     def add(
         self,
@@ -185,21 +215,31 @@ class _PlotTrace:
         events: ContactEvents,
     ) -> None:
         """Record this frame; ``hands``: (N, 3) participants' right hands in row order."""
-        if self.pid is None and len(copies):
-            self.pid = copies.ids[0]
-        if self.pid not in copies.ids:
+        pids = self._traced(copies.ids)
+        if not pids:
             return
-        row = int(controller.table.rows([self.pid])[0])
-        frame = CopyFrames(copies.roots[[row, row]], copies.body_yaw[[row, row]])
-        local = frame.to_local(np.vstack([copies.right_hand[row], hands[row]]))
-        aim = frame.to_local(copies.right_hand_target[[row, row]])
-        self.t.append(copies.t)
-        self.copy.append(local[0])
-        self.theirs.append(local[1])
-        self.target.append(aim[0])
-        self.events.extend(
-            float(t) for t, p in zip(events.t, events.participant, strict=True) if p == self.pid
-        )
+        rows = controller.table.rows(pids)
+        frame = CopyFrames(copies.roots[rows], copies.body_yaw[rows])
+        mine = frame.to_local(copies.right_hand[rows])
+        theirs = frame.to_local(hands[rows])
+        aim = frame.to_local(copies.right_hand_target[rows])
+        for k, pid in enumerate(pids):
+            trace = self.traces[pid]
+            trace["t"].append(copies.t)
+            trace["copy"].append(mine[k])
+            trace["theirs"].append(theirs[k])
+            trace["target"].append(aim[k])
+        for te, p in zip(events.t.tolist(), events.participant, strict=True):
+            if p in self.traces:
+                self.traces[p]["ev"].append(te)
+
+    @property
+    def pid(self) -> str | None:
+        """Whose hand the plot shows: the named participant, else the traced one with the most
+        events (the first to join among equals)."""
+        if self.named is not None or not self.traces:
+            return self.named
+        return max(self.traces, key=lambda p: len(self.traces[p]["ev"]))
 
     def write(self, path: Path) -> None:
         import matplotlib
@@ -207,11 +247,14 @@ class _PlotTrace:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        empty: dict[str, list] = {k: [] for k in _TRACE_KEYS}
+        trace = self.traces.get(self.pid or "", empty)
+        events = trace["ev"]
         fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
-        t = np.array(self.t)
-        mine = np.array(self.copy).reshape(-1, 3)
-        theirs = np.array(self.theirs).reshape(-1, 3)
-        target = np.array(self.target).reshape(-1, 3)
+        t = np.array(trace["t"])
+        mine = np.array(trace["copy"]).reshape(-1, 3)
+        theirs = np.array(trace["theirs"]).reshape(-1, 3)
+        target = np.array(trace["target"]).reshape(-1, 3)
         for k, name in enumerate(("x (right)", "y (up)", "z (toward participant)")):
             axes[k].plot(t, theirs[:, k], label="participant's hand")
             axes[k].plot(t, mine[:, k], label="avatar copy's hand (after IK)")
@@ -225,7 +268,7 @@ class _PlotTrace:
         axes[3].set_ylabel("speed [m/s]")
         axes[3].set_xlabel("t [s]")
         for ax in axes:
-            for te in self.events:
+            for te in events:
                 ax.axvline(te, color="k", lw=0.8, ls="--")
         fig.suptitle(f"high-five, participant {self.pid} (copy frame; dashed: events)")
         fig.tight_layout()

@@ -76,12 +76,13 @@ class AvatarsWriter:
             text = [[f"{v:.6f}" for v in row] for row in values.tolist()]
             self._aw.writerows([t, pid, *row] for pid, row in zip(copies.ids, text, strict=True))
         if len(events):
+            # In time order: a frame's contacts fall between the previous frame and this one,
+            # each at its own interpolated instant, so sorting the frame's events is enough.
+            order = np.argsort(events.t, kind="stable").tolist()
             self._ew.writerows(
-                [repr(t), pid, kind, f"{speed:.6g}"]
-                for t, pid, kind, speed in zip(
-                    events.t.tolist(), events.participant, events.kind, events.speed.tolist(),
-                    strict=True,
-                )
+                [repr(float(events.t[k])), events.participant[k], events.kind[k],
+                 f"{float(events.speed[k]):.6g}"]
+                for k in order
             )  # fmt: skip
         self._af.flush()
         self._ef.flush()

@@ -67,12 +67,12 @@ class ParticipantsRecording:
 def read_participants_csv(path: str | Path) -> ParticipantsRecording:
     """Read a participants file (see the module docstring).
 
-    Raises :class:`InputError` with one line naming the file, line and field for a missing file,
-    a missing column, a malformed or non-finite number, an empty id, a participant twice in one
-    sample, or times going backwards.
+    Rows may come in any order (by time, by participant ...). Raises :class:`InputError` with
+    one line naming the file, line and field for a missing file, a missing column, a malformed
+    or non-finite number, an empty id, or a participant twice at one time.
     """
     path = Path(path)
-    groups: list[tuple[float, list[str], list[list[float]]]] = []
+    rows: list[tuple[float, int, str, list[float]]] = []
     for line_no, fields in rows_by_column(path, PARTICIPANT_COLUMNS, "participants file"):
         values = []
         for name, text in zip(PARTICIPANT_COLUMNS, fields, strict=True):
@@ -88,15 +88,18 @@ def read_participants_csv(path: str | Path) -> ParticipantsRecording:
         pid = fields[PARTICIPANT_COLUMNS.index("participant")].strip()
         if not pid:
             raise InputError(f"{path}:{line_no}: participant id is empty")
-        t = values[0]
-        if groups and t < groups[-1][0]:
-            raise InputError(f"{path}:{line_no}: t goes backwards ({t} after {groups[-1][0]})")
+        rows.append((values[0], line_no, pid, values[1:]))
+    # Any row order is valid (grouped by participant, by time ...): samples are the rows of
+    # each time, in file order within it.
+    rows.sort(key=lambda row: (row[0], row[1]))
+    groups: list[tuple[float, list[str], list[list[float]]]] = []
+    for t, line_no, pid, xyz in rows:
         if not groups or t > groups[-1][0]:
             groups.append((t, [], []))
         if pid in groups[-1][1]:
             raise InputError(f"{path}:{line_no}: participant {pid!r} twice at t={t}")
         groups[-1][1].append(pid)
-        groups[-1][2].append(values[1:])
+        groups[-1][2].append(xyz)
     samples = []
     last_ids: tuple[str, ...] = ()
     for t, ids, vals in groups:

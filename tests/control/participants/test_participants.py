@@ -90,7 +90,6 @@ HEADER = ",".join(PARTICIPANT_COLUMNS)
         (HEADER + "\n0,a,1,2,3,4,nan,6\n", ":2: right_hand_y must be finite"),
         (HEADER + "\n0, ,1,2,3,4,5,6\n", ":2: participant id is empty"),
         (HEADER + "\n0,a,1,2,3,4,5,6\n0,a,1,2,3,4,5,6\n", ":3: participant 'a' twice"),
-        (HEADER + "\n1,a,1,2,3,4,5,6\n0,b,1,2,3,4,5,6\n", ":3: t goes backwards"),
         (HEADER + "\n0,a,1,2\n", ":2: 4 fields"),
         ("", "empty participants file"),
     ],
@@ -107,3 +106,17 @@ def test_participants_file_errors_are_one_line(tmp_path, body: str, message: str
 def test_participants_file_missing(tmp_path) -> None:
     with pytest.raises(InputError, match="not found"):
         read_participants_csv(tmp_path / "none.csv")
+
+
+def test_participants_file_in_any_row_order_reads_as_sorted(tmp_path) -> None:
+    """Grouped by participant (each one's rows together) is as valid as grouped by time."""
+    rows = [f"{t},{pid},{k},1.6,{t},{k},1.2,{t}" for pid, k in (("a", 1), ("b", 2)) for t in (0, 1)]
+    by_participant, by_time = tmp_path / "p.csv", tmp_path / "t.csv"
+    by_participant.write_text(HEADER + "\n" + "\n".join(rows) + "\n")
+    by_time.write_text(HEADER + "\n" + "\n".join(rows[i] for i in (0, 2, 1, 3)) + "\n")
+    a, b = read_participants_csv(by_participant), read_participants_csv(by_time)
+    assert [s.t for s in a.samples] == [0.0, 1.0]
+    for sa, sb in zip(a.samples, b.samples, strict=True):
+        assert sa.ids == sb.ids == ("a", "b")
+        np.testing.assert_array_equal(sa.head, sb.head)
+        np.testing.assert_array_equal(sa.right_hand, sb.right_hand)
