@@ -191,19 +191,44 @@ def write_points_csv(path: str | Path, track: PointsTrack) -> None:
 
 
 def read_points_csv(path: str | Path) -> PointsTrack:
-    """Read a points file; a missing column or bad value is an :class:`InputError`."""
+    """Read a points file; a missing column or a bad value is an :class:`InputError` naming the
+    file, the line and the column."""
     path = Path(path)
-    rows = []
+    rows, lines = [], []
     for line_no, fields in rows_by_column(path, POINTS_COLUMNS, "points file"):
-        try:
-            rows.append([float(v) for v in fields])
-        except ValueError as exc:
-            raise InputError(f"{path}:{line_no}: malformed row ({exc})") from None
+        values = []
+        for column, text in zip(POINTS_COLUMNS, fields, strict=True):
+            try:
+                values.append(float(text))
+            except ValueError:
+                raise InputError(f"{path}:{line_no}: {column} is not a number: {text!r}") from None
+        rows.append(values)
+        lines.append(line_no)
     data = np.array(rows, dtype=float).reshape(-1, len(POINTS_COLUMNS))
+    _check_rows(path, data, lines)
     per_point = data[:, 1:].reshape(-1, N_POINTS, len(_FIELDS))
-    try:
-        return PointsTrack(
-            data[:, 0], per_point[:, :, 0:3], per_point[:, :, 3:7], per_point[:, :, 7]
+    return PointsTrack(data[:, 0], per_point[:, :, 0:3], per_point[:, :, 3:7], per_point[:, :, 7])
+
+
+def _check_rows(path: Path, data: np.ndarray, lines: list[int]) -> None:
+    """The file-level form of :class:`PointsTrack`'s checks: the first bad line and column."""
+    t = data[:, 0]
+    conf = data[:, 1:].reshape(-1, N_POINTS, len(_FIELDS))[:, :, 7]
+    lost = np.isnan(data[:, 1:].reshape(-1, N_POINTS, len(_FIELDS))[:, :, 0:3]).any(axis=2)
+    if not np.isfinite(t).all():
+        r = int(np.argmax(~np.isfinite(t)))
+        raise InputError(f"{path}:{lines[r]}: t must be finite, got {t[r]}")
+    if (np.diff(t) < 0).any():
+        r = int(np.argmax(np.diff(t) < 0)) + 1
+        raise InputError(f"{path}:{lines[r]}: t goes backwards ({t[r]} after {t[r - 1]})")
+    bad_conf = ~((conf >= 0) & (conf <= 1))
+    if bad_conf.any():
+        r, k = np.unravel_index(int(np.argmax(bad_conf)), bad_conf.shape)
+        raise InputError(f"{path}:{lines[r]}: {POINT_NAMES[k]}_conf must be 0 to 1")
+    unseen_but_sure = lost & (conf != 0)
+    if unseen_but_sure.any():
+        r, k = np.unravel_index(int(np.argmax(unseen_but_sure)), lost.shape)
+        raise InputError(
+            f"{path}:{lines[r]}: {POINT_NAMES[k]} has no position but {POINT_NAMES[k]}_conf is "
+            f"{conf[r, k]:g} (an unseen point has confidence 0)"
         )
-    except InputError as exc:
-        raise InputError(f"{path}: {exc}") from None

@@ -67,7 +67,7 @@ def test_malformed_value_names_line(tmp_path):
     text = (tmp_path / "p.csv").read_text().splitlines()
     text[3] = text[3].replace(text[3].split(",")[2], "abc", 1)
     (tmp_path / "bad.csv").write_text("\n".join(text))
-    with pytest.raises(InputError, match=r"bad.csv:4: malformed row"):
+    with pytest.raises(InputError, match=r"bad.csv:4: head_y is not a number: 'abc'"):
         read_points_csv(tmp_path / "bad.csv")
 
 
@@ -112,3 +112,22 @@ def test_a_sample_is_checked_as_a_track_of_it_is() -> None:
         assert one == _error(partial(PointsTrack, [0.0], p[None], q[None], c[None]))
         refused += one != ""
     assert 0 < refused < 300
+
+
+def test_file_errors_name_the_line_and_column_not_internal_classes(tmp_path):
+    write_points_csv(tmp_path / "p.csv", _track())
+    lines = (tmp_path / "p.csv").read_text().splitlines()
+    backwards = [lines[0], lines[1], lines[3], lines[2], *lines[4:]]
+    (tmp_path / "back.csv").write_text("\n".join(backwards) + "\n")
+    with pytest.raises(InputError, match=r"back.csv:4: t goes backwards") as err:
+        read_points_csv(tmp_path / "back.csv")
+    assert "PointsTrack" not in str(err.value)
+    cols = lines[0].split(",")
+    row = lines[2].split(",")
+    row[cols.index("left_foot_x")] = "nan"
+    row[cols.index("left_foot_conf")] = "0.5"
+    (tmp_path / "nan.csv").write_text("\n".join([lines[0], lines[1], ",".join(row)]) + "\n")
+    with pytest.raises(
+        InputError, match=r"nan.csv:3: left_foot has no position but left_foot_conf"
+    ):
+        read_points_csv(tmp_path / "nan.csv")
