@@ -81,10 +81,10 @@ class DemoSummary:
         for j, name in enumerate(POINT_NAMES):
             r, f, b = self.raw, self.filtered, self.bridged
             lines.append(
-                f"  {name:<11} raw {1e3 * r.median[j]:5.1f} / {1e3 * r.p95[j]:5.1f}  "
-                f"filtered {1e3 * f.median[j]:5.1f} / {1e3 * f.p95[j]:5.1f}  "
+                f"  {name:<11} raw {_mm(r.median[j])} / {_mm(r.p95[j])}  "
+                f"filtered {_mm(f.median[j])} / {_mm(f.p95[j])}  "
                 f"seen {100 * r.seen[j]:5.1f} %  bridged {self.bridged_frames[j]:3d} frames "
-                f"{1e3 * b.median[j]:5.1f} / {1e3 * b.p95[j]:5.1f}"
+                f"{_mm(b.median[j])} / {_mm(b.p95[j])}"
             )
         lines += [
             f"IK: {self.solve_line}",
@@ -94,6 +94,11 @@ class DemoSummary:
             f"outputs in {self.out_dir}",
         ]
         return "\n".join(lines)
+
+
+def _mm(metres: float) -> str:
+    """An error in millimetres, five wide; ``-`` where there was nothing to score."""
+    return f"{1e3 * metres:5.1f}" if np.isfinite(metres) else "    -"
 
 
 def run_demo(

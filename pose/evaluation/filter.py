@@ -172,8 +172,10 @@ def format_filter_accuracy(rows: list[FilterAccuracyRow]) -> str:
     """The rows as a table (millimetres) with counts of the cells where the filter does not win,
     per point and pooled per distance."""
     lines = [
+        "3D error against the renderer's truth, millimetres (median and 95th percentile per "
+        "point and camera distance)",
         f"{'dist m':>6}  {'point':<10} {'frames':>6}  {'raw med':>8} {'raw p95':>8}  "
-        f"{'filt med':>8} {'filt p95':>8}  filter"
+        f"{'filt med':>8} {'filt p95':>8}  filter",
     ]
     losing = {True: 0, False: 0}
     cells = {True: 0, False: 0}
