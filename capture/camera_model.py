@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,21 +66,75 @@ def camera_pose(
     return m
 
 
-def _check_world_from_camera(m: np.ndarray, name: str) -> np.ndarray:
+def _check_world_from_camera(m: np.ndarray) -> np.ndarray:
     m = np.asarray(m, dtype=float)
     if m.shape != (4, 4):
-        raise InputError(f"{name}: world_from_camera must be 4x4, got shape {m.shape}")
-    if not np.all(np.isfinite(m)):
-        raise InputError(f"{name}: world_from_camera has non-finite values")
+        raise InputError(f"world_from_camera: must be 4x4, got {_shape(m)}")
+    _check_finite(m, "world_from_camera")
     lin = m[:3, :3]
-    if not np.allclose(lin @ lin.T, np.eye(3), atol=1e-6) or not np.allclose(m[3], [0, 0, 0, 1]):
-        raise InputError(f"{name}: world_from_camera is not a rigid transform")
+    if not np.allclose(m[3], [0, 0, 0, 1]):
+        raise InputError(f"world_from_camera: the last row must be 0 0 0 1, got {_numbers(m[3])}")
+    if not np.allclose(lin @ lin.T, np.eye(3), atol=1e-6):
+        raise InputError(
+            "world_from_camera: not a rigid transform (its 3x3 part is not a rotation, "
+            "possibly with the y flip)"
+        )
     if np.linalg.det(lin) > 0:
         raise InputError(
-            f"{name}: world_from_camera has determinant +1; it must map OpenCV's right-handed "
-            "camera frame to the left-handed world frame (determinant -1)"
+            "world_from_camera: determinant +1; it must map OpenCV's right-handed camera frame "
+            "to the left-handed world frame (determinant -1)"
         )
     return m
+
+
+def _shape(a: np.ndarray) -> str:
+    return "x".join(str(n) for n in a.shape) if a.ndim else "a scalar"
+
+
+def _numbers(a: np.ndarray) -> str:
+    return " ".join(f"{float(v):g}" for v in np.ravel(a))
+
+
+_MATRIX_NAMES: dict[tuple[int, ...], str] = {
+    (0, 0): "fx", (0, 1): "skew", (0, 2): "cx", (1, 1): "fy", (1, 2): "cy"
+}  # fmt: skip
+
+
+def _check_finite(a: np.ndarray, key: str) -> None:
+    """An InputError naming the first non-finite element of ``a`` (rows and columns from 1)."""
+    bad = np.argwhere(~np.isfinite(a))
+    if bad.size:
+        where = tuple(int(i) for i in bad[0])
+        name = _MATRIX_NAMES.get(where) if key == "camera_matrix" else None
+        if name is None:
+            name = (
+                f"row {where[0] + 1}, column {where[1] + 1}"
+                if len(where) == 2
+                else f"value {where[0] + 1}"
+            )
+        raise InputError(f"{key}: {name} must be finite, got {a[tuple(bad[0])]}")
+
+
+def _check_matrix(k: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
+    k = np.asarray(k, dtype=float)
+    if k.shape != (3, 3):
+        raise InputError(f"camera_matrix: must be 3x3, got {_shape(k)}")
+    _check_finite(k, "camera_matrix")
+    for name, value in (("fx", k[0, 0]), ("fy", k[1, 1])):
+        if value <= 0:
+            raise InputError(f"camera_matrix: {name} must be > 0, got {value}")
+    if not np.allclose(k[1:, 0], 0) or not np.allclose(k[2], [0, 0, 1]):
+        raise InputError(
+            "camera_matrix: must be [fx skew cx; 0 fy cy; 0 0 1], got the rows "
+            + "; ".join(_numbers(row) for row in k)
+        )
+    w, h = image_size
+    if not (0 <= k[0, 2] <= w and 0 <= k[1, 2] <= h):
+        raise InputError(
+            f"camera_matrix: principal point ({k[0, 2]:g}, {k[1, 2]:g}) lies outside the "
+            f"{w}x{h} image (image_width, image_height wrong?)"
+        )
+    return k
 
 
 @dataclass(frozen=True)
@@ -91,32 +146,35 @@ class CameraModel:
         distortion: OpenCV distortion coefficients, length 0, 4, 5, 8, 12 or 14.
         image_size: (width, height) in pixels.
         world_from_camera: (4, 4) maps OpenCV camera-frame points (metres) to world points.
+        origin: where it came from (the camera file's path) to name in messages, or "".
+
+    Every check names the camera file's key: ``camera_matrix: fx must be > 0, got -800.0``.
     """
 
     matrix: np.ndarray
     distortion: np.ndarray = field(default_factory=lambda: np.zeros(5))
     image_size: tuple[int, int] = (1280, 720)
     world_from_camera: np.ndarray = field(default_factory=camera_pose)
+    origin: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
-        k = np.asarray(self.matrix, dtype=float)
-        if k.shape != (3, 3) or not np.all(np.isfinite(k)) or k[0, 0] <= 0 or k[1, 1] <= 0:
-            raise InputError(f"camera_matrix must be a finite 3x3 with fx, fy > 0, got {k}")
-        d = np.asarray(self.distortion, dtype=float).ravel()
-        if d.size not in _DISTORTION_LENGTHS or not np.all(np.isfinite(d)):
+        size = tuple(self.image_size)
+        if len(size) != 2 or not all(float(v) == int(v) and int(v) > 0 for v in size):
             raise InputError(
-                f"distortion_coefficients must have length 4, 5, 8, 12 or 14, got {d.size}"
+                f"image_width, image_height: must be positive whole numbers, got {self.image_size}"
             )
-        w, h = (int(v) for v in self.image_size)
-        if w <= 0 or h <= 0:
-            raise InputError(f"image size must be positive, got {self.image_size}")
-        object.__setattr__(self, "matrix", k)
+        w, h = (int(v) for v in size)
+        d = np.asarray(self.distortion, dtype=float).ravel()
+        if d.size not in _DISTORTION_LENGTHS:
+            raise InputError(
+                f"distortion_coefficients: must have 4, 5, 8, 12 or 14 values, got {d.size}"
+            )
+        _check_finite(d, "distortion_coefficients")
+        object.__setattr__(self, "matrix", _check_matrix(self.matrix, (w, h)))
         object.__setattr__(self, "distortion", d if d.size else np.zeros(5))
         object.__setattr__(self, "image_size", (w, h))
         object.__setattr__(
-            self,
-            "world_from_camera",
-            _check_world_from_camera(self.world_from_camera, "camera model"),
+            self, "world_from_camera", _check_world_from_camera(self.world_from_camera)
         )
 
     # ---- construction -------------------------------------------------------------------
@@ -165,7 +223,9 @@ class CameraModel:
 
     def with_pose(self, world_from_camera: np.ndarray) -> CameraModel:
         """The same intrinsics at another pose."""
-        return CameraModel(self.matrix, self.distortion, self.image_size, world_from_camera)
+        return CameraModel(
+            self.matrix, self.distortion, self.image_size, world_from_camera, self.origin
+        )
 
     # ---- frame conversion -----------------------------------------------------------------
     def camera_to_world(self, points_camera: np.ndarray) -> np.ndarray:
@@ -225,26 +285,29 @@ class CameraModel:
 
     @classmethod
     def load(cls, path: str | Path) -> CameraModel:
-        """Read a camera file; every problem is an :class:`InputError` naming file and key."""
+        """Read a camera file; every problem is one line of :class:`InputError` naming the file
+        and the key (``camera.yaml: camera_matrix: fx must be > 0, got -800.0``)."""
         path = Path(path)
-        if not path.is_file():
-            raise InputError(f"{path}: camera file not found")
+        root, fs = _open_file_storage(path)
         try:
-            fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-        except (cv2.error, SystemError) as exc:  # OpenCV raises SystemError on some syntax
-            raise InputError(f"{path}: not an OpenCV YAML/XML file ({_first_line(exc)})") from None
-        try:
-            if not fs.isOpened():
-                raise InputError(f"{path}: not an OpenCV YAML/XML file")
-            width = _read_int(fs, "image_width", path)
-            height = _read_int(fs, "image_height", path)
-            k = _read_mat(fs, "camera_matrix", path, required=True)
-            d = _read_mat(fs, "distortion_coefficients", path, required=False)
-            m = _read_mat(fs, "world_from_camera", path, required=False)
+            width = _read_size(root, "image_width")
+            height = _read_size(root, "image_height")
+            k = _read_matrix(root, "camera_matrix")
+            if k is None:
+                raise InputError("camera_matrix: missing")
+            d = _read_matrix(root, "distortion_coefficients")
+            m = _read_matrix(root, "world_from_camera")
+            camera = cls(
+                k,
+                np.zeros(5) if d is None else d.ravel(),
+                (width, height),
+                camera_pose() if m is None else m,
+                origin=str(path),
+            )
+        except InputError as exc:
+            raise InputError(f"{path}: {exc}") from None
         finally:
             fs.release()
-        if k is None or k.shape != (3, 3):
-            raise InputError(f"{path}: camera_matrix must be 3x3")
         if m is None:
             global _warned_default_pose
             if not _warned_default_pose:
@@ -255,37 +318,84 @@ class CameraModel:
                     DEFAULT_CAMERA_HEIGHT_M,
                 )
                 _warned_default_pose = True
-            m = camera_pose()
-        else:
-            m = _check_world_from_camera(m, f"{path}")
-        try:
-            return cls(k, np.zeros(5) if d is None else d.ravel(), (width, height), m)
-        except InputError as exc:
-            raise InputError(f"{path}: {exc}") from exc
+        return camera
 
 
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return text[-1] if text else type(exc).__name__
+def _open_file_storage(path: Path) -> tuple[cv2.FileNode, cv2.FileStorage]:
+    """The root map of an OpenCV YAML/XML/JSON file; a file OpenCV cannot parse is named with
+    the line and reason OpenCV gives, never OpenCV's own traceback text."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{path}: camera file not found") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the camera file ({exc.strerror})") from None
+    if not data.strip():
+        raise InputError(f"{path}: the camera file is empty")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file (an OpenCV YAML camera file is text)") from None
+    if b"\0" in data:
+        raise InputError(f"{path}: not a text file (an OpenCV YAML camera file is text)")
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError) as exc:  # OpenCV raises SystemError on some syntax
+        raise InputError(f"{path}: not OpenCV YAML ({_parse_error(exc)})") from None
+    root = fs.root() if fs.isOpened() else None
+    if root is None or not root.isMap():
+        fs.release()
+        raise InputError(f"{path}: not OpenCV YAML (expected 'key: value' lines)")
+    return root, fs
 
 
-def _read_int(fs: cv2.FileStorage, key: str, path: Path) -> int:
-    node = fs.getNode(key)
-    if node.empty() or (not node.isReal() and not node.isInt()):
-        raise InputError(f"{path}: missing or non-numeric key '{key}'")
-    value = node.real()
+def _parse_error(exc: BaseException) -> str:
+    """'line 2: Tabs are prohibited in YAML!' from OpenCV's parser message, if it has one."""
+    text = " ".join(str(e) for e in (exc, exc.__cause__, exc.__context__) if e is not None)
+    found = re.search(r"\((\d+)\): ([^'\n]+)'", text)
+    return f"line {found[1]}: {found[2].strip()}" if found else "OpenCV cannot parse it"
+
+
+def _number(node: cv2.FileNode, what: str) -> float:
+    if node.isInt() or node.isReal():
+        return float(node.real())
+    shown = repr(node.string()) if node.isString() else "not a number"
+    raise InputError(f"{what}: must be a number, got {shown}")
+
+
+def _read_size(root: cv2.FileNode, key: str) -> int:
+    node = root.getNode(key)
+    if node.empty():
+        raise InputError(f"{key}: missing")
+    value = _number(node, key)
     if not math.isfinite(value) or value <= 0 or value != int(value):
-        raise InputError(f"{path}: key '{key}' must be a positive integer, got {value}")
+        raise InputError(f"{key}: must be a positive whole number of pixels, got {value:g}")
     return int(value)
 
 
-def _read_mat(fs: cv2.FileStorage, key: str, path: Path, required: bool) -> np.ndarray | None:
-    node = fs.getNode(key)
+def _read_matrix(root: cv2.FileNode, key: str) -> np.ndarray | None:
+    """An ``!!opencv-matrix`` (rows, cols, data) read value by value; None if absent."""
+    node = root.getNode(key)
     if node.empty():
-        if required:
-            raise InputError(f"{path}: missing key '{key}'")
         return None
-    mat = node.mat()
-    if mat is None:
-        raise InputError(f"{path}: key '{key}' is not an OpenCV matrix")
-    return np.asarray(mat, dtype=float)
+    if not node.isMap():
+        raise InputError(f"{key}: must be an !!opencv-matrix with rows, cols, dt and data")
+    shape = []
+    for part in ("rows", "cols"):
+        item = node.getNode(part)
+        if item.empty():
+            raise InputError(f"{key}: {part} missing")
+        n = _number(item, f"{key}: {part}")
+        if not (math.isfinite(n) and n == int(n) and n > 0):
+            raise InputError(f"{key}: {part} must be a positive whole number, got {n:g}")
+        shape.append(int(n))
+    data = node.getNode("data")
+    if data.empty() or not data.isSeq():
+        raise InputError(f"{key}: data must be a list of numbers, [a, b, ...]")
+    values = [_number(data.at(i), f"{key}: data item {i + 1}") for i in range(data.size())]
+    rows, cols = shape
+    if len(values) != rows * cols:
+        raise InputError(
+            f"{key}: rows {rows} x cols {cols} needs {rows * cols} values, data has {len(values)}"
+        )
+    return np.array(values, dtype=float).reshape(rows, cols)

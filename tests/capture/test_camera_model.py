@@ -101,28 +101,116 @@ def test_file_without_pose_gets_level_camera_and_one_warning(tmp_path, caplog):
     assert a.world_from_camera[1, 3] == pytest.approx(cm.DEFAULT_CAMERA_HEIGHT_M)
 
 
+_HEAD = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n"
+_GOOD_K = "500., 0., 320., 0., 500., 240., 0., 0., 1."
+_GOOD_W = "1., 0., 0., 0., 0., -1., 0., 1.2, 0., 0., 1., 0., 0., 0., 0., 1."
+
+
+def _mat(key: str, data: str, rows: int = 3, cols: int = 3) -> str:
+    return f"{key}: !!opencv-matrix\n  rows: {rows}\n  cols: {cols}\n  dt: d\n  data: [{data}]\n"
+
+
 @pytest.mark.parametrize(
-    ("text", "field"),
+    ("text", "expected"),
     [
-        ("%YAML:1.0\nimage_width: 640\nimage_height: 480\n", "camera_matrix"),
-        ("%YAML:1.0\nimage_height: 480\n", "image_width"),
-        ("this is : not : yaml : [", "YAML"),
+        ("%YAML:1.0\nimage_width: 640\nimage_height: 480\n", "camera_matrix: missing"),
+        ("%YAML:1.0\nimage_height: 480\n", "image_width: missing"),
+        (_HEAD.replace("480", "-480") + _mat("camera_matrix", _GOOD_K), "image_height: must be"),
+        (_HEAD.replace("640", "wide") + _mat("camera_matrix", _GOOD_K), "image_width: must be"),
+        ("this is : not : yaml : [", "not OpenCV YAML"),
+        ("%YAML:1.0\n\timage_width: 640\n", "line 2"),
+        ("", "empty"),
+        ("%YAML:1.0\n", "not OpenCV YAML"),
+        (_HEAD + _mat("camera_matrix", "1, 0, 0, 1", 2, 2), "camera_matrix: must be 3x3, got 2x2"),
+        (_HEAD + _mat("camera_matrix", "500., 0., 320., 0., 500., 240."), "camera_matrix: rows 3"),
+        (_HEAD + _mat("camera_matrix", _GOOD_K, 3, 4), "needs 12 values, data has 9"),
+        (_HEAD + _mat("camera_matrix", _GOOD_K.replace("320.", ".nan")), "cx must be finite"),
+        (_HEAD + _mat("camera_matrix", _GOOD_K.replace("320.", "nan")), "data item 3"),
         (
-            "%YAML:1.0\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n"
-            "  rows: 2\n  cols: 2\n  dt: d\n  data: [1, 0, 0, 1]\n",
-            "camera_matrix",
+            _HEAD + _mat("camera_matrix", _GOOD_K.replace("500., 0., 320.", "-800., 0., 320.")),
+            "camera_matrix: fx must be > 0, got -800.0",
+        ),
+        (
+            _HEAD + _mat("camera_matrix", _GOOD_K.replace("0., 500., 240.", "0., 0., 240.")),
+            "camera_matrix: fy must be > 0, got 0.0",
+        ),
+        (_HEAD + "camera_matrix: [500, 0, 320]\n", "camera_matrix: must be an !!opencv-matrix"),
+        (_HEAD + _mat("camera_matrix", _GOOD_K.replace("0., 0., 1.", "0., 0., 2.")), "0 0 1"),
+        (
+            _HEAD.replace("640", "200").replace("480", "150") + _mat("camera_matrix", _GOOD_K),
+            "principal point (320, 240) lies outside the 200x150 image",
+        ),
+        (
+            _HEAD + _mat("camera_matrix", _GOOD_K) + _mat("distortion_coefficients", "0, 0", 1, 2),
+            "distortion_coefficients: must have 4, 5, 8, 12 or 14 values, got 2",
+        ),
+        (
+            _HEAD + _mat("camera_matrix", _GOOD_K)
+            + _mat("distortion_coefficients", "0, .inf, 0, 0", 1, 4),
+            "distortion_coefficients: value 2 must be finite, got inf",
+        ),
+        (
+            _HEAD + _mat("camera_matrix", _GOOD_K)
+            + _mat("world_from_camera", _GOOD_W.replace("1.2", ".inf"), 4, 4),
+            "world_from_camera: row 2, column 4 must be finite, got inf",
+        ),
+        (
+            _HEAD + _mat("camera_matrix", _GOOD_K)
+            + _mat("world_from_camera", ".nan" + _GOOD_W[2:], 4, 4),
+            "world_from_camera: row 1, column 1 must be finite, got nan",
+        ),
+        (
+            _HEAD + _mat("camera_matrix", _GOOD_K) + _mat("world_from_camera", _GOOD_K),
+            "world_from_camera: must be 4x4, got 3x3",
+        ),
+        (
+            _HEAD + _mat("camera_matrix", _GOOD_K)
+            + _mat("world_from_camera", _GOOD_W.replace("-1.", "-2."), 4, 4),
+            "world_from_camera: not a rigid transform",
         ),
     ],
-)
-def test_malformed_camera_file_is_one_line_error_naming_the_key(tmp_path, text, field):
+)  # fmt: skip
+def test_malformed_camera_file_is_one_line_naming_file_and_field(tmp_path, text, expected):
     path = tmp_path / "camera.yaml"
     path.write_text(text)
     with pytest.raises(InputError) as err:
         CameraModel.load(path)
     message = str(err.value)
     assert "\n" not in message
-    assert str(path) in message
-    assert field in message
+    assert message.startswith(f"{path}: ")
+    assert expected in message
+    assert "OpenCV(" not in message and "[[" not in message and "cv2" not in message
+
+
+def test_binary_camera_file_is_named_as_not_text(tmp_path):
+    path = tmp_path / "camera.yaml"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(InputError, match="not a text file") as err:
+        CameraModel.load(path)
+    assert str(path) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_failing_camera_file_without_pose_does_not_warn_first(tmp_path, caplog):
+    import fanfive.capture.camera_model as cm
+
+    path = tmp_path / "camera.yaml"
+    path.write_text(
+        _HEAD + _mat("camera_matrix", _GOOD_K.replace("500., 0., 320.", "-1., 0., 320."))
+    )
+    cm._warned_default_pose = False
+    with caplog.at_level("WARNING"), pytest.raises(InputError):
+        CameraModel.load(path)
+    assert not caplog.records  # the error is the one line
+
+
+def test_camera_model_names_its_file_and_a_pose_keeps_it(tmp_path):
+    path = tmp_path / "camera.yaml"
+    path.write_text(
+        _HEAD + _mat("camera_matrix", _GOOD_K) + _mat("world_from_camera", _GOOD_W, 4, 4)
+    )
+    cam = CameraModel.load(path)
+    assert cam.origin == str(path)
+    assert cam.with_pose(camera_pose()).origin == str(path)
 
 
 def test_missing_camera_file_names_it(tmp_path):
