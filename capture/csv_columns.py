@@ -20,7 +20,14 @@ def rows_by_column(
     """
     if not path.is_file():
         raise InputError(f"{path}: {what} not found")
-    with path.open(newline="") as f:
+    try:
+        yield from _rows(path, columns, what)
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a text {what} (byte {exc.start} is not UTF-8)") from None
+
+
+def _rows(path: Path, columns: Sequence[str], what: str) -> Iterator[tuple[int, list[str]]]:
+    with path.open(newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         if header is None:

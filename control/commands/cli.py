@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 import traceback
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fanfive.capture.errors import InputError, StreamError
+from fanfive.capture.file_names import is_utf8
 
 if TYPE_CHECKING:
     from fanfive.pose.calibration.board import Board
@@ -106,7 +108,13 @@ def _setup_logging(verbose: int, quiet: int) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    given = sys.argv[1:] if argv is None else list(argv)
+    bad = next((a for a in given if not is_utf8(a)), None)
+    if bad is not None:
+        # OpenCV takes file names as UTF-8 and crashes on anything else: refused here, once.
+        print(f"fanfive: error: {bad!r} is not valid UTF-8 (rename the file)", file=sys.stderr)
+        return 2
+    args = parser.parse_args(given)
     _setup_logging(args.verbose, args.quiet)
     run: Callable[[argparse.Namespace], str] | None = getattr(args, "run", None)
     if run is None:
@@ -115,18 +123,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         print(run(args))
         return 0
-    except InputError as exc:
-        print(f"fanfive {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except StreamError as exc:
-        print(f"fanfive {args.command}: stream error: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"fanfive {args.command}: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # a fanfive bug: said as one, with where its traceback went
-        print(f"fanfive {args.command}: internal error ({_crash_report(exc)})", file=sys.stderr)
-        return INTERNAL_ERROR
+    except Exception as exc:
+        return _failed(args.command, exc)
+
+
+def _failed(command: str, exc: Exception) -> int:
+    """Say in one line on stderr why ``command`` stopped; its exit status."""
+    if isinstance(exc, InputError):
+        print(f"fanfive {command}: error: {exc}", file=sys.stderr)
+        return 2
+    if isinstance(exc, StreamError):
+        print(f"fanfive {command}: stream error: {exc}", file=sys.stderr)
+        return 1
+    if isinstance(exc, OSError) and exc.filename is not None:
+        # The file system refused a path given to fanfive (too long, no permission ...).
+        name = os.fsdecode(exc.filename)
+        name = name if len(name) <= 80 else f"{name[:60]}...({len(name)} characters)"
+        print(f"fanfive {command}: error: {name}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    # Anything else is fanfive's own bug: said as one, with where its traceback went.
+    print(f"fanfive {command}: internal error ({_crash_report(exc)})", file=sys.stderr)
+    return INTERNAL_ERROR
 
 
 def _crash_report(exc: Exception) -> str:

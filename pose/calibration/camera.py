@@ -11,6 +11,7 @@ image of a folder) and returns the camera model, written as OpenCV-style YAML by
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +21,7 @@ import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
+from fanfive.capture.file_names import is_utf8
 from fanfive.capture.output_file import writable_output, written_whole
 
 from .board import Board, BoardDetector, BoardView
@@ -159,6 +161,8 @@ def source_images(source: str) -> Iterator[tuple[str, np.ndarray]]:
         if not files:
             raise InputError(f"{source}: no images ({', '.join(IMAGE_SUFFIXES)}) found")
         for f in files:
+            if not is_utf8(str(f)):
+                raise InputError(f"{os.fsdecode(f)!r}: the file name is not UTF-8 (rename it)")
             image = cv2.imread(str(f), cv2.IMREAD_COLOR)
             if image is None:
                 raise InputError(f"{f}: cannot read this image")
