@@ -6,12 +6,21 @@ context manager. Source names, parsed only by :func:`open_source`:
 * ``webcam:N`` — camera device N (live; newest frame always, drops counted);
 * ``oak`` — a Luxonis OAK camera, RGB plus depth (extra ``oak``);
 * ``synthetic`` or ``synthetic:key=value,key=value`` — the ground-truth renderer;
+* a URL, ``scheme://...`` (``rtsp://``, ``http://``, ``https://``, ``udp://`` ...) — a network
+  stream, handed to OpenCV's FFmpeg capture unchanged (live, like a webcam);
 * anything else — a video file path (replay).
+
+OpenCV's and FFmpeg's own log lines (V4L's "can't open camera by index", FFmpeg's "header
+damaged") are silenced by :func:`quiet_native_logging` before a source opens a capture: the
+source reports every failure itself, in one line. ``-v`` (debug logging) leaves them on.
 """
 
 from __future__ import annotations
 
 import abc
+import logging
+import os
+import re
 from collections.abc import Iterator
 from types import TracebackType
 from typing import Any
@@ -19,6 +28,31 @@ from typing import Any
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError, SourceUnavailable
 from fanfive.capture.frame import Frame
+
+log = logging.getLogger(__name__)
+
+_URL = re.compile(r"[A-Za-z][A-Za-z0-9+.-]+://")
+"""A source name that is a URL: a scheme of two or more characters, then ``://``."""
+
+
+def is_url(spec: str) -> bool:
+    """Whether ``spec`` names a network stream (``rtsp://host/path`` ...), not a file."""
+    return _URL.match(spec) is not None
+
+
+def quiet_native_logging() -> None:
+    """Keep OpenCV's and FFmpeg's own messages off stderr, unless fanfive logs at DEBUG.
+
+    FFmpeg's level is read from ``OPENCV_FFMPEG_LOGLEVEL`` once, when OpenCV first uses FFmpeg,
+    so this runs before any capture opens; a level the user set in the environment is kept.
+    """
+    if log.isEnabledFor(logging.DEBUG):
+        return
+    import cv2
+
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
+    if "OPENCV_LOG_LEVEL" not in os.environ:
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 
 
 class FrameSource(abc.ABC):
@@ -33,6 +67,14 @@ class FrameSource(abc.ABC):
     name: str
     camera: CameraModel
     dropped: int = 0
+
+    @property
+    def frame_count(self) -> int | None:
+        """Frames one pass delivers, when known before it starts (a file, a rendering); None
+        for a live source. A source whose frame times are fixed in advance keeps them in
+        ``times`` (the synthetic renderer) and is counted from them."""
+        times = getattr(self, "times", None)
+        return None if times is None else len(times)
 
     @abc.abstractmethod
     def __iter__(self) -> Iterator[Frame]: ...
@@ -70,6 +112,10 @@ def open_source(spec: str, camera: CameraModel | None = None, **options: Any) ->
     ``camera`` overrides the source's own camera model (a video's ``camera.yaml``, a webcam's
     default). ``options`` go to the source's constructor (e.g. ``realtime=True`` for a video).
     """
+    if is_url(spec):
+        from .webcam import NetworkStreamSource
+
+        return NetworkStreamSource(spec, camera=camera, **options)
     kind, _, rest = spec.partition(":")
     if kind == "webcam":
         from .webcam import WebcamSource

@@ -1,4 +1,5 @@
-"""What a frame source delivers: size, frame rate from its own timestamps, drops."""
+"""What a frame source delivers: frames (of how many it holds), size, frame rate from its own
+timestamps, drops. A damaged video ends the probe in its one-line error."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ def probe_source(spec: str, camera: CameraModel | None = None, frames: int = 60)
         got = list(itertools.islice(src, frames))
         dropped = src.dropped
         cam = src.camera
+        count = src.frame_count
     if not got:
         return f"{spec}: no frames"
     t = np.array([f.t for f in got])
@@ -28,8 +30,9 @@ def probe_source(spec: str, camera: CameraModel | None = None, frames: int = 60)
     irregular = f", intervals {dt.min() * 1e3:.1f}-{dt.max() * 1e3:.1f} ms" if dt.size else ""
     depth = ", with depth" if got[0].depth is not None else ""
     w, h = cam.image_size
+    of = f" of {count}" if count is not None else ""
     return (
-        f"{spec}: {len(got)} frames {w}x{h}{depth}, t {t[0]:.3f}-{t[-1]:.3f} s, {rate}"
+        f"{spec}: {len(got)}{of} frames {w}x{h}{depth}, t {t[0]:.3f}-{t[-1]:.3f} s, {rate}"
         f"{irregular}, dropped {dropped}; fx {cam.fx:.1f} fy {cam.fy:.1f} "
         f"cx {cam.cx:.1f} cy {cam.cy:.1f}"
     )

@@ -1,9 +1,11 @@
-"""A live webcam: a background grabber that always hands out the newest frame.
+"""A live webcam or network stream: a background grabber that always hands out the newest frame.
 
 The grabber thread reads the device as fast as it delivers and keeps only the newest frame, so a
 slow consumer never sees a stale one; every frame overwritten before it was taken counts in
 ``dropped``. Frames are timestamped with ``time.monotonic()`` at grab. When the device stops
 delivering (unplugged), the grabber reopens it with exponential back-off and says so in the log.
+:class:`NetworkStreamSource` is the same for a URL (``rtsp://``, ``http://``, ``udp://`` ...)
+opened through OpenCV's FFmpeg capture with open and read timeouts.
 """
 
 from __future__ import annotations
@@ -21,13 +23,17 @@ from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import SourceUnavailable
 from fanfive.capture.frame import Frame
 
-from .base import FrameSource
+from .base import FrameSource, quiet_native_logging
 from .video import default_camera
 
 log = logging.getLogger(__name__)
 
 RECONNECT_BACKOFF_S = (0.25, 0.5, 1.0, 2.0, 4.0)
 """Waits between attempts to reopen a device that stopped delivering (the last one repeats)."""
+
+STREAM_TIMEOUT_S = 5.0
+"""How long FFmpeg waits for a network stream to open, and for each read, before giving up
+(OpenCV's own default is 30 s: a mistyped address would hang the command that long)."""
 
 
 class Capture(Protocol):
@@ -47,6 +53,7 @@ def open_device(
     fourcc: str | None = None,
 ) -> Capture:
     """Open a capture device (or a video file standing in for one) with the requested format."""
+    quiet_native_logging()
     cap = cv2.VideoCapture(device)
     if fourcc:
         cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*fourcc))
@@ -69,6 +76,7 @@ class WebcamSource(FrameSource):
         opener: how to open the device (tests pass a stand-in); default :func:`open_device`.
         timeout: seconds a consumer waits for a new frame before the source raises
             :class:`~fanfive.capture.errors.StreamError`; None waits for ever.
+        name: the source's name (default ``webcam:N``).
 
     Attributes:
         grabbed: frames read from the device so far.
@@ -86,8 +94,9 @@ class WebcamSource(FrameSource):
         fourcc: str | None = None,
         opener: Callable[..., Any] | None = None,
         timeout: float | None = None,
+        name: str | None = None,
     ) -> None:
-        self.name = f"webcam:{device}"
+        self.name = name or f"webcam:{device}"
         self._open: Callable[[], Capture] = lambda: (opener or open_device)(
             device, width, height, fps, fourcc
         )
@@ -95,13 +104,16 @@ class WebcamSource(FrameSource):
         ok, image = self._cap.read() if self._cap.isOpened() else (False, None)
         if not ok or image is None:
             self._cap.release()
-            raise SourceUnavailable(f"{self.name}: cannot open the camera or it gives no frames")
+            raise SourceUnavailable(f"{self.name}: {self._unavailable()}")
         h, w = image.shape[:2]
         self.camera = camera or default_camera(w, h, self.name)
         if self.camera.image_size != (w, h):
+            self._cap.release()
             raise SourceUnavailable(
-                f"{self.name}: camera delivers {w}x{h} but the camera model is "
-                f"{self.camera.image_size[0]}x{self.camera.image_size[1]}"
+                f"{self.name}: delivers {w}x{h} but "
+                f"{self.camera.origin or 'the camera model'} is "
+                f"{self.camera.image_size[0]}x{self.camera.image_size[1]} "
+                "(image_width, image_height)"
             )
         self.timeout = timeout
         self.grabbed = 1
@@ -114,6 +126,9 @@ class WebcamSource(FrameSource):
         self._ended = False
         self._thread = threading.Thread(target=self._grab_loop, name=self.name, daemon=True)
         self._thread.start()
+
+    def _unavailable(self) -> str:
+        return "cannot open the camera or it gives no frames"
 
     # ---- grabber thread ---------------------------------------------------------------
     def _grab_loop(self) -> None:
@@ -186,3 +201,55 @@ class WebcamSource(FrameSource):
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
         self._cap.release()
+
+
+def open_stream(url: str, *_format: object, timeout_s: float = STREAM_TIMEOUT_S) -> Capture:
+    """Open ``url`` with OpenCV's FFmpeg capture, giving up on opening or on a read after
+    ``timeout_s`` seconds. The requested format (width ... fourcc) does not apply to a stream."""
+    quiet_native_logging()
+    ms = round(timeout_s * 1e3)
+    return cv2.VideoCapture(
+        url,
+        cv2.CAP_FFMPEG,
+        [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms],
+    )
+
+
+class NetworkStreamSource(WebcamSource):
+    """A network stream (``rtsp://``, ``http://``, ``https://``, ``udp://`` ...) as a live source:
+    the URL goes to FFmpeg unchanged, the newest frame is handed out, a dropped connection is
+    reopened (see :class:`WebcamSource`).
+
+    Args:
+        url: the stream's URL, also the source's name.
+        camera: camera model; default an uncalibrated guess for the delivered size (logged).
+        open_timeout: seconds FFmpeg may take to open the stream, and each read.
+        timeout: seconds a consumer waits for a new frame (see :class:`WebcamSource`).
+        realtime: ignored: a stream is live already (accepted like every source's option).
+        opener: how to open the URL (tests pass a stand-in); default :func:`open_stream`.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        camera: CameraModel | None = None,
+        open_timeout: float = STREAM_TIMEOUT_S,
+        timeout: float | None = None,
+        realtime: bool = True,
+        opener: Callable[..., Any] | None = None,
+    ) -> None:
+        del realtime
+        self.open_timeout = open_timeout
+        super().__init__(
+            url,
+            camera,
+            opener=opener or (lambda u, *_: open_stream(u, timeout_s=open_timeout)),
+            timeout=timeout,
+            name=url,
+        )
+
+    def _unavailable(self) -> str:
+        return (
+            "cannot open the network stream (nothing answers at that address, or no video "
+            f"within {self.open_timeout:g} s)"
+        )

@@ -9,6 +9,7 @@ import pytest
 
 from fanfive.capture.errors import SourceUnavailable
 from fanfive.capture.sources.base import open_source
+from fanfive.capture.sources.probe import probe_source
 from fanfive.capture.sources.video import VideoFileSource, timestamps_path
 
 from video_files import decoded_index, write_video
@@ -65,3 +66,9 @@ def test_missing_and_corrupt_videos_are_named(tmp_path):
     with pytest.raises(SourceUnavailable, match="not a readable video") as err:
         open_source(str(bad))
     assert str(bad) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_probe_says_how_many_frames_the_file_holds(tmp_path):
+    path = write_video(tmp_path / "v.mp4", IRREGULAR)
+    report = probe_source(str(path), frames=3)
+    assert report.startswith(f"{path}: 3 of {len(IRREGULAR)} frames 64x48"), report

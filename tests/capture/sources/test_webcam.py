@@ -5,6 +5,9 @@ video file's frames; no assertion depends on how fast anything runs."""
 from __future__ import annotations
 
 import itertools
+import os
+import subprocess
+import sys
 import threading
 import time
 
@@ -239,3 +242,19 @@ def test_an_unplugged_camera_is_reopened_and_frames_come_again(tmp_path, caplog)
     assert all(f.t >= back.opened_at for f, b in zip(got, from_back, strict=True) if b)
     assert all(b.t > a.t for a, b in itertools.pairwise(got))
     _check_accounting(src, got)
+
+
+@pytest.mark.slow
+def test_a_missing_camera_is_fanfives_one_line_without_v4ls_warnings(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OPENCV_")}
+    run = subprocess.run(
+        [sys.executable, "-m", "fanfive.control", "probe", "webcam:7"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=120,
+    )
+    err = run.stderr.strip().splitlines()
+    assert run.returncode == 2 and len(err) == 1, err
+    assert err[0].startswith("fanfive probe: error: webcam:7: cannot open the camera"), err
