@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
-from fanfive.capture.points import N_POINTS, POINT_NAMES, SixPoints
+from fanfive.capture.points import N_POINTS, SixPoints
 
 from .corner_refinement import refine_corners
 from .marker_set import MarkerSet
@@ -388,37 +388,25 @@ class MarkerTracker:
 
 
 def draw_tracked(image: np.ndarray, tracked: TrackedFrame, camera: CameraModel) -> np.ndarray:
-    """A copy of ``image`` with detected markers, their axes and the six labelled points."""
+    """A copy of ``image`` with the markers detected in it: outline, id and the chosen pose's
+    axes (half the marker's side long). The six points are drawn over it by the tracking's
+    annotation (:func:`fanfive.pose.tracking.markers.annotate`), with a legend instead of labels."""
     out = image.copy()
     det = tracked.poses.detections
-    if len(det):
-        cv2.aruco.drawDetectedMarkers(
-            out,
-            [c.reshape(1, 4, 2).astype(np.float32) for c in det.corners],
-            det.ids.reshape(-1, 1),
-        )
-        idx = np.arange(len(det))
-        for r, tv, size in zip(
-            tracked.poses.rotations[idx, tracked.choice],
-            tracked.poses.translations[idx, tracked.choice],
-            tracked.poses.sizes,
-            strict=True,
-        ):
-            rvec = cv2.Rodrigues(r)[0]
-            cv2.drawFrameAxes(out, camera.matrix, camera.distortion, rvec, tv, 0.5 * size)
-    px = camera.project(tracked.points.positions)
-    for name, p, conf in zip(POINT_NAMES, px, tracked.points.confidence, strict=True):
-        if conf > 0 and np.all(np.isfinite(p)):
-            centre = (round(float(p[0])), round(float(p[1])))
-            cv2.circle(out, centre, 6, (0, 255, 255), -1)
-            cv2.putText(
-                out,
-                name,
-                (centre[0] + 8, centre[1] - 8),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.6,
-                (0, 255, 255),
-                2,
-                cv2.LINE_AA,
-            )
+    if not len(det):
+        return out
+    cv2.aruco.drawDetectedMarkers(
+        out,
+        [c.reshape(1, 4, 2).astype(np.float32) for c in det.corners],
+        det.ids.reshape(-1, 1),
+    )
+    idx = np.arange(len(det))
+    for r, tv, size in zip(
+        tracked.poses.rotations[idx, tracked.choice],
+        tracked.poses.translations[idx, tracked.choice],
+        tracked.poses.sizes,
+        strict=True,
+    ):
+        rvec = cv2.Rodrigues(r)[0]
+        cv2.drawFrameAxes(out, camera.matrix, camera.distortion, rvec, tv, 0.5 * size)
     return out
