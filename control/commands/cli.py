@@ -109,10 +109,12 @@ def _setup_logging(verbose: int, quiet: int) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     given = sys.argv[1:] if argv is None else list(argv)
-    bad = next((a for a in given if not is_utf8(a)), None)
+    # No file name can hold a NUL byte; OpenCV takes names as UTF-8 and crashes on anything
+    # else: such arguments are refused here, once, before any command sees them.
+    bad = next((a for a in given if "\x00" in a or not is_utf8(a)), None)
     if bad is not None:
-        # OpenCV takes file names as UTF-8 and crashes on anything else: refused here, once.
-        print(f"fanfive: error: {bad!r} is not valid UTF-8 (rename the file)", file=sys.stderr)
+        why = "holds a NUL byte" if "\x00" in bad else "is not valid UTF-8 (rename the file)"
+        print(f"fanfive: error: argument {bad[:80]!r} {why}", file=sys.stderr)
         return 2
     args = parser.parse_args(given)
     _setup_logging(args.verbose, args.quiet)

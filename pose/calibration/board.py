@@ -229,6 +229,11 @@ def board_from_options(
     )
 
 
+MIN_DPI, MAX_DPI = 10, 1200
+"""The print resolutions ``fanfive board`` draws at (a 7x5 board at 1200 dpi is 11,500 pixels
+wide)."""
+
+
 def with_png_dpi(png: bytes, dpi: float) -> bytes:
     """``png`` with a ``pHYs`` chunk saying ``dpi`` (as pixels per metre), so viewers and
     printers print it at its true size; placed right after ``IHDR``, as the PNG standard asks."""
@@ -242,6 +247,8 @@ def with_png_dpi(png: bytes, dpi: float) -> bytes:
 def write_board(board: Board, out: str | Path, dpi: float = 300.0) -> Path:
     """Write the printable image ``out`` and the board file beside it (same name, ``.toml``)."""
     out = Path(out)
+    if not MIN_DPI <= dpi <= MAX_DPI:
+        raise InputError(f"--dpi {dpi:g}: must be {MIN_DPI} to {MAX_DPI} (a printer's resolution)")
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
         raise InputError(f"--out: '{out}' must be an image file (.png)")
     spec = out.with_suffix(".toml")
