@@ -284,9 +284,11 @@ class CameraModel:
             fs.release()
 
     @classmethod
-    def load(cls, path: str | Path) -> CameraModel:
+    def load(cls, path: str | Path, placing: bool = False) -> CameraModel:
         """Read a camera file; every problem is one line of :class:`InputError` naming the file
-        and the key (``camera.yaml: camera_matrix: fx must be > 0, got -800.0``)."""
+        and the key (``camera.yaml: camera_matrix: fx must be > 0, got -800.0``). ``placing``:
+        the caller is about to give the camera its ``world_from_camera`` (``calibrate-world``),
+        so a file without one is expected and not warned about."""
         path = Path(path)
         root, fs = _open_file_storage(path)
         try:
@@ -308,7 +310,7 @@ class CameraModel:
             raise InputError(f"{path}: {exc}") from None
         finally:
             fs.release()
-        if m is None:
+        if m is None and not placing:
             global _warned_default_pose
             if not _warned_default_pose:
                 log.warning(

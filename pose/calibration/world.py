@@ -113,7 +113,7 @@ def calibrate_world_file(
     Either from the floor board seen in ``source``, or from a stated ``height`` (metres) and
     ``pitch`` (radians, positive looks down). Returns a one-paragraph report.
     """
-    camera = CameraModel.load(camera_file)
+    camera = CameraModel.load(camera_file, placing=True)
     target = out or camera_file
     writable_output(target, "--out" if out else "--camera")
     if height is not None:

@@ -91,3 +91,22 @@ def test_calibrate_world_writes_into_a_new_folder(tmp_path, capsys) -> None:
     blocker.write_text("x")
     assert main([*argv, "--out", str(blocker / "c.yaml")]) == 2
     _one_error(capsys, "--out", "is a file, not a folder")
+
+
+def test_calibrate_world_does_not_warn_of_the_pose_it_is_computing(
+    tmp_path, caplog, monkeypatch
+) -> None:
+    from fanfive.capture import camera_model
+
+    monkeypatch.setattr(camera_model, "_warned_default_pose", False)  # warned once a process
+    camera = tmp_path / "intrinsics.yaml"
+    CameraModel.from_fov(1280, 720, np.radians(70)).save(camera)
+    text = camera.read_text()
+    camera.write_text(text[: text.index("world_from_camera")])  # intrinsics only
+    with caplog.at_level("WARNING"):
+        argv = ["calibrate-world", "--camera", str(camera), "--height", "1.2"]
+        assert main([*argv, "--out", str(tmp_path / "placed.yaml")]) == 0
+    assert "world_from_camera" not in caplog.text
+    with caplog.at_level("WARNING"):
+        CameraModel.load(camera)  # other commands still say what they assume
+    assert "no world_from_camera" in caplog.text
