@@ -1,16 +1,18 @@
 """The real-time loop: capture -> track -> filter -> IK -> controller -> outputs.
 
-Two threads: the capture thread reads the source as fast as it delivers, records every frame
-(when recording) and hands the newest to the processing thread through a
-:class:`~fanfive.control.live.latest.LatestSlot`, so a slow stage skips stale frames instead of
-queueing them and latency never creeps. The processing thread runs the pipeline on the newest
-frame and sends the results. Latency is measured on the session clock (``time.monotonic``)
-from the moment the capture thread received a frame to the moment its messages were sent.
+Two threads: the capture thread reads the source as fast as it delivers, queues every frame for
+the recorder's encoder thread (when recording; it never waits for it) and hands the newest to the
+processing thread through a :class:`~fanfive.control.live.latest.LatestSlot`, so a slow stage
+skips stale frames instead of queueing them and latency never creeps. The processing thread
+runs the pipeline on the newest frame and sends the results. Latency is measured on the session
+clock (``time.monotonic``) from the moment the capture thread received a frame to the moment its
+messages were sent.
 
 The loop survives a frame that fails in any stage (counted, logged once per kind of error),
 a source that stops (it ends the session cleanly) and a malformed network message (the
-participant listener ignores it). Ctrl-C and SIGTERM stop it cleanly: the recording is closed
-with every captured frame in it.
+participant listener ignores it), and a recording that fails (a full disk stops the recording,
+not the show). Ctrl-C and SIGTERM stop it cleanly: the recording is closed with every frame it
+queued in it.
 """
 
 from __future__ import annotations
@@ -108,7 +110,7 @@ class LiveLoop:
         self.seconds, self.status_interval, self.clock = seconds, status_interval, clock
         self.stats = LatencyStats()
         self.failed = 0
-        self._slot: LatestSlot[tuple[int, float, Frame]] = LatestSlot()
+        self._slot: LatestSlot[tuple[int | None, float, Frame]] = LatestSlot()
         self._stop = threading.Event()
         self._errors_seen: set[str] = set()
         self._points_seen = 0
@@ -120,17 +122,14 @@ class LiveLoop:
     # ---- capture thread -----------------------------------------------------------------
     def _capture(self) -> None:
         try:
-            for number, frame in enumerate(self.source):
+            for count, frame in enumerate(self.source):
                 if self._stop.is_set():
                     break
                 now = self.clock()
                 self.stats.frame_in(now)
-                if self.recorder is not None:
-                    number = self.recorder.next_number()
-                # Hand over first, then encode: recording adds no latency to the pipeline.
+                # Recording only queues the frame for the encoder thread: no latency added.
+                number = count if self.recorder is None else self.recorder.frame(frame, now)
                 self._slot.put((number, now, frame))
-                if self.recorder is not None:
-                    self.recorder.frame(frame, number)
         except StreamError as exc:
             log.error("%s", exc)
         except Exception as exc:
@@ -139,7 +138,8 @@ class LiveLoop:
             self._slot.close()
 
     # ---- processing -------------------------------------------------------------------------
-    def _process_one(self, number: int, captured: float, frame: Frame) -> None:
+    def _process_one(self, number: int | None, captured: float, frame: Frame) -> None:
+        """Run the pipeline on ``frame`` (recorded as ``number``; None: not recorded)."""
         took = self.clock()
         snapshot = self.participants.snapshot(took) if self.participants is not None else None
         try:
@@ -150,7 +150,7 @@ class LiveLoop:
             if kind not in self._errors_seen:
                 self._errors_seen.add(kind)
                 log.warning(
-                    "frame %d failed (%s: %s); further %s are counted", number, kind, exc, kind
+                    "frame %d failed (%s: %s); further %s are counted", frame.index, kind, exc, kind
                 )
             return
         for out in self.outputs:
@@ -163,7 +163,7 @@ class LiveLoop:
                     log.warning("output %s failed: %s", type(out).__name__, exc)
         sent = self.clock()
         if self.recorder is not None:
-            self.recorder.processed(number, took, result.points, snapshot)
+            self.recorder.processed(number, frame.t, took, result.points, snapshot)
         stages = dict(result.stage_seconds)
         stages["capture->send"] = sent - captured
         stages["wait"] = took - captured
@@ -173,12 +173,18 @@ class LiveLoop:
 
     def _status(self) -> str:
         s = self.stats
+        rec = self.recorder
+        recording = ""
+        if rec is not None and rec.stopped is not None:
+            recording = " | recording stopped"
+        elif rec is not None and rec.unrecorded:
+            recording = f" | unrecorded {rec.unrecorded}"
         return (
             f"fps in {s.fps_in():5.1f} out {s.fps_out():5.1f} | capture->send p50 "
             f"{1e3 * s.percentile('capture->send', 50):5.1f} ms p95 "
             f"{1e3 * s.percentile('capture->send', 95):5.1f} ms | skipped {self._slot.dropped} "
             f"| failed {self.failed} | points {self._points_seen}/6 "
-            f"| participants {self._participants_seen}"
+            f"| participants {self._participants_seen}{recording}"
         )
 
     def run(self) -> LiveSummary:

@@ -12,6 +12,7 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,7 +28,9 @@ from fanfive.pose.body.calibration import calibrate_skeleton, measure_mounting
 from fanfive.pose.body.ik import PoseSolver, load_frame_kernel
 from fanfive.pose.body.skeleton import Skeleton, SkeletonPose
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
-from fanfive.pose.filter.point_filter import PointFilter
+
+if TYPE_CHECKING:  # importing it compiles the filter kernel: show.build_pipeline does that
+    from fanfive.pose.filter.point_filter import PointFilter
 
 log = logging.getLogger(__name__)
 

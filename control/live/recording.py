@@ -2,34 +2,64 @@
 
 A recording directory holds:
 
-* ``video.mkv`` — every captured frame, lossless (HuffYUV in Matroska: a file cut short by a
-  crash stays readable up to its last whole frame, and replay sees exactly the pixels the live
-  session saw); ``video.timestamps.csv`` (``frame,t``) with each frame's own time in seconds;
-* ``camera.yaml`` — the camera model;
-* ``session.toml`` — the settings the session ran with;
-* ``processed.csv`` — ``frame,clock``: which frames the live pipeline processed (a slow stage
-  skips stale frames) and the session clock (seconds) at which it took them;
-* ``messages.csv`` — ``clock,address,args``: every participant message as received (args as
-  JSON);
+* ``video.avi`` — every captured frame, lossless: FFmpeg's HuffYUV (``ffvhuff``) on planar RGB,
+  so replay decodes exactly the pixels the live pipeline saw. PyAV encodes it on a thread of its
+  own (two encoder threads) fed by a queue of at most :data:`ENCODER_QUEUE_FRAMES`; the capture
+  thread never waits for it, and a frame the queue cannot take is counted, logged and marked in
+  ``processed.csv``, never silently lost. Each frame goes to the file as soon as it is encoded,
+  so a crash loses only the frames still queued; a frame cut in half is recognised on reading
+  and left out;
+* ``video.timestamps.csv`` (``frame,t``) — each frame's own time, its row written once the frame
+  is in the file;
+* ``camera.yaml``, ``session.toml`` — the camera model and the settings the session ran with;
+* ``clock.csv`` (``session_clock,t``) — the session clock when the first frame arrived, and
+  that frame's time (see *Time*);
+* ``processed.csv`` (``frame,t,taken``) — every frame the live pipeline processed (a slow stage
+  skips stale frames): its number in the video (``-1``: not recorded, the encoder had fallen
+  behind), its own time, and when the pipeline took it;
+* ``messages.csv`` (``t,address,args``) — every participant message as received (args as JSON);
 * ``participants.csv`` — the participants each processed frame saw, in the participants-file
-  format (``t`` is the session clock of that frame), so replay gives the controller exactly
-  what the live session gave it;
-* ``points.csv`` — the six points the live pipeline produced, one row per processed frame.
+  format, stamped with that frame's time: replay and ``fanfive highfive`` give the controller at
+  each frame exactly what the live session gave it;
+* ``points.csv`` — the six points the live pipeline produced, one row per processed frame;
+* ``avatars.csv``, ``events.csv`` — what the avatar copies did, from an output attached with
+  :meth:`SessionRecorder.attach`.
 
-Every file is flushed as it is written; the capture thread writes the video, so a crash of a
-later stage loses nothing captured.
+Time: every file shares one time base, the frames' own (``Frame.t``: seconds from the media's
+timestamps or the source's clock), so ``points.csv`` and ``participants.csv`` go together into
+``fanfive highfive``. Instants on the session clock (``time.monotonic``: when a message arrived,
+when the pipeline took a frame) are converted with the offset between the two clocks measured at
+the first frame, ``t = clock - (session_clock - t0)`` with ``clock.csv``'s row; messages that
+arrive before the first frame wait for it.
+
+Nothing recorded is overwritten: a directory holding any of these files is refused, and every
+file is created new. CSV rows are written whole, straight to the file. A write error (a full
+disk) stops the recording and not the show: one warning, then every file is closed and cut back
+to its last whole row, and the video stays readable up to its last whole frame.
+
+Cost at 1280x720 on noisy frames, 2-core CPU: 12 ms a frame of wall time on the encoder thread
+(18-23 ms CPU over its two threads), 1.40 MB a frame: 2.5 GB a minute at 30 fps, 5.0 at 60.
+OpenCV's HuffYUV writer took 19 ms (one thread), FFV1 with slices 69 ms, lossless x264 39 ms.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
+import logging
+import os
+import queue
 import threading
-from collections.abc import Iterable, Sequence
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, BinaryIO, Protocol
 
-import cv2
+import av
 import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
@@ -40,109 +70,513 @@ from fanfive.capture.points import PointsWriter, SixPoints
 from fanfive.control.participants.file import PARTICIPANT_COLUMNS, participant_rows
 from fanfive.control.participants.table import ParticipantsSample
 
-VIDEO_NAME = "video.mkv"
-_FOURCC = "HFYU"
+log = logging.getLogger(__name__)
+
+VIDEO_NAME = "video.avi"
+TIMESTAMPS_NAME = "video.timestamps.csv"
+CODEC, PIXEL_FORMAT = "ffvhuff", "gbrp"
+"""FFmpeg's HuffYUV on planar RGB: lossless from OpenCV's BGR, intra-only (every frame decodes
+alone), and the cheapest lossless coder measured (see the module docstring)."""
+ENCODER_THREADS = 2
+"""Frame threads of the encoder: 17 -> 12 ms of wall time a frame at 720p on two cores."""
+ENCODER_QUEUE_FRAMES = 16
+"""Frames waiting for the encoder at most: rides out a 0.25 s stall at 60 fps, and bounds what
+a crash loses to 0.27 s at 60 fps (0.53 s at 30); 44 MB at 720p."""
+CONTAINER_RATE = 30
+"""The AVI stream's nominal rate (the container's clock counts frames; the true times are in
+``video.timestamps.csv``)."""
+_IO_BUFFER = 16 << 20
+"""PyAV's write buffer, larger than any frame: with a flush after each packet, one write per
+frame (and one pass through the GIL)."""
+_INDEX_SPACE = 1 << 16
+"""Header space for AVI's OpenDML index of 1 GB parts: 4096 entries, 4 TB."""
+BYTES_PER_PIXEL = 1.52
+"""Recorded bytes per pixel on noisy 720p frames (1.40 MB a frame); less on clean images."""
+
+RECORDING_FILES: tuple[str, ...] = (
+    VIDEO_NAME,
+    TIMESTAMPS_NAME,
+    "camera.yaml",
+    "session.toml",
+    "clock.csv",
+    "processed.csv",
+    "messages.csv",
+    "participants.csv",
+    "points.csv",
+    "avatars.csv",
+    "events.csv",
+)
+_EARLIER_VIDEOS = ("video.mkv",)  # the video of recordings made before video.avi
+
+Opener = Callable[[Path], BinaryIO]
+"""Creates a file of the recording for writing."""
 
 
-class _FlushedCsv:
-    def __init__(self, path: Path, header: Sequence[str]) -> None:
-        self._file = path.open("w", newline="")
-        self._csv = csv.writer(self._file)
-        self._lock = threading.Lock()
-        self.row(header)
+def create_new(path: Path) -> BinaryIO:
+    """A new file, unbuffered; an existing one is never replaced (``FileExistsError``)."""
+    return open(path, "xb", buffering=0)
 
-    def row(self, values: Sequence[object]) -> None:
-        with self._lock:
-            self._csv.writerow(values)
-            self._file.flush()
+
+def check_record_dir(path: str | Path) -> Path:
+    """``path`` if a recording can go there: nonexistent, empty, or holding none of a
+    recording's files; else an :class:`InputError` naming ``--record``."""
+    d = Path(path)
+    if d.exists() and not d.is_dir():
+        raise InputError(f"--record {d}: is a file; give a directory")
+    held = [name for name in (*RECORDING_FILES, *_EARLIER_VIDEOS) if (d / name).exists()]
+    if held:
+        raise InputError(
+            f"--record {d}: already holds a recording ({', '.join(held[:3])}"
+            f"{' ...' if len(held) > 3 else ''}); choose a new directory"
+        )
+    return d
+
+
+def _why(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.errno is not None:
+        return exc.strerror or os.strerror(exc.errno)
+    return str(exc) or type(exc).__name__
+
+
+def _reason(exc: BaseException) -> str:
+    """``exc`` in a few words: the file (when known) and the operating system's reason."""
+    if isinstance(exc, OSError) and exc.filename:
+        return f"{Path(exc.filename).name}: {_why(exc)}"
+    return _why(exc)
+
+
+@contextmanager
+def _writing(name: str | Path) -> Iterator[None]:
+    """Tags an OSError raised inside with the file being written (a failed write does not)."""
+    try:
+        yield
+    except OSError as exc:
+        exc.filename = exc.filename or str(name)
+        raise
+
+
+def trim_to_last_row(path: Path) -> None:
+    """Cut ``path`` back to its last whole line (a row cut short by a failed write)."""
+    with path.open("r+b") as f:
+        end = f.seek(0, os.SEEK_END)
+        pos = end
+        while pos > 0:
+            step = min(pos, 1 << 16)
+            f.seek(pos - step)
+            chunk = f.read(step)
+            k = chunk.rfind(b"\n")
+            if k >= 0:
+                pos = pos - step + k + 1
+                break
+            pos -= step
+        if pos < end:
+            f.truncate(pos)
+
+
+class _CsvFile:
+    """A CSV file of the recording: each call writes whole rows at once, straight to the file."""
+
+    def __init__(self, file: BinaryIO, name: str, header: Sequence[str]) -> None:
+        self._file, self._name = file, name
+        self.rows([header])
 
     def rows(self, rows: Iterable[Sequence[object]]) -> None:
-        with self._lock:
-            self._csv.writerows(rows)
-            self._file.flush()
+        text = io.StringIO()
+        csv.writer(text).writerows(rows)
+        view = memoryview(text.getvalue().encode())
+        with _writing(self._name):
+            while view:
+                n = self._file.write(view)
+                view = view[len(view) if n is None else n :]
 
     def close(self) -> None:
-        with self._lock:
+        self._file.close()
+
+
+class _VideoFile:
+    """The recording's video: frames in, encoded and written as soon as the encoder gives them."""
+
+    def __init__(self, file: BinaryIO, size: tuple[int, int]) -> None:
+        self._file = file
+        self._container = av.open(
+            file,
+            "w",
+            format="avi",
+            buffer_size=_IO_BUFFER,
+            container_options={
+                "flush_packets": "1",
+                "reserve_index_space": str(_INDEX_SPACE),
+            },
+        )
+        stream = self._container.add_stream(CODEC, rate=CONTAINER_RATE)
+        assert isinstance(stream, av.video.stream.VideoStream)
+        stream.width, stream.height = size
+        stream.pix_fmt = PIXEL_FORMAT
+        stream.codec_context.thread_count = ENCODER_THREADS
+        stream.codec_context.thread_type = "FRAME"
+        self._stream = stream
+        self._in_encoder: deque[int] = deque()
+
+    def write(self, number: int, image: np.ndarray) -> list[int]:
+        """Encode frame ``number``; the numbers of the frames now whole in the file."""
+        frame = av.VideoFrame.from_ndarray(image, format="bgr24").reformat(format=PIXEL_FORMAT)
+        frame.pts = number
+        self._in_encoder.append(number)
+        return self._mux(self._stream.encode(frame))
+
+    def finish(self) -> list[int]:
+        """Drain the encoder; the numbers of the frames it still held."""
+        return self._mux(self._stream.encode(None))
+
+    def _mux(self, packets: Iterable[av.Packet]) -> list[int]:
+        done = []
+        for packet in packets:  # an intra-only codec: packets come out in frame order
+            self._container.mux(packet)
+            done.append(self._in_encoder.popleft())
+        return done
+
+    def close(self) -> None:
+        try:
+            self._container.close()
+        finally:
             self._file.close()
 
 
-class SessionRecorder:
-    """Writes a recording directory as the session runs (see the module docstring)."""
+class _FileOutput(Protocol):
+    def send(self, result: Any) -> None: ...
+    def close(self) -> None: ...
 
-    def __init__(self, out_dir: str | Path, camera: CameraModel, settings_toml: str) -> None:
-        self.dir = Path(out_dir)
+
+class RecordedOutput:
+    """A live-loop output whose files belong to the recording (``avatars.csv``,
+    ``events.csv``): it stops with the recording, and its write error stops the recording."""
+
+    def __init__(self, recorder: SessionRecorder, output: _FileOutput) -> None:
+        self.recorder, self.output = recorder, output
+        self.closed = False
+
+    def send(self, result: Any) -> None:
+        def send() -> None:
+            with _writing(type(self.output).__name__):
+                self.output.send(result)
+
+        self.recorder._write(send)
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self.recorder._write(self.output.close)
+
+
+class SessionRecorder:
+    """Writes a recording directory as the session runs (see the module docstring).
+
+    Thread-safe: the capture thread calls :meth:`frame` (it never waits for the disk), the
+    processing thread :meth:`processed`, the participant listener :meth:`message`.
+
+    Args:
+        out_dir: the recording directory (see :func:`check_record_dir`).
+        camera: the camera model; the video has its image size.
+        settings_toml: the session's settings, written as ``session.toml``.
+        opener: creates each file (default :func:`create_new`); tests pass one that fails.
+
+    Attributes:
+        frames: frames queued for the video so far (numbered from 0); ``written``: of them,
+            frames whole in the video and listed in ``video.timestamps.csv``; ``unrecorded``:
+            captured frames the encoder could not take in time.
+        stopped: why the recording stopped before :meth:`close` (a write error), or None.
+    """
+
+    def __init__(
+        self,
+        out_dir: str | Path,
+        camera: CameraModel,
+        settings_toml: str,
+        opener: Opener = create_new,
+    ) -> None:
+        self.dir = check_record_dir(out_dir)
+        self.frames = self.written = self.unrecorded = 0
+        self.stopped: str | None = None
+        self._closed = False
+        self._state = threading.Lock()  # counters and the clock offset; never held over I/O
+        self._io = threading.Lock()  # file writes, and stopping
+        self._queue: queue.Queue[tuple[int, Frame] | None] = queue.Queue(ENCODER_QUEUE_FRAMES)
+        self._times: dict[int, float] = {}
+        self._first: tuple[float, float] | None = None  # (session clock, t) of the first frame
+        self._clock_written = False
+        self._files_open = True
+        self._last_written_t: float | None = None
+        self._early: list[tuple[float, str, Sequence[object]]] = []
+        self._attached: list[RecordedOutput] = []
+        self._encode_seconds: list[float] = []  # per frame, for the closing summary
+        created: list[Path] = []
+
+        def new(name: str) -> BinaryIO:
+            f = opener(self.dir / name)
+            created.append(self.dir / name)
+            return f
+
+        def new_csv(name: str, header: Sequence[str]) -> _CsvFile:
+            return _CsvFile(new(name), name, header)
+
         try:
             self.dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"--record {out_dir}: cannot create ({exc.strerror})") from None
-        camera.save(self.dir / "camera.yaml")
-        (self.dir / "session.toml").write_text(settings_toml)
-        w, h = camera.image_size
-        self._video = cv2.VideoWriter(
-            str(self.dir / VIDEO_NAME), cv2.VideoWriter.fourcc(*_FOURCC), 30.0, (w, h)
+            with new("session.toml") as f:
+                f.write(settings_toml.encode())
+            camera.save(self.dir / "camera.yaml")
+            created.append(self.dir / "camera.yaml")
+            self._video = _VideoFile(new(VIDEO_NAME), camera.image_size)
+            self._stamps = new_csv(TIMESTAMPS_NAME, ("frame", "t"))
+            self._clock = new_csv("clock.csv", ("session_clock", "t"))
+            self._processed = new_csv("processed.csv", ("frame", "t", "taken"))
+            self._messages = new_csv("messages.csv", ("t", "address", "args"))
+            self._participants = new_csv("participants.csv", PARTICIPANT_COLUMNS)
+            self._points = PointsWriter(self.dir / "points.csv")
+            created.append(self.dir / "points.csv")
+        except FileExistsError as exc:
+            self._remove(created)
+            raise InputError(
+                f"--record {self.dir}: already holds {Path(exc.filename).name}; "
+                "choose a new directory"
+            ) from None
+        except (OSError, av.error.FFmpegError) as exc:
+            self._remove(created)
+            raise InputError(f"--record {self.dir}: cannot record there ({_reason(exc)})") from None
+        self._csvs = (
+            self._stamps,
+            self._clock,
+            self._processed,
+            self._messages,
+            self._participants,
         )
-        if not self._video.isOpened():
-            raise InputError(f"--record {out_dir}: cannot write a {_FOURCC} video there")
-        self._stamps = _FlushedCsv(self.dir / "video.timestamps.csv", ("frame", "t"))
-        self._processed = _FlushedCsv(self.dir / "processed.csv", ("frame", "clock"))
-        self._messages = _FlushedCsv(self.dir / "messages.csv", ("clock", "address", "args"))
-        self._participants = _FlushedCsv(self.dir / "participants.csv", PARTICIPANT_COLUMNS)
-        self._points = PointsWriter(self.dir / "points.csv")
-        self._lock = threading.Lock()
-        self.frames = 0
-        self._closed = False
+        self._encoder = threading.Thread(target=self._encode_loop, name="recorder", daemon=True)
+        self._encoder.start()
 
-    def next_number(self) -> int:
-        """The number the next recorded frame gets (frames are recorded in capture order)."""
-        return self.frames
+    @staticmethod
+    def _remove(paths: list[Path]) -> None:
+        for p in paths:
+            p.unlink(missing_ok=True)
 
-    def frame(self, frame: Frame, number: int | None = None) -> None:
-        """Record a captured frame as frame ``number`` (default: the next one)."""
-        with self._lock:
-            if self._closed:
-                return
-            if number is not None and number != self.frames:
-                raise ValueError(f"recording: frame {number} out of order (next is {self.frames})")
-            self._video.write(frame.image)
+    @property
+    def recording(self) -> bool:
+        return self.stopped is None and not self._closed
+
+    # ---- capture thread ---------------------------------------------------------------------
+    def frame(self, frame: Frame, clock: float) -> int | None:
+        """Queue a frame captured at session ``clock`` seconds; its number in the video, or None
+        when it is not recorded (the encoder is behind, or the recording has stopped)."""
+        with self._state:
+            if self._first is None:
+                self._first = (clock, frame.t)
+            if not self.recording:
+                return None
             number = self.frames
+            try:
+                self._queue.put_nowait((number, frame))
+            except queue.Full:
+                self.unrecorded += 1
+                if self.unrecorded == 1:
+                    log.warning(
+                        "recording: the encoder fell behind; the frame at t = %.3f s is not "
+                        "recorded (further ones are counted)",
+                        frame.t,
+                    )
+                return None
+            self._times[number] = frame.t
             self.frames += 1
-        self._stamps.row((number, repr(frame.t)))
+            return number
 
+    # ---- processing thread and participant listener -----------------------------------------
     def processed(
         self,
-        number: int,
+        number: int | None,
+        t: float,
         clock: float,
         points: SixPoints,
         participants: ParticipantsSample | None,
     ) -> None:
-        """The live pipeline took recorded frame ``number`` at session ``clock`` seconds, saw
-        ``participants`` and produced ``points``."""
-        if participants is not None and len(participants.ids):
-            self._participants.rows(participant_rows(clock, participants))
-        self._processed.row((number, repr(clock)))
-        self._points.write(points)
+        """The live pipeline took the frame of time ``t`` (recorded as ``number``, None if not
+        recorded) at session ``clock`` seconds, saw ``participants`` and produced ``points``."""
+        with self._state:
+            if self._first is None:
+                self._first = (clock, t)
+            taken = clock - (self._first[0] - self._first[1])
+
+        def write() -> None:
+            self._write_clock()
+            if participants is not None and len(participants.ids):
+                self._participants.rows(participant_rows(t, participants))
+            self._processed.rows([(-1 if number is None else number, repr(t), repr(taken))])
+            with _writing(self._points.path):
+                self._points.write(points)
+
+        self._write(write)
 
     def message(self, clock: float, address: str, args: Sequence[object]) -> None:
         """A participant message received at session ``clock`` seconds."""
-        self._messages.row((repr(clock), address, json.dumps(list(args), allow_nan=True)))
+        self._write(lambda: self._message(clock, address, args))
+
+    def _message(self, clock: float, address: str, args: Sequence[object]) -> None:
+        if self._first is None:
+            self._early.append((clock, address, args))
+            return
+        self._write_clock()
+        t = clock - (self._first[0] - self._first[1])
+        self._messages.rows([(repr(t), address, json.dumps(list(args), allow_nan=True))])
+
+    def _write_clock(self) -> None:
+        """``clock.csv``'s row, and the messages that came before the first frame (once)."""
+        if self._clock_written or self._first is None:
+            return
+        self._clock_written = True
+        self._clock.rows([(repr(self._first[0]), repr(self._first[1]))])
+        early, self._early = self._early, []
+        for message in early:
+            self._message(*message)
+
+    def attach(self, output: _FileOutput) -> RecordedOutput:
+        """``output`` (writing into :attr:`dir`) as part of the recording."""
+        recorded = RecordedOutput(self, output)
+        self._attached.append(recorded)
+        return recorded
+
+    # ---- writing and stopping ---------------------------------------------------------------
+    def _write(self, write: Callable[[], None]) -> None:
+        """Run ``write`` while recording; a write error stops the recording."""
+        with self._io:
+            if self.stopped is not None or not self._files_open:
+                return
+            try:
+                write()
+            except OSError as exc:
+                self._stop(_reason(exc))
+
+    def _stop(self, reason: str) -> None:
+        """Stop recording (the caller holds ``_io``): every file closed and cut back to whole
+        rows; the encoder thread closes the video."""
+        if self.stopped is not None:
+            return
+        self.stopped = reason
+        last = self._last_written_t
+        log.warning(
+            "recording stopped: %s; the show goes on unrecorded (%s keeps %d frames%s)",
+            reason,
+            self.dir,
+            self.written,
+            f", up to t = {last:.2f} s" if last is not None else "",
+        )
+        self._close_files()
+        for name in RECORDING_FILES:
+            path = self.dir / name
+            if name.endswith(".csv") and path.is_file():
+                try:
+                    trim_to_last_row(path)
+                except OSError as exc:
+                    log.warning("recording: cannot cut %s back to whole rows (%s)", path, exc)
+
+    def _close_files(self) -> None:
+        self._files_open = False
+        closers: list[Callable[[], None]] = [c.close for c in self._csvs]
+        closers += [self._points.close, *(a.output.close for a in self._attached if not a.closed)]
+        for a in self._attached:
+            a.closed = True
+        for close in closers:
+            try:
+                close()
+            except OSError:
+                pass  # the file is cut back to its whole rows after
+
+    # ---- encoder thread ---------------------------------------------------------------------
+    def _encode_loop(self) -> None:
+        try:
+            while (item := self._queue.get()) is not None and self.stopped is None:
+                number, frame = item
+                start = time.perf_counter()
+                done = self._video.write(number, frame.image)
+                self._encode_seconds.append(time.perf_counter() - start)
+                self._written(done)
+            if self.stopped is None:
+                self._written(self._video.finish())
+        except Exception as exc:  # any failure of the video stops the recording, not the show
+            with self._io:
+                self._stop(f"{VIDEO_NAME}: {_why(exc)}")
+        finally:
+            try:
+                self._video.close()
+            except Exception as exc:
+                with self._io:
+                    self._stop(f"{VIDEO_NAME}: {_why(exc)}")
+
+    def _written(self, numbers: list[int]) -> None:
+        if not numbers:
+            return
+        with self._state:
+            times = [self._times.pop(n) for n in numbers]
+
+        def write() -> None:
+            self._write_clock()
+            self._stamps.rows((n, repr(t)) for n, t in zip(numbers, times, strict=True))
+            self.written += len(numbers)
+            self._last_written_t = times[-1]
+
+        self._write(write)
 
     def close(self) -> None:
-        with self._lock:
+        """Finish the recording: the queued frames encoded, every file closed."""
+        with self._state:
             if self._closed:
                 return
             self._closed = True
-            self._video.release()
-        for f in (self._stamps, self._processed, self._messages, self._participants, self._points):
-            f.close()
+        while self._encoder.is_alive():
+            try:
+                self._queue.put(None, timeout=0.1)
+                break
+            except queue.Full:
+                continue
+        self._encoder.join()
+
+        def finish() -> None:
+            self._write_clock()
+            if self._early:
+                log.info("recording: no frame recorded; %d messages not written", len(self._early))
+            self._close_files()
+
+        self._write(finish)
+        video = self.dir / VIDEO_NAME
+        size = video.stat().st_size if video.is_file() else 0
+        cost = ""
+        if self._encode_seconds:
+            ms = 1e3 * np.array(self._encode_seconds)
+            cost = f", encoding {np.median(ms):.1f} ms a frame (p95 {np.percentile(ms, 95):.1f})"
+        behind = ""
+        if self.unrecorded:
+            behind = f"; {self.unrecorded} captured frames not recorded (the encoder fell behind)"
+        log.info(
+            "recorded %d frames, %.2f GB, into %s%s%s",
+            self.written,
+            size / 1e9,
+            self.dir,
+            cost,
+            behind,
+        )
 
 
 @dataclass(frozen=True)
 class Recording:
-    """A recording directory read back."""
+    """A recording directory read back.
+
+    Attributes:
+        frame_times: recorded frame number to its time (``video.timestamps.csv``).
+        processed_frames: (K,) the frames the live pipeline processed, by number (-1: the frame
+            was not recorded); ``processed_t`` (K,) their own times; ``processed_taken`` (K,)
+            when the pipeline took them.
+    """
 
     dir: Path
-    processed_frames: np.ndarray  # (K,) recorded frame numbers the live pipeline processed
-    processed_clock: np.ndarray  # (K,) session clock at which it took each
+    frame_times: dict[int, float]
+    processed_frames: np.ndarray
+    processed_t: np.ndarray
+    processed_taken: np.ndarray
 
     @property
     def video(self) -> Path:
@@ -156,15 +590,116 @@ class Recording:
 def read_recording(path: str | Path) -> Recording:
     """Read a recording directory; a missing or malformed file is named in the error."""
     d = Path(path)
-    for name in (VIDEO_NAME, "video.timestamps.csv", "camera.yaml", "processed.csv"):
+    for name in (VIDEO_NAME, TIMESTAMPS_NAME, "camera.yaml", "session.toml", "processed.csv"):
         if not (d / name).is_file():
             raise InputError(f"{d}: not a fanfive recording (no {name})")
-    frames, clocks = [], []
-    processed = d / "processed.csv"
-    for line_no, (frame, clock) in rows_by_column(processed, ("frame", "clock"), "frames file"):
+    stamps = d / TIMESTAMPS_NAME
+    times: dict[int, float] = {}
+    for line_no, (frame, t) in rows_by_column(stamps, ("frame", "t"), "timestamps file"):
         try:
-            frames.append(int(frame))
-            clocks.append(float(clock))
+            times[int(frame)] = float(t)
+        except ValueError:
+            raise InputError(f"{stamps}:{line_no}: malformed frame or t") from None
+    rows: list[tuple[int, float, float]] = []
+    processed = d / "processed.csv"
+    columns = ("frame", "t", "taken")
+    for line_no, (frame, t, taken) in rows_by_column(processed, columns, "frames file"):
+        try:
+            rows.append((int(frame), float(t), float(taken)))
         except ValueError:
             raise InputError(f"{processed}:{line_no}: malformed row") from None
-    return Recording(d, np.array(frames, dtype=int), np.array(clocks))
+    a = np.array(rows, dtype=float).reshape(-1, 3)
+    return Recording(d, times, a[:, 0].astype(int), a[:, 1], a[:, 2])
+
+
+@dataclass
+class VideoCheck:
+    """How a recording's video compares with its timestamps file, after reading it through.
+
+    Attributes:
+        listed: frames ``video.timestamps.csv`` lists; ``whole``: of them, frames the video
+            holds whole; ``unlisted``: whole frames after them the timestamps file does not
+            list (recorded as the session stopped, not replayed); ``cut``: a frame cut short at
+            the end of the file (left out); ``damaged``: why decoding stopped before the end of
+            the file, or None.
+    """
+
+    listed: int
+    whole: int = 0
+    unlisted: int = 0
+    cut: bool = False
+    damaged: str | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.whole == self.listed and not (self.unlisted or self.cut or self.damaged)
+
+    def line(self) -> str:
+        """One line saying what the video lacks or holds beyond the list; '' if they agree."""
+        if self.complete:
+            return ""
+        parts = [f"the video holds {self.whole} of {self.listed} recorded frames"]
+        if self.damaged:
+            parts.append(self.damaged)
+        if self.whole < self.listed:
+            end = (
+                f"the file ends partway through frame {self.whole}"
+                if self.cut
+                else "the file ends there"
+            )
+            parts.append(f"{self.listed - self.whole} at the end are missing ({end})")
+        elif self.cut:
+            parts.append("a frame after them is cut short (left out)")
+        if self.unlisted:
+            parts.append(
+                f"{self.unlisted} whole frames after them are not in {TIMESTAMPS_NAME} (left out)"
+            )
+        return "; ".join(parts)
+
+
+class RecordedVideo:
+    """The frames of a recording's video, in order, each numbered by its place in the video and
+    timed by ``video.timestamps.csv``; reading stops at the first frame not whole in the file.
+
+    :meth:`frames` decodes the frames asked for and steps over the others (every frame decodes
+    alone); afterwards :attr:`check` says how the video compares with the timestamps file.
+    """
+
+    def __init__(self, recording: Recording, camera: CameraModel) -> None:
+        self.recording, self.camera = recording, camera
+        self.check = VideoCheck(len(recording.frame_times))
+
+    def frames(self, wanted: Iterable[int] | None = None) -> Iterator[Frame]:
+        """Frames whose numbers are in ``wanted`` (default all), in order."""
+        want = None if wanted is None else set(wanted)
+        times, check = self.recording.frame_times, self.check
+        try:
+            container = av.open(str(self.recording.video))
+        except av.error.FFmpegError as exc:
+            check.damaged = f"{VIDEO_NAME} does not open ({_reason(exc)})"
+            return
+        with container:
+            stream = container.streams.video[0]
+            stream.codec_context.thread_count = 1  # one frame out per packet in
+            number = 0
+            for packet in container.demux(stream):
+                if packet.size == 0:
+                    continue
+                if packet.is_corrupt:
+                    check.cut = True
+                    break
+                if number not in times:
+                    check.unlisted += 1
+                elif want is None or number in want:
+                    try:
+                        decoded = packet.decode()
+                    except av.error.FFmpegError as exc:
+                        check.damaged = f"frame {number} does not decode: {_reason(exc)}"
+                        break
+                    for image in decoded:
+                        bgr = image.to_ndarray(format="bgr24")
+                        yield Frame(bgr, times[number], number, self.camera)
+                    check.whole += 1
+                else:
+                    check.whole += 1
+                number += 1

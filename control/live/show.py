@@ -2,10 +2,16 @@
 (``fanfive replay``).
 
 :func:`build_pipeline` turns :class:`~.session.SessionSettings` into the per-frame pipeline;
-:func:`run_show` opens the source, the participant feed, the outputs and the recorder and runs
-the :class:`~.live.LiveLoop`; :func:`replay_recording` runs the same pipeline over a recording's
-frames — exactly the frames the live session processed, with exactly the participants each of
-them saw — and writes the same files, so a replay reproduces the session's outputs.
+:func:`run_show` opens the source, the participant feed, the outputs and the recorder, says what
+it opened and what the performer does first, and runs the :class:`~.live.LiveLoop`;
+:func:`replay_recording` runs the same pipeline over a recording's frames — exactly the frames the
+live session processed, with exactly the participants each of them saw — and writes the same
+files, so a replay reproduces the session's outputs.
+
+A recording that ended early (a crash, a full disk, a file cut short) replays as far as its video
+goes: replay says in one warning what the video lacks, and its summary line how many of the
+processed frames it replayed; it still exits 0, since the outputs it wrote are right for those
+frames.
 """
 
 from __future__ import annotations
@@ -21,18 +27,24 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import PointsWriter, SixPoints
 from fanfive.capture.sources.base import FrameSource, open_source
-from fanfive.capture.sources.video import VideoFileSource
 from fanfive.control.controller.placement import Placement, placement_for, ring_slots
 from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
 from fanfive.control.participants.osc import HEAD, LiveParticipants, ParticipantsListener
 from fanfive.control.participants.table import ParticipantsSample
-from fanfive.pose.filter.point_filter import PointFilter
+from fanfive.pose.body.solve import CALIBRATION_SECONDS
 
 from .loop import LiveLoop, LiveSummary, Output
 from .outputs import AvatarsCsvOutput, network_outputs
 from .pipeline import LivePipeline, LiveResult
-from .recording import SessionRecorder, read_recording
+from .recording import (
+    BYTES_PER_PIXEL,
+    RecordedVideo,
+    SessionRecorder,
+    VideoCheck,
+    check_record_dir,
+    read_recording,
+)
 from .session import SessionSettings, load_settings
 
 log = logging.getLogger(__name__)
@@ -72,7 +84,11 @@ def placement_for_show(settings: SessionSettings, crowd: SimulatedCrowd | None) 
 def build_pipeline(
     settings: SessionSettings, camera: CameraModel, crowd: SimulatedCrowd | None = None
 ) -> LivePipeline:
-    """The per-frame pipeline of a show seen by ``camera`` (with a simulated ``crowd``)."""
+    """The per-frame pipeline of a show seen by ``camera`` (with a simulated ``crowd``). Its
+    numba kernels are compiled here on the first run after installing (seconds), else loaded
+    from numba's cache."""
+    from fanfive.pose.filter.point_filter import PointFilter  # compiles the filter kernel
+
     measure, reset = _measure(settings)
     preset = settings.filter or settings.method
     return LivePipeline(
@@ -129,11 +145,60 @@ def _realtime(spec: str) -> dict[str, bool]:
     return {} if kind in ("webcam", "oak") else {"realtime": True}
 
 
+OUTPUT_NAMES = {
+    "vmc": "VMC",
+    "vrchat": "VRChat OSC",
+    "vmt": "VMT",
+    "avatars": "avatar copies",
+}
+"""The network outputs of a show, by setting, as the start-up lines name them."""
+
+
+def _nominal_fps(source: FrameSource) -> float | None:
+    """The frame rate a source says it delivers, when it says (a video's, a rendering's)."""
+    fps = getattr(source, "fps", None) or getattr(getattr(source, "options", None), "fps", None)
+    return float(fps) if fps else None
+
+
+def startup_lines(
+    settings: SessionSettings, source: FrameSource, crowd: SimulatedCrowd | None
+) -> list[str]:
+    """What a show says when it starts: the source, the outputs, the participants, the
+    recording."""
+    w, h = source.camera.image_size
+    fps = _nominal_fps(source)
+    lines = [f"source: {source.name}, {w}x{h}" + (f", {fps:g} fps" if fps else "")]
+    outputs = [
+        f"{label} to {e.host}:{e.port}"
+        for name, label in OUTPUT_NAMES.items()
+        if (e := settings.endpoint(name)) is not None
+    ]
+    lines.append(
+        "outputs: " + (", ".join(outputs) or "none (--vmc, --vrchat, --vmt, --avatars send)")
+    )
+    if crowd is not None:
+        lines.append(f"participants: a simulated crowd of {crowd.n}")
+    elif settings.endpoint("listen") is None:
+        lines.append("participants: none (--listen or --crowd N)")
+    if settings.record:
+        size = ""
+        if fps:
+            per_minute = BYTES_PER_PIXEL * w * h * fps * 60
+            size = f", lossless: up to {per_minute / 1e9:.1f} GB a minute at {w}x{h} {fps:g} fps"
+        lines.append(f"recording into {settings.record}{size}")
+    return lines
+
+
 def run_show(settings: SessionSettings) -> LiveSummary:
     """Run a live show until its source ends, its time is up, Ctrl-C or SIGTERM."""
+    if settings.record:
+        check_record_dir(settings.record)  # before anything slow
     source = _open(settings)
     crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
     try:
+        for line in startup_lines(settings, source, crowd):
+            log.info("%s", line)
+        log.info("preparing the filter and IK kernels (compiled on the first run, about 10 s)")
         pipeline = build_pipeline(settings, source.camera, crowd)
         recorder = (
             SessionRecorder(settings.record, source.camera, settings.to_toml())
@@ -142,7 +207,7 @@ def run_show(settings: SessionSettings) -> LiveSummary:
         )
         outputs: list[Output] = list(network_outputs(settings))
         if recorder is not None:
-            outputs.append(AvatarsCsvOutput(recorder.dir))
+            outputs.append(recorder.attach(AvatarsCsvOutput(recorder.dir)))
         feed: CrowdFeed | ParticipantsListener | None = None
         if crowd is not None:
             feed = CrowdFeed(crowd)
@@ -160,6 +225,15 @@ def run_show(settings: SessionSettings) -> LiveSummary:
                 recorder=recorder,
                 seconds=settings.seconds or None,
             )
+            log.info("hold an A- or T-pose for %g s to calibrate", CALIBRATION_SECONDS)
+            log.info(
+                "Ctrl-C to stop"
+                + (
+                    f" (it stops by itself after {settings.seconds:g} s)"
+                    if settings.seconds
+                    else ""
+                )
+            )
             return loop.run()
         finally:
             if isinstance(feed, ParticipantsListener):
@@ -170,16 +244,35 @@ def run_show(settings: SessionSettings) -> LiveSummary:
 
 @dataclass(frozen=True)
 class ReplaySummary:
+    """What a replay did: ``frames`` replayed of the ``processed`` frames the live session
+    processed; ``video``: how the recording's video compared with its timestamps file;
+    ``unrecorded``: processed frames the live session did not record."""
+
     frames: int
+    processed: int
     out_dir: Path
+    video: VideoCheck
+    unrecorded: int = 0
 
     def line(self) -> str:
-        return f"replayed {self.frames} frames into {self.out_dir}"
+        if self.frames == self.processed:
+            return f"replayed {self.frames} frames into {self.out_dir}"
+        why = []
+        if self.unrecorded:
+            why.append(f"{self.unrecorded} were not recorded (the encoder fell behind)")
+        missing = self.processed - self.unrecorded - self.frames
+        if missing:
+            why.append(f"{missing} are not in the video")
+        return (
+            f"replayed {self.frames} of {self.processed} processed frames into {self.out_dir} "
+            f"({'; '.join(why)})"
+        )
 
 
 def replay_recording(recording_dir: str | Path, out_dir: str | Path) -> ReplaySummary:
     """Reproduce a recorded show: ``points.csv``, ``avatars.csv`` and ``events.csv`` in
-    ``out_dir``, for exactly the frames the live session processed."""
+    ``out_dir``, for exactly the frames the live session processed and its video holds (a
+    warning says what it lacks)."""
     rec = read_recording(recording_dir)
     settings = load_settings(rec.settings_toml)
     out = Path(out_dir)
@@ -189,23 +282,32 @@ def replay_recording(recording_dir: str | Path, out_dir: str | Path) -> ReplaySu
         seen = {s.t: s for s in read_participants_csv(rec.dir / "participants.csv").samples}
     participants_on = bool(settings.crowd or settings.listen)
     crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
-    with VideoFileSource(rec.video) as video:
-        pipeline = build_pipeline(settings, video.camera, crowd)
-        files = AvatarsCsvOutput(out)
-        wanted = dict(zip(rec.processed_frames.tolist(), rec.processed_clock.tolist(), strict=True))
-        done = 0
-        with PointsWriter(out / "points.csv") as points:
-            for frame in video:
-                clock = wanted.get(frame.index)
-                if clock is None:
-                    continue
-                sample = seen.get(clock, ParticipantsSample.empty(clock))
-                result = _replay_one(pipeline, frame, sample if participants_on else None)
-                points.write(result.points)
-                files.send(result)
-                done += 1
-        files.close()
-    return ReplaySummary(done, out)
+    camera = CameraModel.load(rec.dir / "camera.yaml")
+    video = RecordedVideo(rec, camera)
+    pipeline = build_pipeline(settings, camera, crowd)
+    files = AvatarsCsvOutput(out)
+    wanted = rec.processed_frames[rec.processed_frames >= 0]
+    done = 0
+    with PointsWriter(out / "points.csv") as points:
+        for frame in video.frames(wanted.tolist()):
+            sample = seen.get(frame.t, ParticipantsSample.empty(frame.t))
+            result = _replay_one(pipeline, frame, sample if participants_on else None)
+            points.write(result.points)
+            files.send(result)
+            done += 1
+    files.close()
+    summary = ReplaySummary(
+        done, len(rec.processed_frames), out, video.check, len(rec.processed_frames) - len(wanted)
+    )
+    if not video.check.complete:
+        log.warning("replay: %s", video.check.line())
+    if summary.unrecorded:
+        log.warning(
+            "replay: %d processed frames were not recorded (the encoder fell behind); the "
+            "outputs after the first of them may differ from the live session's",
+            summary.unrecorded,
+        )
+    return summary
 
 
 def _replay_one(

@@ -86,7 +86,7 @@ def test_recording_keeps_every_captured_frame_bit_exact(tmp_path):
     for f, original in zip(frames, originals, strict=True):
         assert np.array_equal(f.image, original)
     assert len(recording.processed_frames) >= 1
-    assert np.all(np.diff(recording.processed_clock) > 0)
+    assert np.all(np.diff(recording.processed_taken) > 0)
 
 
 @pytest.mark.slow

@@ -1,20 +1,24 @@
-"""A whole live show on a synthetic source: outputs, SIGTERM mid-run, exact replay."""
+"""A whole live show on a synthetic source: start-up lines, SIGTERM and SIGKILL mid-run, exact
+replay, ``fanfive highfive`` on the recording."""
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.points import read_points_csv
 from fanfive.capture.sources.video import VideoFileSource, read_timestamps
-from fanfive.control.live.recording import read_recording
+from fanfive.control.live.recording import RecordedVideo, read_recording
 from fanfive.control.live.show import replay_recording
 
 SOURCE = "synthetic:seconds=60,fps=30,size=640x360,pitch=6,seed=3,script=session"
@@ -24,27 +28,44 @@ def _rows(path: Path) -> int:
     return max(0, len(path.read_text().splitlines()) - 1) if path.is_file() else 0
 
 
-@pytest.mark.slow
-def test_sigterm_mid_run_loses_nothing_and_replays_to_the_same_outputs(tmp_path):
-    rec = tmp_path / "rec"
+def _record_show(
+    rec: Path, until: Callable[[], bool], stop: signal.Signals, source: str = SOURCE
+) -> tuple[subprocess.Popen[str], float]:
+    """Run ``fanfive live source --crowd 6 --record rec`` until ``until()``, then send it
+    ``stop``; the process and the session clock (``time.monotonic``) at the signal."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fanfive.control", "-q", "live", SOURCE, "--crowd", "6",
+        [sys.executable, "-m", "fanfive.control", "-q", "live", source, "--crowd", "6",
          "--record", str(rec)],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 90
-        # Past the 2 s calibration pose, so avatar copies are being written too.
-        while _rows(rec / "avatars.csv") < 30 and time.monotonic() < deadline:
+        while not until() and time.monotonic() < deadline:
             assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
-            time.sleep(0.2)
-        proc.send_signal(signal.SIGTERM)
-        _out, err = proc.communicate(timeout=30)
+            time.sleep(0.05)
+        signalled = time.monotonic()
+        proc.send_signal(stop)
+        proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, err
+    return proc, signalled
+
+
+@pytest.fixture(scope="module")
+def stopped_show(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A recorded show with a simulated crowd of 6, stopped by SIGTERM once avatar copies are
+    being written (past the 2 s calibration pose)."""
+    rec = tmp_path_factory.mktemp("show") / "rec"
+    proc, _ = _record_show(rec, lambda: _rows(rec / "avatars.csv") >= 30, signal.SIGTERM)
+    assert proc.returncode == 0
+    return rec
+
+
+@pytest.mark.slow
+def test_sigterm_mid_run_loses_nothing_and_replays_to_the_same_outputs(stopped_show, tmp_path):
+    rec = stopped_show
     recording = read_recording(rec)
     stamps = read_timestamps(rec / "video.timestamps.csv")
     with VideoFileSource(recording.video) as video:
@@ -59,6 +80,85 @@ def test_sigterm_mid_run_loses_nothing_and_replays_to_the_same_outputs(tmp_path)
     np.testing.assert_array_equal(replay_points.positions, live_points.positions)
     assert (tmp_path / "replay" / "avatars.csv").read_text() == (rec / "avatars.csv").read_text()
     assert (tmp_path / "replay" / "events.csv").read_text() == (rec / "events.csv").read_text()
+
+
+@pytest.mark.slow
+def test_highfive_on_a_recording_finds_the_crowd_it_recorded(stopped_show, tmp_path, capsys):
+    """points.csv and participants.csv of a recording share the frames' time base."""
+    from fanfive.control.commands.cli import main
+
+    rec = stopped_show
+    args = ["--performer", str(rec / "points.csv"), "--participants", str(rec / "participants.csv")]
+    assert main(["-q", "highfive", *args, "--out", str(tmp_path / "hf")]) == 0
+    assert "6 participants (at most 6 at once)" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_sigkill_loses_at_most_a_second_and_replay_reconciles_the_rest(tmp_path, caplog):
+    rec = tmp_path / "rec"
+    source = "synthetic:seconds=60,fps=30,size=320x180,seed=3,script=session"
+    proc, killed = _record_show(
+        rec, lambda: _rows(rec / "video.timestamps.csv") >= 60, signal.SIGKILL, source
+    )
+    assert proc.returncode == -signal.SIGKILL
+    session_clock, t0 = map(float, (rec / "clock.csv").read_text().splitlines()[1].split(","))
+    t_killed = killed - (session_clock - t0)  # the kill on the frames' time base
+    recording = read_recording(rec)
+    video = RecordedVideo(recording, CameraModel.load(rec / "camera.yaml"))
+    frames = [f.t for f in video.frames()]
+    assert len(frames) >= 60 and t_killed - frames[-1] <= 1.0
+    with caplog.at_level(logging.WARNING):
+        replay = replay_recording(rec, tmp_path / "replay")
+    in_video = int(np.isin(recording.processed_frames, np.arange(len(frames))).sum())
+    assert replay.frames == in_video == _rows(tmp_path / "replay" / "points.csv") > 30
+    said = [r.getMessage() for r in caplog.records if r.getMessage().startswith("replay:")]
+    assert said == ([] if video.check.complete else [f"replay: {video.check.line()}"])
+
+
+def test_a_show_says_what_it_opened_and_what_to_do_before_the_kernels_load(
+    tmp_path, caplog, monkeypatch
+):
+    from fanfive.control.live import show
+    from fanfive.control.live.loop import LiveSummary
+    from fanfive.control.live.session import SessionSettings
+
+    before_pipeline: list[str] = []
+
+    def build_pipeline(*args, **kwargs):
+        before_pipeline.extend(r.getMessage() for r in caplog.records)
+
+    class Loop:
+        def __init__(self, *args, recorder=None, **kwargs) -> None:
+            self.recorder = recorder
+
+        def run(self) -> LiveSummary:
+            self.recorder.close()
+            return LiveSummary()
+
+    monkeypatch.setattr(show, "build_pipeline", build_pipeline)
+    monkeypatch.setattr(show, "LiveLoop", Loop)
+    rec = tmp_path / "rec"
+    settings = SessionSettings(
+        source="synthetic:seconds=1,fps=60,size=320x180",
+        crowd=2,
+        vmc="127.0.0.1:39539",
+        vmt="127.0.0.1:39570",
+        record=str(rec),
+    )
+    with caplog.at_level(logging.INFO, logger="fanfive.control.live.show"):
+        show.run_show(settings)
+    assert before_pipeline == [
+        "source: synthetic:seconds=1,fps=60,size=320x180, 320x180, 60 fps",
+        "outputs: VMC to 127.0.0.1:39539, VMT to 127.0.0.1:39570",
+        "participants: a simulated crowd of 2",
+        f"recording into {rec}, lossless: up to 0.3 GB a minute at 320x180 60 fps",
+        "preparing the filter and IK kernels (compiled on the first run, about 10 s)",
+    ]
+    said = [r.getMessage() for r in caplog.records if r.name == "fanfive.control.live.show"]
+    assert said[len(before_pipeline) :] == [
+        "hold an A- or T-pose for 2 s to calibrate",
+        "Ctrl-C to stop",
+    ]
 
 
 @pytest.mark.slow
