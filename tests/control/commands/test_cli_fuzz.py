@@ -6,7 +6,9 @@ left half-written.
 
 Most cases run in-process through the CLI's entry point (a subprocess each would take over an
 hour); a sample runs as real subprocesses, where a traceback would show on stderr.
-``FANFIVE_FUZZ_CASES`` and ``FANFIVE_FUZZ_SUBPROCESSES`` set how many (defaults below).
+``FANFIVE_FUZZ_CASES`` and ``FANFIVE_FUZZ_SUBPROCESSES`` set how many: the defaults below keep
+the suite within its time; ``FANFIVE_FUZZ_CASES=6000 pytest -n 0 -m slow
+tests/control/commands/test_cli_fuzz.py`` is the full run (about 9 minutes here).
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ from fanfive.control.commands import cli
 from fanfive.control.participants.file import write_participants_csv
 from fanfive.control.participants.table import ParticipantsSample
 
-IN_PROCESS_CASES = int(os.environ.get("FANFIVE_FUZZ_CASES", "3000"))
-SUBPROCESS_CASES = int(os.environ.get("FANFIVE_FUZZ_SUBPROCESSES", "60"))
+IN_PROCESS_CASES = int(os.environ.get("FANFIVE_FUZZ_CASES", "1500"))
+SUBPROCESS_CASES = int(os.environ.get("FANFIVE_FUZZ_SUBPROCESSES", "150"))
 CASE_SECONDS = 30
 """A case still running after this long is a hang (a value nothing bounds)."""
 ALLOWED = {0, 2}
@@ -303,6 +305,8 @@ def test_fuzzed_command_lines_as_real_processes(inputs, tmp_path):
     env = {**os.environ, "HOME": str(tmp_path)}  # crash logs, if any, go here
     failures = []
     for case, argv, out in _cases(inputs, SUBPROCESS_CASES, seed=2):
+        if any("\x00" in a for a in argv):
+            continue  # no process can be given a NUL byte (the in-process cases try it)
         try:
             done = subprocess.run(
                 [sys.executable, "-m", "fanfive.control", *argv],
