@@ -26,7 +26,7 @@ from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import PointsWriter, SixPoints
-from fanfive.capture.sources.base import FrameSource, open_source
+from fanfive.capture.sources.base import FrameSource, is_url, open_source
 from fanfive.control.controller.placement import Placement, placement_for, ring_slots
 from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
@@ -140,9 +140,10 @@ def _open(settings: SessionSettings) -> FrameSource:
 
 
 def _realtime(spec: str) -> dict[str, bool]:
-    """Recorded and synthetic sources are paced to the wall clock when run live."""
+    """Recorded and synthetic sources are paced to the wall clock when run live; cameras and
+    network streams are live already."""
     kind = spec.partition(":")[0]
-    return {} if kind in ("webcam", "oak") else {"realtime": True}
+    return {} if kind in ("webcam", "oak") or is_url(spec) else {"realtime": True}
 
 
 OUTPUT_NAMES = {
