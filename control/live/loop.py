@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from types import FrameType
 from typing import Any, Protocol
 
-from fanfive.capture.errors import StreamError
+from fanfive.capture.errors import InputError, StreamError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import SixPoints
 from fanfive.capture.sources.base import FrameSource
@@ -36,6 +36,10 @@ from .latest import LatestSlot
 from .recording import SessionRecorder
 
 log = logging.getLogger(__name__)
+
+STOP_WAIT_S = 0.5
+"""How long a stopping loop waits for the capture thread to see the stop by itself before it
+closes the source under it."""
 
 
 class FrameResult(Protocol):
@@ -130,7 +134,7 @@ class LiveLoop:
                 # Recording only queues the frame for the encoder thread: no latency added.
                 number = count if self.recorder is None else self.recorder.frame(frame, now)
                 self._slot.put((number, now, frame))
-        except StreamError as exc:
+        except (StreamError, InputError) as exc:  # the source failed or a file is damaged
             log.error("%s", exc)
         except Exception as exc:
             log.exception("capture stopped: %s", exc)
@@ -139,7 +143,10 @@ class LiveLoop:
 
     # ---- processing -------------------------------------------------------------------------
     def _process_one(self, number: int | None, captured: float, frame: Frame) -> None:
-        """Run the pipeline on ``frame`` (recorded as ``number``; None: not recorded)."""
+        """Run the pipeline on ``frame`` (recorded as ``number``; None: not queued for the
+        recorder, which then takes it first if it can)."""
+        if number is None and self.recorder is not None:
+            number = self.recorder.taken(frame)
         took = self.clock()
         snapshot = self.participants.snapshot(took) if self.participants is not None else None
         try:
@@ -212,6 +219,9 @@ class LiveLoop:
             log.info("interrupted")
         finally:
             self._stop.set()
+            # A source between frames sees the stop at its next frame; one waiting on a device
+            # is closed to wake it (closing a file mid-read would look like a damaged file).
+            capture.join(timeout=STOP_WAIT_S)
             self.source.close()
             capture.join(timeout=5.0)
             if self.recorder is not None:

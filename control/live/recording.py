@@ -82,6 +82,9 @@ ENCODER_THREADS = 2
 ENCODER_QUEUE_FRAMES = 16
 """Frames waiting for the encoder at most: rides out a 0.25 s stall at 60 fps, and bounds what
 a crash loses to 0.27 s at 60 fps (0.53 s at 30); 44 MB at 720p."""
+ENCODER_RESERVE_FRAMES = 4
+"""Places in the queue only the frames the live pipeline takes may fill: when the encoder
+cannot keep up with the camera, it records the frames replay needs before the others."""
 CONTAINER_RATE = 30
 """The AVI stream's nominal rate (the container's clock counts frames; the true times are in
 ``video.timestamps.csv``)."""
@@ -242,6 +245,22 @@ class _VideoFile:
             self._file.close()
 
 
+ENCODER_NICE = 5
+"""How much lower the encoder thread's priority is than the show's (Linux nice levels; its
+FFmpeg worker threads inherit it). At 720p60 on two busy cores (12 s, 720 frames): at 0 the
+show took 281-309 frames from the camera and processed 123-137; at 5, 424-440 and 202-205, with
+all but 5-9 of those recorded; at 10, 463-507 and 231-250, but 139-165 of those not recorded."""
+
+
+def _lower_priority() -> None:
+    """Lower the calling thread's CPU priority by :data:`ENCODER_NICE` where the OS allows."""
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + ENCODER_NICE)
+    except (AttributeError, OSError):  # no per-thread priorities here (macOS, Windows)
+        pass
+
+
 class _FileOutput(Protocol):
     def send(self, result: Any) -> None: ...
     def close(self) -> None: ...
@@ -303,6 +322,7 @@ class SessionRecorder:
         self._queue: queue.Queue[tuple[int, Frame] | None] = queue.Queue(ENCODER_QUEUE_FRAMES)
         self._times: dict[int, float] = {}
         self._first: tuple[float, float] | None = None  # (session clock, t) of the first frame
+        self._deferred: Frame | None = None  # the newest frame, left for the pipeline to take
         self._clock_written = False
         self._files_open = True
         self._last_written_t: float | None = None
@@ -364,27 +384,58 @@ class SessionRecorder:
     # ---- capture thread ---------------------------------------------------------------------
     def frame(self, frame: Frame, clock: float) -> int | None:
         """Queue a frame captured at session ``clock`` seconds; its number in the video, or None
-        when it is not recorded (the encoder is behind, or the recording has stopped)."""
+        when it is not queued now: the recording has stopped, or the encoder is behind, when the
+        last :data:`ENCODER_RESERVE_FRAMES` places in the queue wait for the frame the pipeline
+        takes (see :meth:`taken`)."""
         with self._state:
             if self._first is None:
                 self._first = (clock, frame.t)
             if not self.recording:
                 return None
-            number = self.frames
-            try:
-                self._queue.put_nowait((number, frame))
-            except queue.Full:
-                self.unrecorded += 1
-                if self.unrecorded == 1:
-                    log.warning(
-                        "recording: the encoder fell behind; the frame at t = %.3f s is not "
-                        "recorded (further ones are counted)",
-                        frame.t,
-                    )
+            self._not_taken()
+            if self._queue.qsize() < ENCODER_QUEUE_FRAMES - ENCODER_RESERVE_FRAMES:
+                number = self._put(frame)
+                if number is not None:
+                    return number
+            self._deferred = frame
+            return None
+
+    def taken(self, frame: Frame) -> int | None:
+        """The pipeline takes ``frame``, which :meth:`frame` did not queue: queue it now if it
+        is still the newest captured frame and there is room; its number, or None."""
+        with self._state:
+            if self._deferred is not frame or not self.recording:
                 return None
-            self._times[number] = frame.t
-            self.frames += 1
+            self._deferred = None
+            number = self._put(frame)
+            if number is None:
+                self._count_unrecorded(frame)
             return number
+
+    def _put(self, frame: Frame) -> int | None:
+        number = self.frames
+        try:
+            self._queue.put_nowait((number, frame))
+        except queue.Full:
+            return None
+        self._times[number] = frame.t
+        self.frames += 1
+        return number
+
+    def _not_taken(self) -> None:
+        """A newer frame came: a frame left for the pipeline and not taken is not recorded."""
+        if self._deferred is not None:
+            self._count_unrecorded(self._deferred)
+            self._deferred = None
+
+    def _count_unrecorded(self, frame: Frame) -> None:
+        self.unrecorded += 1
+        if self.unrecorded == 1:
+            log.warning(
+                "recording: the encoder fell behind; the frame at t = %.3f s is not recorded "
+                "(further ones are counted; the frames the pipeline takes go first)",
+                frame.t,
+            )
 
     # ---- processing thread and participant listener -----------------------------------------
     def processed(
@@ -488,6 +539,7 @@ class SessionRecorder:
 
     # ---- encoder thread ---------------------------------------------------------------------
     def _encode_loop(self) -> None:
+        _lower_priority()  # the show first: capture and tracking get the CPU before the encoder
         try:
             while (item := self._queue.get()) is not None and self.stopped is None:
                 number, frame = item
@@ -527,6 +579,7 @@ class SessionRecorder:
             if self._closed:
                 return
             self._closed = True
+            self._not_taken()
         while self._encoder.is_alive():
             try:
                 self._queue.put(None, timeout=0.1)

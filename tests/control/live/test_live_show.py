@@ -102,11 +102,16 @@ def test_sigkill_loses_at_most_a_second_and_replay_reconciles_the_rest(tmp_path,
     )
     assert proc.returncode == -signal.SIGKILL
     session_clock, t0 = map(float, (rec / "clock.csv").read_text().splitlines()[1].split(","))
-    t_killed = killed - (session_clock - t0)  # the kill on the frames' time base
     recording = read_recording(rec)
     video = RecordedVideo(recording, CameraModel.load(rec / "camera.yaml"))
     frames = [f.t for f in video.frames()]
-    assert len(frames) >= 60 and t_killed - frames[-1] <= 1.0
+    assert len(frames) >= 60
+    # The newest frame captured before the kill: at the kill on the frames' time base, less
+    # how late the source delivered then (a loaded machine renders slower than real time),
+    # measured by the last frame the pipeline took; and never before that frame.
+    late = recording.processed_taken[-1] - recording.processed_t[-1]
+    newest = max(killed - (session_clock - t0) - late, recording.processed_t[-1])
+    assert newest - frames[-1] <= 1.0
     with caplog.at_level(logging.WARNING):
         replay = replay_recording(rec, tmp_path / "replay")
     in_video = int(np.isin(recording.processed_frames, np.arange(len(frames))).sum())

@@ -24,6 +24,7 @@ from fanfive.control.live import recording
 from fanfive.control.live.loop import LiveLoop
 from fanfive.control.live.recording import (
     ENCODER_QUEUE_FRAMES,
+    ENCODER_RESERVE_FRAMES,
     ENCODER_THREADS,
     RecordedVideo,
     SessionRecorder,
@@ -219,14 +220,14 @@ def test_a_full_disk_stops_the_recording_once_and_the_show_goes_on(tmp_path, cap
 
 
 class SlowFile(io.RawIOBase):
-    """A file whose writes take 20 ms (a disk far slower than the frames come)."""
+    """A file whose video writes take 25 ms (a disk far slower than the frames come)."""
 
     def __init__(self, path: Path) -> None:
         self.file, self.slow = recording.create_new(path), path.suffix == ".avi"
 
     def write(self, data) -> int:
         if self.slow:
-            time.sleep(0.02)
+            time.sleep(0.025)
         return self.file.write(data)
 
     def seek(self, offset: int, whence: int = 0) -> int:
@@ -255,13 +256,37 @@ def test_frames_the_encoder_cannot_take_are_counted_and_logged_never_silently_lo
     rec.processed(numbers[-1], 0.39, 5.4, SixPoints.unseen(0.39), None)
     rec.close()
     recorded = [n for n in numbers if n is not None]
-    assert recorded == list(range(len(recorded))) and len(recorded) >= ENCODER_QUEUE_FRAMES
+    assert recorded == list(range(len(recorded)))
+    assert len(recorded) >= ENCODER_QUEUE_FRAMES - ENCODER_RESERVE_FRAMES
     assert rec.unrecorded == 40 - len(recorded) > 0
     behind = [r for r in caplog.records if "encoder fell behind" in r.getMessage()]
     assert len(behind) == 1
     r = read_recording(tmp_path / "rec")
     assert sorted(r.frame_times) == recorded and rec.written == len(recorded)
     assert r.processed_frames.tolist() == [-1]  # processed, but not in the video
+
+
+def test_an_encoder_behind_the_camera_records_the_frames_the_pipeline_takes_first(tmp_path):
+    """The camera at 100 fps, an encoder at 40 fps, a pipeline taking every fourth frame:
+    every frame it takes is recorded (so replay reproduces the show), in capture order."""
+    rec = SessionRecorder(tmp_path / "rec", CAMERA, "", opener=SlowFile)
+    numbers = []
+    taken = []
+    for i in range(40):
+        frame = noisy_frame(i, i / 100)
+        number = rec.frame(frame, 5.0 + i / 100)
+        if i % 4 == 3:
+            if number is None:
+                number = rec.taken(frame)
+            taken.append(number)
+        numbers.append(number)
+        time.sleep(0.01)
+    rec.close()
+    assert None not in taken
+    recorded = [n for n in numbers if n is not None]
+    assert recorded == list(range(len(recorded))) and rec.unrecorded == 40 - len(recorded) > 0
+    r = read_recording(tmp_path / "rec")
+    assert [r.frame_times[n] for n in taken] == [i / 100 for i in range(3, 40, 4)]
 
 
 @pytest.mark.slow
