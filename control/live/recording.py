@@ -5,10 +5,10 @@ A recording directory holds:
 * ``video.avi`` — every captured frame, lossless: FFmpeg's HuffYUV (``ffvhuff``) on planar RGB,
   so replay decodes exactly the pixels the live pipeline saw. PyAV encodes it on a thread of its
   own (two encoder threads) fed by a queue of at most :data:`ENCODER_QUEUE_FRAMES`; the capture
-  thread never waits for it, and a frame the queue cannot take is counted, logged and marked in
-  ``processed.csv``, never silently lost. Each frame goes to the file as soon as it is encoded,
-  so a crash loses only the frames still queued; a frame cut in half is recognised on reading
-  and left out;
+  thread never waits for it, and a frame the queue cannot take is counted and logged (and marked
+  in ``processed.csv`` when the pipeline processed it), never silently lost. Each frame goes to
+  the file as soon as it is encoded, so a crash loses only the frames still queued; a frame cut
+  in half is recognised on reading and left out;
 * ``video.timestamps.csv`` (``frame,t``) — each frame's own time, its row written once the frame
   is in the file;
 * ``camera.yaml``, ``session.toml`` — the camera model and the settings the session ran with;
@@ -37,9 +37,15 @@ file is created new. CSV rows are written whole, straight to the file. A write e
 disk) stops the recording and not the show: one warning, then every file is closed and cut back
 to its last whole row, and the video stays readable up to its last whole frame.
 
-Cost at 1280x720 on noisy frames, 2-core CPU: 12 ms a frame of wall time on the encoder thread
-(18-23 ms CPU over its two threads), 1.40 MB a frame: 2.5 GB a minute at 30 fps, 5.0 at 60.
-OpenCV's HuffYUV writer took 19 ms (one thread), FFV1 with slices 69 ms, lossless x264 39 ms.
+Cost at 1280x720 on a 2-core CPU: 12-14 ms a frame on the encoder thread (22 ms of CPU over its
+two threads); 1.40 MB a frame on noisy rendered frames, 0.80 MB on a webcam's decoded MJPEG
+(1.45 GB a minute at 30 fps, 2.9 at 60). OpenCV's HuffYUV writer took 18-19 ms on one thread
+(1.55 MB), FFV1 with 4-24 slices 65 ms, lossless x264 42 ms. With tracking and a crowd of 6 at
+720p30 every frame is recorded (capture->send p50 20.5 -> 28.5 ms); at 720p60 two cores are not
+enough for both (tracking alone processes 77 % of the frames), so the show keeps priority
+(:data:`ENCODER_NICE`) and the frames the pipeline takes are recorded first
+(:data:`ENCODER_RESERVE_FRAMES`). Killed with SIGKILL, the video ended 0.08-0.12 s before the kill
+(8 runs at 720p30).
 """
 
 from __future__ import annotations
@@ -78,7 +84,7 @@ CODEC, PIXEL_FORMAT = "ffvhuff", "gbrp"
 """FFmpeg's HuffYUV on planar RGB: lossless from OpenCV's BGR, intra-only (every frame decodes
 alone), and the cheapest lossless coder measured (see the module docstring)."""
 ENCODER_THREADS = 2
-"""Frame threads of the encoder: 17 -> 12 ms of wall time a frame at 720p on two cores."""
+"""Frame threads of the encoder: about 20 -> 13 ms of wall time a frame at 720p on two cores."""
 ENCODER_QUEUE_FRAMES = 16
 """Frames waiting for the encoder at most: rides out a 0.25 s stall at 60 fps, and bounds what
 a crash loses to 0.27 s at 60 fps (0.53 s at 30); 44 MB at 720p."""
