@@ -698,21 +698,22 @@ class VideoCheck:
         if self.complete:
             return ""
         parts = [f"the video holds {self.whole} of {self.listed} recorded frames"]
+        missing = self.listed - self.whole
+        are = "is" if missing == 1 else "are"
         if self.damaged:
-            parts.append(self.damaged)
-        if self.whole < self.listed:
-            end = (
-                f"the file ends partway through frame {self.whole}"
-                if self.cut
-                else "the file ends there"
+            parts.append(
+                self.damaged + (f"; {missing} from there {are} left out" if missing else "")
             )
-            parts.append(f"{self.listed - self.whole} at the end are missing ({end})")
+        elif missing > 0:
+            end = f"partway through frame {self.whole}" if self.cut else "there"
+            parts.append(f"{missing} at the end {are} missing (the file ends {end})")
         elif self.cut:
             parts.append("a frame after them is cut short (left out)")
         if self.unlisted:
-            parts.append(
-                f"{self.unlisted} whole frames after them are not in {TIMESTAMPS_NAME} (left out)"
-            )
+            frames = f"{self.unlisted} whole frames after them are"
+            if self.unlisted == 1:
+                frames = "1 whole frame after them is"
+            parts.append(f"{frames} not in {TIMESTAMPS_NAME} (left out)")
         return "; ".join(parts)
 
 

@@ -28,6 +28,7 @@ from fanfive.control.live.recording import (
     ENCODER_THREADS,
     RecordedVideo,
     SessionRecorder,
+    VideoCheck,
     read_recording,
 )
 from fanfive.control.participants.file import read_participants_csv
@@ -320,3 +321,32 @@ def test_replay_of_a_video_cut_in_half_says_how_many_frames_it_replayed(tmp_path
     assert 0 < replayed < processed
     out = capsys.readouterr().out.strip()
     assert out.startswith(f"replayed {replayed} of {processed} processed frames"), out
+
+
+@pytest.mark.parametrize(
+    ("check", "line"),
+    [
+        (VideoCheck(240, 240), ""),
+        (
+            VideoCheck(240, 231, cut=True),
+            "the video holds 231 of 240 recorded frames; 9 at the end are missing (the file "
+            "ends partway through frame 231)",
+        ),
+        (
+            VideoCheck(44, 44, unlisted=1),
+            "the video holds 44 of 44 recorded frames; 1 whole frame after them is not in "
+            "video.timestamps.csv (left out)",
+        ),
+        (
+            VideoCheck(42, 42, cut=True),
+            "the video holds 42 of 42 recorded frames; a frame after them is cut short (left out)",
+        ),
+        (
+            VideoCheck(10, 4, damaged="frame 4 does not decode: Invalid data"),
+            "the video holds 4 of 10 recorded frames; frame 4 does not decode: Invalid data; 6 "
+            "from there are left out",
+        ),
+    ],
+)
+def test_replay_says_in_one_line_what_the_video_lacks_or_holds_beyond_its_list(check, line):
+    assert check.line() == line and check.complete == (line == "")
