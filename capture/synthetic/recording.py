@@ -22,6 +22,7 @@ from tqdm import tqdm
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import POINT_NAMES, write_points_csv
 
+from ..sources.base import quiet_native_logging
 from .source import SyntheticSource, SynthOptions
 
 VISIBLE = 0.5
@@ -30,6 +31,7 @@ unhidden (the frames where a point is scored against its truth)."""
 
 
 def _open_writer(out_dir: Path, fps: float, size: tuple[int, int]) -> tuple[cv2.VideoWriter, Path]:
+    quiet_native_logging()  # a writer that fails says so in fanfive's one line, not FFmpeg's
     for name, fourcc in (("video.mp4", "mp4v"), ("video.avi", "MJPG")):
         path = out_dir / name
         writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*fourcc), fps, size)

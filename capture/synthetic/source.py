@@ -58,6 +58,10 @@ _LEAVE_MARGIN_M = 0.20
 (about 0.3 m further out) leaves it."""
 
 
+MIN_FPS = 0.1
+"""The slowest frame rate rendered (a video writer needs a time base it can state)."""
+
+
 @dataclass(frozen=True)
 class SynthOptions:
     """Every setting of a synthetic recording (see the module docstring for units)."""
@@ -93,8 +97,8 @@ class SynthOptions:
             object.__setattr__(self, "pitch", self.framing_pitch())
         if not (self.seconds > 0 and math.isfinite(self.seconds)):
             raise InputError(f"synthetic option 'seconds' must be > 0, got {self.seconds}")
-        if not 0 < self.fps <= 1000:
-            raise InputError(f"synthetic option 'fps' must be in (0, 1000], got {self.fps}")
+        if not MIN_FPS <= self.fps <= 1000:
+            raise InputError(f"synthetic option 'fps' must be {MIN_FPS} to 1000, got {self.fps}")
         self.image_size()
         if not 1 <= self.fov <= 170:
             raise InputError(f"synthetic option 'fov' must be 1..170 degrees, got {self.fov}")

@@ -284,6 +284,12 @@ def _verdict(code: int, stderr: str, out: Path, command: str) -> str | None:
     return None
 
 
+def _report(failures: list[tuple[int, str, list[str], str]]) -> None:
+    if failures:
+        shown = [f"case {c}: {why}: {argv}\n{err}" for c, why, argv, err in failures[:5]]
+        pytest.fail(f"{len(failures)} failing cases; the first:\n" + "\n".join(shown))
+
+
 @pytest.mark.slow
 def test_fuzzed_command_lines_in_process_end_in_0_or_one_line_2(inputs, monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)  # relative names a mutation makes land here
@@ -294,10 +300,10 @@ def test_fuzzed_command_lines_in_process_end_in_0_or_one_line_2(inputs, monkeypa
         code, stderr = _run_in_process(argv)
         codes[code] = codes.get(code, 0) + 1
         if (why := _verdict(code, stderr, out, argv[0])) is not None:
-            failures.append((case, why, [a[:80] for a in argv], stderr[-300:]))
+            failures.append((case, why, [a[:80] for a in argv], stderr[-1500:]))
         shutil.rmtree(out, ignore_errors=True)
     print(f"fuzz: {IN_PROCESS_CASES} in-process cases, exit codes {codes}")
-    assert not failures, failures[:5]
+    _report(failures)
 
 
 @pytest.mark.slow
@@ -316,6 +322,6 @@ def test_fuzzed_command_lines_as_real_processes(inputs, tmp_path):
         except subprocess.TimeoutExpired:
             code, stderr = -1, ""
         if (why := _verdict(code, stderr, out, argv[0])) is not None:
-            failures.append((case, why, [a[:80] for a in argv], stderr[-300:]))
+            failures.append((case, why, [a[:80] for a in argv], stderr[-1500:]))
         shutil.rmtree(out, ignore_errors=True)
-    assert not failures, failures[:5]
+    _report(failures)
