@@ -223,11 +223,11 @@ def _check_rows(path: Path, data: np.ndarray, lines: list[int]) -> None:
         raise InputError(f"{path}:{lines[r]}: t goes backwards ({t[r]} after {t[r - 1]})")
     bad_conf = ~((conf >= 0) & (conf <= 1))
     if bad_conf.any():
-        r, k = np.unravel_index(int(np.argmax(bad_conf)), bad_conf.shape)
-        raise InputError(f"{path}:{lines[r]}: {POINT_NAMES[k]}_conf must be 0 to 1")
+        row, k = (int(i) for i in np.unravel_index(int(np.argmax(bad_conf)), bad_conf.shape))
+        raise InputError(f"{path}:{lines[row]}: {POINT_NAMES[k]}_conf must be 0 to 1")
     unseen_but_sure = lost & (conf != 0)
     if unseen_but_sure.any():
-        r, k = np.unravel_index(int(np.argmax(unseen_but_sure)), lost.shape)
+        r, k = (int(i) for i in np.unravel_index(int(np.argmax(unseen_but_sure)), lost.shape))
         raise InputError(
             f"{path}:{lines[r]}: {POINT_NAMES[k]} has no position but {POINT_NAMES[k]}_conf is "
             f"{conf[r, k]:g} (an unseen point has confidence 0)"
