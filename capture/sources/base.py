@@ -55,6 +55,18 @@ def quiet_native_logging() -> None:
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 
 
+def size_mismatch(camera: CameraModel, width: int, height: int) -> str | None:
+    """Why ``camera`` cannot describe ``width`` x ``height`` images (naming its file), or None
+    when the sizes agree."""
+    if camera.image_size == (width, height):
+        return None
+    cw, ch = camera.image_size
+    return (
+        f"{width}x{height} but {camera.origin or 'the camera model'} is {cw}x{ch} "
+        "(image_width, image_height)"
+    )
+
+
 class FrameSource(abc.ABC):
     """Base class of every frame source.
 

@@ -30,7 +30,7 @@ from fanfive.capture.csv_columns import rows_by_column
 from fanfive.capture.errors import InputError, SourceUnavailable
 from fanfive.capture.frame import Frame
 
-from .base import FrameSource, quiet_native_logging
+from .base import FrameSource, quiet_native_logging, size_mismatch
 
 log = logging.getLogger(__name__)
 
@@ -145,14 +145,9 @@ class VideoFileSource(FrameSource):
             yaml = self.path.with_name("camera.yaml")
             camera = CameraModel.load(yaml) if yaml.is_file() else None
         self.camera = camera or default_camera(width, height, str(self.path))
-        if self.camera.image_size != (width, height):
+        if (clash := size_mismatch(self.camera, width, height)) is not None:
             self._cap.release()
-            raise InputError(
-                f"{self.path}: video is {width}x{height} but "
-                f"{self.camera.origin or 'the camera model'} is "
-                f"{self.camera.image_size[0]}x{self.camera.image_size[1]} "
-                "(image_width, image_height)"
-            )
+            raise InputError(f"{self.path}: video is {clash}")
         self.realtime, self.start, self.end, self.loop = realtime, start, end, loop
         self.dropped = 0
 

@@ -23,7 +23,7 @@ from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import SourceUnavailable
 from fanfive.capture.frame import Frame
 
-from .base import FrameSource, quiet_native_logging
+from .base import FrameSource, quiet_native_logging, size_mismatch
 from .video import default_camera
 
 log = logging.getLogger(__name__)
@@ -107,14 +107,9 @@ class WebcamSource(FrameSource):
             raise SourceUnavailable(f"{self.name}: {self._unavailable()}")
         h, w = image.shape[:2]
         self.camera = camera or default_camera(w, h, self.name)
-        if self.camera.image_size != (w, h):
+        if (clash := size_mismatch(self.camera, w, h)) is not None:
             self._cap.release()
-            raise SourceUnavailable(
-                f"{self.name}: delivers {w}x{h} but "
-                f"{self.camera.origin or 'the camera model'} is "
-                f"{self.camera.image_size[0]}x{self.camera.image_size[1]} "
-                "(image_width, image_height)"
-            )
+            raise SourceUnavailable(f"{self.name}: delivers {clash}")
         self.timeout = timeout
         self.grabbed = 1
         self.delivered = 0

@@ -11,6 +11,7 @@ import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pytest
@@ -105,19 +106,10 @@ class Disk:
         return _DiskFile(self if path.name == self.only else Disk(1 << 40, ""), path)
 
 
-class _DiskFile(io.RawIOBase):
-    def __init__(self, disk: Disk, path: Path) -> None:
-        self.disk, self.file = disk, recording.create_new(path)
+class _WrappedFile(io.RawIOBase):
+    """A file the recorder writes through ``self.file``; subclasses change ``write``."""
 
-    def write(self, data) -> int:
-        n = min(len(data), self.disk.free)
-        if n:
-            n = self.file.write(memoryview(data)[:n])
-            self.disk.free -= n
-        if n < len(data):
-            self.disk.full += 1
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        return n
+    file: BinaryIO
 
     def seek(self, offset: int, whence: int = 0) -> int:
         return self.file.seek(offset, whence)
@@ -134,6 +126,21 @@ class _DiskFile(io.RawIOBase):
     def close(self) -> None:
         self.file.close()
         super().close()
+
+
+class _DiskFile(_WrappedFile):
+    def __init__(self, disk: Disk, path: Path) -> None:
+        self.disk, self.file = disk, recording.create_new(path)
+
+    def write(self, data) -> int:
+        n = min(len(data), self.disk.free)
+        if n:
+            n = self.file.write(memoryview(data)[:n])
+            self.disk.free -= n
+        if n < len(data):
+            self.disk.full += 1
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return n
 
 
 @dataclass
@@ -220,7 +227,7 @@ def test_a_full_disk_stops_the_recording_once_and_the_show_goes_on(tmp_path, cap
     assert video.check.whole == video.check.listed == rec.written
 
 
-class SlowFile(io.RawIOBase):
+class SlowFile(_WrappedFile):
     """A file whose video writes take 25 ms (a disk far slower than the frames come)."""
 
     def __init__(self, path: Path) -> None:
@@ -230,22 +237,6 @@ class SlowFile(io.RawIOBase):
         if self.slow:
             time.sleep(0.025)
         return self.file.write(data)
-
-    def seek(self, offset: int, whence: int = 0) -> int:
-        return self.file.seek(offset, whence)
-
-    def tell(self) -> int:
-        return self.file.tell()
-
-    def writable(self) -> bool:
-        return True
-
-    def seekable(self) -> bool:
-        return True
-
-    def close(self) -> None:
-        self.file.close()
-        super().close()
 
 
 def test_frames_the_encoder_cannot_take_are_counted_and_logged_never_silently_lost(
