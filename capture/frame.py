@@ -23,6 +23,9 @@ class Frame:
         camera: the camera that took it; ``camera.image_size`` equals (W, H).
         depth: optional (H, W) float32 depth along the camera's z axis in metres, aligned to
             ``image``; NaN where unknown.
+        encoded: the image as the camera sent it, a JPEG file (a webcam's MJPEG), when the
+            source keeps it; ``image`` is then its decoding by
+            :func:`fanfive.capture.jpeg.decode_jpeg`. A recording stores these bytes unchanged.
     """
 
     image: np.ndarray
@@ -30,6 +33,7 @@ class Frame:
     index: int
     camera: CameraModel
     depth: np.ndarray | None = None
+    encoded: bytes | None = None
 
     def __post_init__(self) -> None:
         img = self.image
@@ -49,3 +53,5 @@ class Frame:
             d = np.asarray(self.depth)
             if d.shape != (h, w) or d.dtype != np.float32:
                 raise InputError(f"Frame.depth must be ({h}, {w}) float32, got {d.shape} {d.dtype}")
+        if self.encoded is not None and not isinstance(self.encoded, bytes):
+            raise InputError("Frame.encoded must be bytes (a JPEG file) or None")

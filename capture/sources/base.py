@@ -83,10 +83,8 @@ class FrameSource(abc.ABC):
     @property
     def frame_count(self) -> int | None:
         """Frames one pass delivers, when known before it starts (a file, a rendering); None
-        for a live source. A source whose frame times are fixed in advance keeps them in
-        ``times`` (the synthetic renderer) and is counted from them."""
-        times = getattr(self, "times", None)
-        return None if times is None else len(times)
+        for a live source."""
+        return None
 
     @abc.abstractmethod
     def __iter__(self) -> Iterator[Frame]: ...

@@ -4,6 +4,11 @@ The grabber thread reads the device as fast as it delivers and keeps only the ne
 slow consumer never sees a stale one; every frame overwritten before it was taken counts in
 ``dropped``. Frames are timestamped with ``time.monotonic()`` at grab. When the device stops
 delivering (unplugged), the grabber reopens it with exponential back-off and says so in the log.
+
+A camera that sends MJPEG (most webcams do at 720p and above) is read raw: the grabber keeps each
+JPEG as sent (``Frame.encoded``) and decodes it with :func:`fanfive.capture.jpeg.decode_jpeg`, the
+decoding OpenCV would have done itself, so a recording can store the camera's own bytes and replay
+decodes exactly the same pixels. A camera sending another format is decoded by OpenCV as before.
 :class:`NetworkStreamSource` is the same for a URL (``rtsp://``, ``http://``, ``udp://`` ...)
 opened through OpenCV's FFmpeg capture with open and read timeouts.
 """
@@ -22,6 +27,7 @@ import numpy as np
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import SourceUnavailable
 from fanfive.capture.frame import Frame
+from fanfive.capture.jpeg import decode_jpeg, is_jpeg
 
 from .base import FrameSource, quiet_native_logging, size_mismatch
 from .video import default_camera
@@ -74,6 +80,8 @@ class WebcamSource(FrameSource):
         camera: camera model; default an uncalibrated guess for the delivered size (logged).
         width, height, fps, fourcc: requested format (the device may choose another).
         opener: how to open the device (tests pass a stand-in); default :func:`open_device`.
+        keep_jpeg: read the device raw and keep an MJPEG camera's JPEG images as sent (see
+            the module docstring); False has OpenCV decode every frame.
         timeout: seconds a consumer waits for a new frame before the source raises
             :class:`~fanfive.capture.errors.StreamError`; None waits for ever.
         name: the source's name (default ``webcam:N``).
@@ -95,16 +103,24 @@ class WebcamSource(FrameSource):
         opener: Callable[..., Any] | None = None,
         timeout: float | None = None,
         name: str | None = None,
+        keep_jpeg: bool = True,
     ) -> None:
         self.name = name or f"webcam:{device}"
-        self._open: Callable[[], Capture] = lambda: (opener or open_device)(
+        self.keep_jpeg = keep_jpeg
+        self._opener: Callable[[], Capture] = lambda: (opener or open_device)(
             device, width, height, fps, fourcc
         )
         self._cap = self._open()
-        ok, image = self._cap.read() if self._cap.isOpened() else (False, None)
-        if not ok or image is None:
+        first = self._read() if self._cap.isOpened() else None
+        if first is not None and first[0].ndim != 3 and first[0].size and self.keep_jpeg:
+            # raw frames that are not JPEG (e.g. YUYV): let OpenCV convert them after all
+            self.keep_jpeg = False
+            self._cap.set(cv2.CAP_PROP_CONVERT_RGB, 1)
+            first = self._read()
+        if first is None or first[0].ndim != 3:
             self._cap.release()
             raise SourceUnavailable(f"{self.name}: {self._unavailable()}")
+        image, encoded = first
         h, w = image.shape[:2]
         self.camera = camera or default_camera(w, h, self.name)
         if (clash := size_mismatch(self.camera, w, h)) is not None:
@@ -115,7 +131,7 @@ class WebcamSource(FrameSource):
         self.delivered = 0
         self.dropped = 0
         self.reconnects = 0
-        self._newest: Frame | None = Frame(image, time.monotonic(), 0, self.camera)
+        self._newest: Frame | None = Frame(image, time.monotonic(), 0, self.camera, None, encoded)
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._ended = False
@@ -125,23 +141,48 @@ class WebcamSource(FrameSource):
     def _unavailable(self) -> str:
         return "cannot open the camera or it gives no frames"
 
+    def _open(self) -> Capture:
+        cap = self._opener()
+        if self.keep_jpeg:
+            cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)  # V4L2: hand out the device's own buffers
+        return cap
+
+    def _read(self) -> tuple[np.ndarray, bytes | None] | None:
+        """The next image from the device and, from an MJPEG camera, its JPEG as sent; an
+        image that does not decode is (an empty array, None); None when the read fails."""
+        ok, data = self._cap.read()
+        if not ok or data is None:
+            return None
+        if is_jpeg(data):
+            encoded = data.tobytes()
+            image = decode_jpeg(encoded)
+            return (image, encoded) if image is not None else (np.empty(0, np.uint8), None)
+        return data, None
+
     # ---- grabber thread ---------------------------------------------------------------
     def _grab_loop(self) -> None:
         failures = 0
         while not self._stop.is_set():
-            ok, image = self._cap.read()
+            got = self._read()
             t = time.monotonic()
-            if not ok or image is None:
+            if got is None:
                 failures += 1
                 if not self._reconnect(failures):
                     break
                 continue
             failures = 0
+            image, encoded = got
             with self._cond:
                 try:
-                    frame = Frame(image, t, self.grabbed, self.camera)
+                    frame = Frame(image, t, self.grabbed, self.camera, None, encoded)
                 except ValueError:
-                    log.warning("%s: frame of unexpected shape %s dropped", self.name, image.shape)
+                    what = (
+                        "an image that does not decode"
+                        if image.size == 0
+                        else f"a frame of unexpected shape {image.shape}"
+                    )
+                    log.warning("%s: %s dropped", self.name, what)
+                    self.grabbed += 1
                     self.dropped += 1
                     continue
                 if self._newest is not None:
@@ -241,6 +282,7 @@ class NetworkStreamSource(WebcamSource):
             opener=opener or (lambda u, *_: open_stream(u, timeout_s=open_timeout)),
             timeout=timeout,
             name=url,
+            keep_jpeg=False,
         )
 
     def _unavailable(self) -> str:

@@ -28,6 +28,8 @@ Options (``synthetic:key=value,...``; every one optional, units in brackets):
                 (2 s to 5.5 s), default 0
 ``drop``        probability that a frame is dropped (a gap in the timestamps), default 0
 ``jitter``      timestamp jitter [s, std], default 0
+``mjpeg``       JPEG quality 1-100: each frame as an MJPEG webcam sends it (the JPEG kept in
+                ``Frame.encoded``, the image its decoding); default 0, off
 ==============  ===============================================================================
 
 Frame ``t`` is the script clock (the exposure middle); ``truth_at(t)`` gives the six true
@@ -42,11 +44,13 @@ from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from typing import Any
 
+import cv2
 import numpy as np
 
 from fanfive.capture.camera_model import DEFAULT_CAMERA_HEIGHT_M, CameraModel, camera_pose
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
+from fanfive.capture.jpeg import decode_jpeg
 from fanfive.capture.points import N_POINTS, PointsTrack, SixPoints
 from fanfive.capture.sources.base import FrameSource
 
@@ -91,6 +95,7 @@ class SynthOptions:
     leave: bool = False
     drop: float = 0.0
     jitter: float = 0.0
+    mjpeg: int = 0
 
     def __post_init__(self) -> None:
         if math.isnan(self.pitch):
@@ -109,6 +114,8 @@ class SynthOptions:
             )
         if not 0 <= self.drop < 1:
             raise InputError(f"synthetic option 'drop' must be in [0, 1), got {self.drop}")
+        if not 0 <= self.mjpeg <= 100:
+            raise InputError(f"synthetic option 'mjpeg' must be 0 (off) to 100, got {self.mjpeg}")
         if not 0 <= self.jitter < 0.45 / self.fps:
             raise InputError(
                 f"synthetic option 'jitter' must be in [0, {0.45 / self.fps:.4g}) s, "
@@ -251,6 +258,11 @@ class SyntheticSource(FrameSource):
         )
         return cls(SynthOptions.from_strings(options), camera=camera, name=name, **kw)
 
+    @property
+    def frame_count(self) -> int:
+        """Frames one pass delivers: one per rendered time."""
+        return len(self.times)
+
     def truth_at(self, t: float) -> SixPoints:
         """The six true points at ``t`` seconds (confidence 1: truth exists, seen or not)."""
         return self.renderer.performer.truth(np.array([t]))[0]
@@ -269,7 +281,16 @@ class SyntheticSource(FrameSource):
                 if wait > 0:
                     time.sleep(wait)
             self.last = self.renderer.render(float(t))
-            yield Frame(self.last.image, float(t), index, self.camera)
+            yield self._frame(self.last.image, float(t), index)
+
+    def _frame(self, image: np.ndarray, t: float, index: int) -> Frame:
+        if not self.options.mjpeg:
+            return Frame(image, t, index, self.camera)
+        quality = [cv2.IMWRITE_JPEG_QUALITY, self.options.mjpeg]
+        encoded = cv2.imencode(".jpg", image, quality)[1].tobytes()
+        decoded = decode_jpeg(encoded)
+        assert decoded is not None  # OpenCV's own JPEG
+        return Frame(decoded, t, index, self.camera, None, encoded)
 
     def close(self) -> None:
         self._closed = True

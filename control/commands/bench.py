@@ -11,7 +11,8 @@ import json
 import statistics
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
@@ -494,7 +495,6 @@ def bench_model(quick: bool) -> list[BenchRow]:
     by frame on the same image, so both see the same machine load; and the detector's
     ``session.run`` on its own."""
     import math
-    from typing import Any
 
     import cv2
 
@@ -700,3 +700,117 @@ def bench_live(quick: bool) -> list[BenchRow]:
 
 
 STAGES["live"] = bench_live
+
+
+class _PacedMjpegCamera:
+    """A stand-in for an MJPEG webcam (the ``cv2.VideoCapture`` API as OpenCV's V4L2 backend
+    gives it): frame ``i`` is ready at ``i / fps`` seconds after opening; read raw (convert RGB
+    off) it is the JPEG as a flat uint8 buffer, otherwise OpenCV's decoding of it. The frames
+    repeat for as long as it is read."""
+
+    def __init__(self, jpegs: list[bytes], fps: float) -> None:
+        self.jpegs, self.fps, self.raw = jpegs, fps, False
+        self.start, self.count = time.monotonic(), 0
+
+    def isOpened(self) -> bool:
+        return True
+
+    def set(self, prop: int, value: float) -> bool:
+        import cv2
+
+        if prop == cv2.CAP_PROP_CONVERT_RGB:
+            self.raw = not value
+        return True
+
+    def read(self) -> tuple[bool, Any]:
+        import cv2
+        import numpy as np
+
+        delay = self.start + self.count / self.fps - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        data = np.frombuffer(self.jpegs[self.count % len(self.jpegs)], np.uint8)[None, :]
+        self.count += 1
+        return True, data if self.raw else cv2.imdecode(data, cv2.IMREAD_COLOR)
+
+    def release(self) -> None:
+        pass
+
+
+JPEG_QUALITY = 85
+"""The MJPEG quality of the stand-in webcam (webcams send about 80-90)."""
+
+
+def bench_record(quick: bool) -> list[BenchRow]:
+    """The live show at 1280x720, 60 fps from an MJPEG webcam (a paced stand-in fed rendered
+    frames) with tracking and a crowd of 6: without recording, recording the camera's own JPEGs
+    (the default), and recording HuffYUV (what a camera without MJPEG gets)."""
+    import itertools
+    import tempfile
+    from pathlib import Path
+
+    import cv2
+
+    from fanfive.capture.sources.base import open_source
+    from fanfive.capture.sources.webcam import WebcamSource
+    from fanfive.control.crowd.simulated import SimulatedCrowd
+    from fanfive.control.live.loop import LiveLoop
+    from fanfive.control.live.recording import VIDEO_NAME, SessionRecorder
+    from fanfive.control.live.session import SessionSettings
+    from fanfive.control.live.show import CrowdFeed, build_pipeline
+
+    fps, seconds = 60.0, 3.0 if quick else 10.0
+    spec = f"synthetic:seconds=4,fps={fps:g},size=1280x720,pitch=6,script=session"
+    with open_source(spec) as rendered:
+        images = [f.image for f in itertools.islice(rendered, int(4 * fps))]
+        camera = rendered.camera
+    quality = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
+    jpegs = [cv2.imencode(".jpg", im, quality)[1].tobytes() for im in images]
+    settings = SessionSettings(source="webcam:0", crowd=6)
+
+    def show(record: str) -> tuple[BenchRow, float]:
+        crowd = SimulatedCrowd(6)
+        cam = _PacedMjpegCamera(jpegs, fps)
+        source = WebcamSource(camera=camera, opener=lambda *a: cam, keep_jpeg=record != "ffvhuff")
+        pipeline = build_pipeline(settings, camera, crowd)
+        with tempfile.TemporaryDirectory() as tmp:
+            recorder = None
+            if record:
+                recorder = SessionRecorder(Path(tmp) / "rec", camera, settings.to_toml())
+            loop = LiveLoop(source, pipeline, [], CrowdFeed(crowd), recorder, seconds=seconds)
+            summary = loop.run()
+            captured = source.delivered + source.dropped  # the camera's frames until the end
+            if recorder is None:
+                case = f"no recording: {summary.frames_out} of {captured} frames processed"
+                return row_of(case, summary), float("nan")
+            size = (recorder.dir / VIDEO_NAME).stat().st_size
+            per_minute = size / recorder.written * fps * 60 / 1e9 if recorder.written else 0.0
+            case = (
+                f"recording {record}: {recorder.written} of {captured} frames recorded "
+                f"({source.dropped} dropped in the source, {recorder.unrecorded} by the "
+                "recorder), "
+                f"{summary.frames_out} processed, {per_minute:.2f} GB a minute"
+            )
+            return row_of(case, summary), recorder.written / captured
+
+    def row_of(case: str, summary: Any) -> BenchRow:
+        return BenchRow(
+            "record", case, summary.latency_p50_ms, summary.latency_p95_ms, summary.frames_out
+        )
+
+    bare, _ = show("")
+    rows = [bare]
+    for record in ("MJPEG", "ffvhuff"):
+        measured, share = show(record)
+        rows.append(
+            replace(
+                measured,
+                reference="recorded / captured",
+                ratio=share,
+                goal="recorded / captured = 1",
+            )
+        )
+    return rows
+
+
+STAGES["record"] = bench_record

@@ -2,13 +2,15 @@
 
 A recording directory holds:
 
-* ``video.avi`` — every captured frame, lossless: FFmpeg's HuffYUV (``ffvhuff``) on planar RGB,
-  so replay decodes exactly the pixels the live pipeline saw. PyAV encodes it on a thread of its
-  own (two encoder threads) fed by a queue of at most :data:`ENCODER_QUEUE_FRAMES`; the capture
-  thread never waits for it, and a frame the queue cannot take is counted and logged (and marked
-  in ``processed.csv`` when the pipeline processed it), never silently lost. Each frame goes to
-  the file as soon as it is encoded, so a crash loses only the frames still queued; a frame cut
-  in half is recognised on reading and left out;
+* ``video.avi`` — every captured frame, lossless. From an MJPEG webcam (most webcams at 720p and
+  above) it holds the camera's own JPEGs unchanged, which replay decodes exactly as the live
+  source did (:mod:`fanfive.capture.jpeg`); from any other source FFmpeg's HuffYUV (``ffvhuff``)
+  on planar RGB, so replay decodes exactly the pixels the live pipeline saw. PyAV writes it on a
+  thread of its own fed by a queue of at most :data:`ENCODER_QUEUE_FRAMES`; the capture thread
+  never waits for it, and a frame the queue cannot take is counted and logged (and marked in
+  ``processed.csv`` when the pipeline processed it), never silently lost. Each frame goes to the
+  file as soon as it is whole, so a crash loses only the frames still queued; a frame cut in
+  half is recognised on reading and left out;
 * ``video.timestamps.csv`` (``frame,t``) — each frame's own time, its row written once the frame
   is in the file;
 * ``camera.yaml``, ``session.toml`` — the camera model and the settings the session ran with;
@@ -37,15 +39,17 @@ file is created new. CSV rows are written whole, straight to the file. A write e
 disk) stops the recording and not the show: one warning, then every file is closed and cut back
 to its last whole row, and the video stays readable up to its last whole frame.
 
-Cost at 1280x720 on a 2-core CPU: 12-14 ms a frame on the encoder thread (22 ms of CPU over its
-two threads); 1.40 MB a frame on noisy rendered frames, 0.80 MB on a webcam's decoded MJPEG
-(1.45 GB a minute at 30 fps, 2.9 at 60). OpenCV's HuffYUV writer took 18-19 ms on one thread
-(1.55 MB), FFV1 with 4-24 slices 65 ms, lossless x264 42 ms. With tracking and a crowd of 6 at
-720p30 every frame is recorded (capture->send p50 20.5 -> 28.5 ms); at 720p60 two cores are not
-enough for both (tracking alone processes 77 % of the frames), so the show keeps priority
-(:data:`ENCODER_NICE`) and the frames the pipeline takes are recorded first
-(:data:`ENCODER_RESERVE_FRAMES`). Killed with SIGKILL, the video ended 0.08-0.12 s before the kill
-(8 runs at 720p30).
+Cost at 1280x720 on a 2-core CPU (``fanfive bench record`` measures the show at 720p60 with
+tracking and a crowd of 6: unrecorded, storing the camera's JPEGs, and HuffYUV). Storing the
+camera's JPEGs costs about 0.2 ms a frame and the JPEGs' own size: 39 kB a frame on rendered
+720p frames at quality 85 (0.14 GB a minute at 60 fps), 72 kB with sensor noise; a real
+webcam's minute is its mean JPEG size x fps x 60. HuffYUV takes 12-14 ms a frame on the
+encoder thread (22 ms of CPU over its two threads) and 0.8-1.4 MB a frame (1.45-2.5 GB a minute
+at 30 fps); OpenCV's HuffYUV writer took 18-19 ms on one thread, FFV1 with 4-24 slices 65 ms,
+lossless x264 42 ms. At 720p60 two cores hold tracking and HuffYUV together only in part, so
+the show keeps priority (:data:`ENCODER_NICE`) and the frames the pipeline takes are recorded
+first (:data:`ENCODER_RESERVE_FRAMES`). Killed with SIGKILL, the video ended 0.08-0.12 s before the
+kill (8 runs at 720p30).
 """
 
 from __future__ import annotations
@@ -72,6 +76,7 @@ from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.csv_columns import rows_by_column
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
+from fanfive.capture.jpeg import decode_jpeg
 from fanfive.capture.points import PointsWriter, SixPoints
 from fanfive.control.participants.file import PARTICIPANT_COLUMNS, participant_rows
 from fanfive.control.participants.table import ParticipantsSample
@@ -83,6 +88,9 @@ TIMESTAMPS_NAME = "video.timestamps.csv"
 CODEC, PIXEL_FORMAT = "ffvhuff", "gbrp"
 """FFmpeg's HuffYUV on planar RGB: lossless from OpenCV's BGR, intra-only (every frame decodes
 alone), and the cheapest lossless coder measured (see the module docstring)."""
+JPEG_CODEC, JPEG_PIXEL_FORMAT = "mjpeg", "yuvj420p"
+"""The stream of a webcam's own JPEGs (stored as sent; the pixel format is only the header's
+guess, replay decodes each JPEG itself)."""
 ENCODER_THREADS = 2
 """Frame threads of the encoder: about 20 -> 13 ms of wall time a frame at 720p on two cores."""
 ENCODER_QUEUE_FRAMES = 16
@@ -203,10 +211,15 @@ class _CsvFile:
 
 
 class _VideoFile:
-    """The recording's video: frames in, encoded and written as soon as the encoder gives them."""
+    """The recording's video: frames in, written as soon as they are whole.
+
+    The first frame decides how: a frame with its camera's JPEG (``Frame.encoded``) starts a
+    stream of those JPEGs stored unchanged (MJPEG in AVI, no encoding at all); any other frame
+    starts a HuffYUV stream that encodes every image. The capture thread checks that each
+    later frame suits the stream (:meth:`takes`)."""
 
     def __init__(self, file: BinaryIO, size: tuple[int, int]) -> None:
-        self._file = file
+        self._file, self._size = file, size
         self._container = av.open(
             file,
             "w",
@@ -217,24 +230,49 @@ class _VideoFile:
                 "reserve_index_space": str(_INDEX_SPACE),
             },
         )
-        stream = self._container.add_stream(CODEC, rate=CONTAINER_RATE)
-        assert isinstance(stream, av.video.stream.VideoStream)
-        stream.width, stream.height = size
-        stream.pix_fmt = PIXEL_FORMAT
-        stream.codec_context.thread_count = ENCODER_THREADS
-        stream.codec_context.thread_type = "FRAME"
-        self._stream = stream
+        self._stream: av.video.stream.VideoStream | None = None
+        self.stores_jpeg: bool | None = None  # decided by the first frame
         self._in_encoder: deque[int] = deque()
 
-    def write(self, number: int, image: np.ndarray) -> list[int]:
-        """Encode frame ``number``; the numbers of the frames now whole in the file."""
-        frame = av.VideoFrame.from_ndarray(image, format="bgr24").reformat(format=PIXEL_FORMAT)
-        frame.pts = number
+    def takes(self, frame: Frame) -> bool:
+        """Whether ``frame`` can go into the video (a stream of JPEGs needs the frame's own)."""
+        if self.stores_jpeg is None:
+            self.stores_jpeg = frame.encoded is not None
+        return frame.encoded is not None or not self.stores_jpeg
+
+    def _open_stream(self) -> av.video.stream.VideoStream:
+        codec, pixels = (CODEC, PIXEL_FORMAT)
+        if self.stores_jpeg:
+            codec, pixels = (JPEG_CODEC, JPEG_PIXEL_FORMAT)
+        stream = self._container.add_stream(codec, rate=CONTAINER_RATE)
+        assert isinstance(stream, av.video.stream.VideoStream)
+        stream.width, stream.height = self._size
+        stream.pix_fmt = pixels
+        if not self.stores_jpeg:
+            stream.codec_context.thread_count = ENCODER_THREADS
+            stream.codec_context.thread_type = "FRAME"
+        return stream
+
+    def write(self, number: int, frame: Frame) -> list[int]:
+        """Store frame ``number``; the numbers of the frames now whole in the file."""
+        if self._stream is None:
+            self._stream = self._open_stream()
+        if self.stores_jpeg:
+            assert frame.encoded is not None  # see takes()
+            packet = av.Packet(frame.encoded)
+            packet.stream, packet.pts, packet.dts = self._stream, number, number
+            self._container.mux(packet)
+            return [number]
+        image = av.VideoFrame.from_ndarray(frame.image, format="bgr24")
+        image = image.reformat(format=PIXEL_FORMAT)
+        image.pts = number
         self._in_encoder.append(number)
-        return self._mux(self._stream.encode(frame))
+        return self._mux(self._stream.encode(image))
 
     def finish(self) -> list[int]:
         """Drain the encoder; the numbers of the frames it still held."""
+        if self._stream is None or self.stores_jpeg:
+            return []
         return self._mux(self._stream.encode(None))
 
     def _mux(self, packets: Iterable[av.Packet]) -> list[int]:
@@ -399,6 +437,9 @@ class SessionRecorder:
             if not self.recording:
                 return None
             self._not_taken()
+            if not self._video.takes(frame):
+                self._count_unrecorded(frame, "the frames before it came with the camera's JPEG")
+                return None
             if self._queue.qsize() < ENCODER_QUEUE_FRAMES - ENCODER_RESERVE_FRAMES:
                 number = self._put(frame)
                 if number is not None:
@@ -434,13 +475,13 @@ class SessionRecorder:
             self._count_unrecorded(self._deferred)
             self._deferred = None
 
-    def _count_unrecorded(self, frame: Frame) -> None:
+    def _count_unrecorded(self, frame: Frame, why: str = "") -> None:
         self.unrecorded += 1
         if self.unrecorded == 1:
             log.warning(
-                "recording: the encoder fell behind; the frame at t = %.3f s is not recorded "
-                "(further ones are counted; the frames the pipeline takes go first)",
+                "recording: the frame at t = %.3f s is not recorded (%s; further ones are counted)",
                 frame.t,
+                why or "the encoder fell behind; the frames the pipeline takes go first",
             )
 
     # ---- processing thread and participant listener -----------------------------------------
@@ -550,7 +591,7 @@ class SessionRecorder:
             while (item := self._queue.get()) is not None and self.stopped is None:
                 number, frame = item
                 start = time.perf_counter()
-                done = self._video.write(number, frame.image)
+                done = self._video.write(number, frame)
                 self._encode_seconds.append(time.perf_counter() - start)
                 self._written(done)
             if self.stopped is None:
@@ -609,7 +650,7 @@ class SessionRecorder:
             cost = f", encoding {np.median(ms):.1f} ms a frame (p95 {np.percentile(ms, 95):.1f})"
         behind = ""
         if self.unrecorded:
-            behind = f"; {self.unrecorded} captured frames not recorded (the encoder fell behind)"
+            behind = f"; {self.unrecorded} captured frames not recorded"
         log.info(
             "recorded %d frames, %.2f GB, into %s%s%s",
             self.written,
@@ -741,6 +782,7 @@ class RecordedVideo:
         with container:
             stream = container.streams.video[0]
             stream.codec_context.thread_count = 1  # one frame out per packet in
+            jpeg = stream.codec_context.name == JPEG_CODEC
             number = 0
             for packet in container.demux(stream):
                 if packet.size == 0:
@@ -752,14 +794,28 @@ class RecordedVideo:
                     check.unlisted += 1
                 elif want is None or number in want:
                     try:
-                        decoded = packet.decode()
+                        frame = self._decode(packet, number, jpeg)
                     except av.error.FFmpegError as exc:
                         check.damaged = f"frame {number} does not decode: {_reason(exc)}"
                         break
-                    for image in decoded:
-                        bgr = image.to_ndarray(format="bgr24")
-                        yield Frame(bgr, times[number], number, self.camera)
+                    if frame is None:
+                        check.damaged = f"frame {number} does not decode"
+                        break
+                    yield frame
                     check.whole += 1
                 else:
                     check.whole += 1
                 number += 1
+
+    def _decode(self, packet: av.Packet, number: int, jpeg: bool) -> Frame | None:
+        """Frame ``number`` from its packet: a stored JPEG decoded as the live source decoded
+        it (:func:`~fanfive.capture.jpeg.decode_jpeg`), else by the video's codec."""
+        t = self.recording.frame_times[number]
+        if jpeg:
+            encoded = bytes(packet)
+            image = decode_jpeg(encoded)
+            return None if image is None else Frame(image, t, number, self.camera, None, encoded)
+        decoded = packet.decode()
+        if len(decoded) != 1:
+            return None
+        return Frame(decoded[0].to_ndarray(format="bgr24"), t, number, self.camera)

@@ -350,3 +350,25 @@ def test_motion_blur_smears_a_moving_marker_about_its_true_centre() -> None:
     gray_b = cv2.cvtColor(b.image[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY).astype(float)
     assert np.abs(np.diff(gray_b, axis=1)).max() < 0.6 * np.abs(np.diff(gray_a, axis=1)).max()
     assert np.linalg.norm(ink_centroid(b.image) - ink_centroid(a.image)) < 0.5
+
+
+def test_frame_count_is_the_frames_one_pass_delivers() -> None:
+    src = SyntheticSource(SynthOptions(seconds=2, fps=30, size="64x48", drop=0.3, seed=2))
+    assert src.frame_count == len(list(src)) < 60
+
+
+def test_mjpeg_frames_carry_the_jpeg_a_webcam_would_send_and_its_decoding() -> None:
+    spec = "synthetic:seconds=0.2,fps=30,size=160x90,mjpeg=70"
+    with open_source(spec) as src:
+        frames = list(src)
+    with open_source(spec.replace(",mjpeg=70", "")) as src:
+        plain = list(src)
+    assert len(frames) == len(plain) == 6
+    for f, p in zip(frames, plain, strict=True):
+        assert f.encoded is not None and f.encoded[:2] == b"\xff\xd8" and p.encoded is None
+        decoded = cv2.imdecode(np.frombuffer(f.encoded, np.uint8), cv2.IMREAD_COLOR)
+        np.testing.assert_array_equal(f.image, decoded)
+        error = np.abs(f.image.astype(int) - p.image).mean()
+        assert 0 < error < 8  # a lossy copy of the rendering, close to it
+    with pytest.raises(InputError, match="'mjpeg' must be 0"):
+        open_source("synthetic:mjpeg=101")

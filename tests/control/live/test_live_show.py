@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import av
 import numpy as np
 import pytest
 
@@ -94,13 +95,16 @@ def test_highfive_on_a_recording_finds_the_crowd_it_recorded(stopped_show, tmp_p
 
 
 @pytest.mark.slow
-def test_sigkill_loses_at_most_a_second_and_replay_reconciles_the_rest(tmp_path, caplog):
+@pytest.mark.parametrize("coding", ["", ",mjpeg=85"], ids=["huffyuv", "camera-jpeg"])
+def test_sigkill_loses_at_most_a_second_and_replay_reconciles_the_rest(tmp_path, caplog, coding):
     rec = tmp_path / "rec"
-    source = "synthetic:seconds=60,fps=30,size=320x180,seed=3,script=session"
+    source = "synthetic:seconds=60,fps=30,size=320x180,seed=3,script=session" + coding
     proc, killed = _record_show(
         rec, lambda: _rows(rec / "video.timestamps.csv") >= 60, signal.SIGKILL, source
     )
     assert proc.returncode == -signal.SIGKILL
+    with av.open(str(rec / "video.avi")) as stored:  # the camera's JPEGs, else HuffYUV
+        assert stored.streams.video[0].codec_context.name == ("mjpeg" if coding else "ffvhuff")
     session_clock, t0 = map(float, (rec / "clock.csv").read_text().splitlines()[1].split(","))
     recording = read_recording(rec)
     video = RecordedVideo(recording, CameraModel.load(rec / "camera.yaml"))
