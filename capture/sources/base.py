@@ -81,6 +81,11 @@ class FrameSource(abc.ABC):
     dropped: int = 0
 
     @property
+    def sends_jpeg(self) -> bool:
+        """Whether the frames carry their camera's JPEG (``Frame.encoded``: an MJPEG webcam)."""
+        return False
+
+    @property
     def frame_count(self) -> int | None:
         """Frames one pass delivers, when known before it starts (a file, a rendering); None
         for a live source."""

@@ -81,7 +81,8 @@ class WebcamSource(FrameSource):
         width, height, fps, fourcc: requested format (the device may choose another).
         opener: how to open the device (tests pass a stand-in); default :func:`open_device`.
         keep_jpeg: read the device raw and keep an MJPEG camera's JPEG images as sent (see
-            the module docstring); False has OpenCV decode every frame.
+            the module docstring); False has OpenCV decode every frame. Afterwards the
+            attribute says whether the frames do carry their JPEG.
         timeout: seconds a consumer waits for a new frame before the source raises
             :class:`~fanfive.capture.errors.StreamError`; None waits for ever.
         name: the source's name (default ``webcam:N``).
@@ -121,6 +122,7 @@ class WebcamSource(FrameSource):
             self._cap.release()
             raise SourceUnavailable(f"{self.name}: {self._unavailable()}")
         image, encoded = first
+        self.keep_jpeg = encoded is not None  # False: the device's frames came decoded
         h, w = image.shape[:2]
         self.camera = camera or default_camera(w, h, self.name)
         if (clash := size_mismatch(self.camera, w, h)) is not None:
@@ -137,6 +139,10 @@ class WebcamSource(FrameSource):
         self._ended = False
         self._thread = threading.Thread(target=self._grab_loop, name=self.name, daemon=True)
         self._thread.start()
+
+    @property
+    def sends_jpeg(self) -> bool:
+        return self.keep_jpeg
 
     def _unavailable(self) -> str:
         return "cannot open the camera or it gives no frames"

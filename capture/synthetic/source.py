@@ -259,6 +259,10 @@ class SyntheticSource(FrameSource):
         return cls(SynthOptions.from_strings(options), camera=camera, name=name, **kw)
 
     @property
+    def sends_jpeg(self) -> bool:
+        return self.options.mjpeg > 0
+
+    @property
     def frame_count(self) -> int:
         """Frames one pass delivers: one per rendered time."""
         return len(self.times)

@@ -755,7 +755,8 @@ def bench_record(quick: bool) -> list[BenchRow]:
     from fanfive.capture.sources.webcam import WebcamSource
     from fanfive.control.crowd.simulated import SimulatedCrowd
     from fanfive.control.live.loop import LiveLoop
-    from fanfive.control.live.recording import VIDEO_NAME, SessionRecorder
+    from fanfive.control.live.recording import SessionRecorder
+    from fanfive.control.live.recording_video import VIDEO_NAME
     from fanfive.control.live.session import SessionSettings
     from fanfive.control.live.show import CrowdFeed, build_pipeline
 
@@ -799,7 +800,7 @@ def bench_record(quick: bool) -> list[BenchRow]:
         )
 
     bare, _ = show("")
-    rows = [bare]
+    rows = [bare, *(_killed_recording(coding, 2.0 if quick else 6.0) for coding in ("", "85"))]
     for record in ("MJPEG", "ffvhuff"):
         measured, share = show(record)
         rows.append(
@@ -811,6 +812,66 @@ def bench_record(quick: bool) -> list[BenchRow]:
             )
         )
     return rows
+
+
+def _killed_recording(mjpeg: str, seconds: float) -> BenchRow:
+    """``fanfive live synthetic:... --record`` at 720p30 with a crowd of 6, killed (SIGKILL)
+    ``seconds`` after its first recorded frame: how long before the kill the video ends. The
+    newest frame at the kill is the kill's time on the frames' time base, less how late the
+    source delivered then (the last frame the pipeline took), never before that frame."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from fanfive.capture.camera_model import CameraModel as Camera
+    from fanfive.control.live.recorded import RecordedVideo, read_recording
+
+    source = "synthetic:seconds=60,fps=30,size=1280x720,pitch=6,script=session"
+    source += f",mjpeg={mjpeg}" if mjpeg else ""
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = Path(tmp) / "rec"
+        command = [sys.executable, "-m", "fanfive.control", "-q", "live", source, "--crowd", "6"]
+        proc = subprocess.Popen(
+            [*command, "--record", str(rec)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )
+        stamps = rec / "video.timestamps.csv"
+        try:
+            deadline = time.monotonic() + 120
+            while proc.poll() is None and time.monotonic() < deadline:
+                if stamps.is_file() and stamps.stat().st_size > 20:
+                    break
+                time.sleep(0.02)
+            time.sleep(seconds)
+            killed = time.monotonic()
+            proc.send_signal(signal.SIGKILL)
+            proc.wait(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        clock, t0 = map(float, (rec / "clock.csv").read_text().splitlines()[1].split(","))
+        recording = read_recording(rec)
+        video = RecordedVideo(recording, Camera.load(rec / "camera.yaml"))
+        last = [f.t for f in video.frames()][-1]
+        late = recording.processed_taken[-1] - recording.processed_t[-1]
+        newest = max(killed - (clock - t0) - late, recording.processed_t[-1])
+        lost_s = newest - last
+    coding = f"camera JPEGs, quality {mjpeg}" if mjpeg else "HuffYUV"
+    return BenchRow(
+        "record",
+        f"SIGKILL of live --record 720p30 ({coding}): seconds of video lost before the kill",
+        1e3 * lost_s,
+        1e3 * lost_s,
+        1,
+        "1 s",
+        lost_s,
+        "lost <= 1 s",
+    )
 
 
 STAGES["record"] = bench_record

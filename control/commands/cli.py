@@ -371,19 +371,36 @@ def _filter_accuracy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--video", action="store_true", help="track the frames after mp4v coding, as on disk"
     )
+    p.add_argument(
+        "--response-only",
+        action="store_true",
+        help="only the One Euro conformance and the jitter / lag table (seconds, no rendering)",
+    )
 
 
 def _filter_accuracy(args: argparse.Namespace) -> str:
+    from fanfive.fixtures import ONE_EURO_REFERENCE
     from fanfive.pose.evaluation.filter import (
         filter_accuracy,
         format_filter_accuracy,
         parse_distances,
         session_options,
     )
+    from fanfive.pose.evaluation.filter_response import (
+        filter_response,
+        format_filter_response,
+        one_euro_conformance,
+    )
 
     distances = parse_distances(args.distances)
     options = session_options(args.seconds)
-    return format_filter_accuracy(filter_accuracy(distances, options, through_video=args.video))
+    response = format_filter_response(
+        filter_response(distances), one_euro_conformance(ONE_EURO_REFERENCE)
+    )
+    if args.response_only:
+        return response
+    rendered = filter_accuracy(distances, options, through_video=args.video)
+    return response + "\n\n" + format_filter_accuracy(rendered)
 
 
 def _highfive_options(p: argparse.ArgumentParser) -> None:
@@ -577,7 +594,8 @@ COMMANDS: tuple[Command, ...] = (
     ),
     Command(
         "filter-accuracy",
-        "raw vs filtered point error on rendered session recordings, per point and distance",
+        "the filter: One Euro conformance, jitter cut and lag, and raw vs filtered error on "
+        "rendered session recordings per point and distance",
         _filter_accuracy_options,
         _filter_accuracy,
     ),

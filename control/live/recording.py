@@ -1,4 +1,5 @@
-"""Loss-free recording of a live session, and reading it back for ``fanfive replay``.
+"""Loss-free recording of a live session (reading one back: :mod:`.recorded`; its video file:
+:mod:`.recording_video`).
 
 A recording directory holds:
 
@@ -62,10 +63,8 @@ import os
 import queue
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
@@ -73,40 +72,28 @@ import av
 import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
-from fanfive.capture.csv_columns import rows_by_column
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
-from fanfive.capture.jpeg import decode_jpeg
 from fanfive.capture.points import PointsWriter, SixPoints
 from fanfive.control.participants.file import PARTICIPANT_COLUMNS, participant_rows
 from fanfive.control.participants.table import ParticipantsSample
 
+from .recording_video import (
+    TIMESTAMPS_NAME,
+    VIDEO_NAME,
+    VideoWriter,
+    reason,
+    why,
+)
+
 log = logging.getLogger(__name__)
 
-VIDEO_NAME = "video.avi"
-TIMESTAMPS_NAME = "video.timestamps.csv"
-CODEC, PIXEL_FORMAT = "ffvhuff", "gbrp"
-"""FFmpeg's HuffYUV on planar RGB: lossless from OpenCV's BGR, intra-only (every frame decodes
-alone), and the cheapest lossless coder measured (see the module docstring)."""
-JPEG_CODEC, JPEG_PIXEL_FORMAT = "mjpeg", "yuvj420p"
-"""The stream of a webcam's own JPEGs (stored as sent; the pixel format is only the header's
-guess, replay decodes each JPEG itself)."""
-ENCODER_THREADS = 2
-"""Frame threads of the encoder: about 20 -> 13 ms of wall time a frame at 720p on two cores."""
 ENCODER_QUEUE_FRAMES = 16
 """Frames waiting for the encoder at most: rides out a 0.25 s stall at 60 fps, and bounds what
 a crash loses to 0.27 s at 60 fps (0.53 s at 30); 44 MB at 720p."""
 ENCODER_RESERVE_FRAMES = 4
 """Places in the queue only the frames the live pipeline takes may fill: when the encoder
 cannot keep up with the camera, it records the frames replay needs before the others."""
-CONTAINER_RATE = 30
-"""The AVI stream's nominal rate (the container's clock counts frames; the true times are in
-``video.timestamps.csv``)."""
-_IO_BUFFER = 16 << 20
-"""PyAV's write buffer, larger than any frame: with a flush after each packet, one write per
-frame (and one pass through the GIL)."""
-_INDEX_SPACE = 1 << 16
-"""Header space for AVI's OpenDML index of 1 GB parts: 4096 entries, 4 TB."""
 BYTES_PER_PIXEL = 1.52
 """Recorded bytes per pixel on noisy 720p frames (1.40 MB a frame); less on clean images."""
 
@@ -147,19 +134,6 @@ def check_record_dir(path: str | Path) -> Path:
             f"{' ...' if len(held) > 3 else ''}); choose a new directory"
         )
     return d
-
-
-def _why(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and exc.errno is not None:
-        return exc.strerror or os.strerror(exc.errno)
-    return str(exc) or type(exc).__name__
-
-
-def _reason(exc: BaseException) -> str:
-    """``exc`` in a few words: the file (when known) and the operating system's reason."""
-    if isinstance(exc, OSError) and exc.filename:
-        return f"{Path(exc.filename).name}: {_why(exc)}"
-    return _why(exc)
 
 
 @contextmanager
@@ -208,85 +182,6 @@ class _CsvFile:
 
     def close(self) -> None:
         self._file.close()
-
-
-class _VideoFile:
-    """The recording's video: frames in, written as soon as they are whole.
-
-    The first frame decides how: a frame with its camera's JPEG (``Frame.encoded``) starts a
-    stream of those JPEGs stored unchanged (MJPEG in AVI, no encoding at all); any other frame
-    starts a HuffYUV stream that encodes every image. The capture thread checks that each
-    later frame suits the stream (:meth:`takes`)."""
-
-    def __init__(self, file: BinaryIO, size: tuple[int, int]) -> None:
-        self._file, self._size = file, size
-        self._container = av.open(
-            file,
-            "w",
-            format="avi",
-            buffer_size=_IO_BUFFER,
-            container_options={
-                "flush_packets": "1",
-                "reserve_index_space": str(_INDEX_SPACE),
-            },
-        )
-        self._stream: av.video.stream.VideoStream | None = None
-        self.stores_jpeg: bool | None = None  # decided by the first frame
-        self._in_encoder: deque[int] = deque()
-
-    def takes(self, frame: Frame) -> bool:
-        """Whether ``frame`` can go into the video (a stream of JPEGs needs the frame's own)."""
-        if self.stores_jpeg is None:
-            self.stores_jpeg = frame.encoded is not None
-        return frame.encoded is not None or not self.stores_jpeg
-
-    def _open_stream(self) -> av.video.stream.VideoStream:
-        codec, pixels = (CODEC, PIXEL_FORMAT)
-        if self.stores_jpeg:
-            codec, pixels = (JPEG_CODEC, JPEG_PIXEL_FORMAT)
-        stream = self._container.add_stream(codec, rate=CONTAINER_RATE)
-        assert isinstance(stream, av.video.stream.VideoStream)
-        stream.width, stream.height = self._size
-        stream.pix_fmt = pixels
-        if not self.stores_jpeg:
-            stream.codec_context.thread_count = ENCODER_THREADS
-            stream.codec_context.thread_type = "FRAME"
-        return stream
-
-    def write(self, number: int, frame: Frame) -> list[int]:
-        """Store frame ``number``; the numbers of the frames now whole in the file."""
-        if self._stream is None:
-            self._stream = self._open_stream()
-        if self.stores_jpeg:
-            assert frame.encoded is not None  # see takes()
-            packet = av.Packet(frame.encoded)
-            packet.stream, packet.pts, packet.dts = self._stream, number, number
-            self._container.mux(packet)
-            return [number]
-        image = av.VideoFrame.from_ndarray(frame.image, format="bgr24")
-        image = image.reformat(format=PIXEL_FORMAT)
-        image.pts = number
-        self._in_encoder.append(number)
-        return self._mux(self._stream.encode(image))
-
-    def finish(self) -> list[int]:
-        """Drain the encoder; the numbers of the frames it still held."""
-        if self._stream is None or self.stores_jpeg:
-            return []
-        return self._mux(self._stream.encode(None))
-
-    def _mux(self, packets: Iterable[av.Packet]) -> list[int]:
-        done = []
-        for packet in packets:  # an intra-only codec: packets come out in frame order
-            self._container.mux(packet)
-            done.append(self._in_encoder.popleft())
-        return done
-
-    def close(self) -> None:
-        try:
-            self._container.close()
-        finally:
-            self._file.close()
 
 
 ENCODER_NICE = 5
@@ -389,7 +284,7 @@ class SessionRecorder:
                 f.write(settings_toml.encode())
             camera.save(self.dir / "camera.yaml")
             created.append(self.dir / "camera.yaml")
-            self._video = _VideoFile(new(VIDEO_NAME), camera.image_size)
+            self._video = VideoWriter(new(VIDEO_NAME), camera.image_size)
             self._stamps = new_csv(TIMESTAMPS_NAME, ("frame", "t"))
             self._clock = new_csv("clock.csv", ("session_clock", "t"))
             self._processed = new_csv("processed.csv", ("frame", "t", "taken"))
@@ -405,7 +300,7 @@ class SessionRecorder:
             ) from None
         except (OSError, av.error.FFmpegError) as exc:
             self._remove(created)
-            raise InputError(f"--record {self.dir}: cannot record there ({_reason(exc)})") from None
+            raise InputError(f"--record {self.dir}: cannot record there ({reason(exc)})") from None
         self._csvs = (
             self._stamps,
             self._clock,
@@ -547,7 +442,7 @@ class SessionRecorder:
             try:
                 write()
             except OSError as exc:
-                self._stop(_reason(exc))
+                self._stop(reason(exc))
 
     def _stop(self, reason: str) -> None:
         """Stop recording (the caller holds ``_io``): every file closed and cut back to whole
@@ -598,13 +493,13 @@ class SessionRecorder:
                 self._written(self._video.finish())
         except Exception as exc:  # any failure of the video stops the recording, not the show
             with self._io:
-                self._stop(f"{VIDEO_NAME}: {_why(exc)}")
+                self._stop(f"{VIDEO_NAME}: {why(exc)}")
         finally:
             try:
                 self._video.close()
             except Exception as exc:
                 with self._io:
-                    self._stop(f"{VIDEO_NAME}: {_why(exc)}")
+                    self._stop(f"{VIDEO_NAME}: {why(exc)}")
 
     def _written(self, numbers: list[int]) -> None:
         if not numbers:
@@ -659,163 +554,3 @@ class SessionRecorder:
             cost,
             behind,
         )
-
-
-@dataclass(frozen=True)
-class Recording:
-    """A recording directory read back.
-
-    Attributes:
-        frame_times: recorded frame number to its time (``video.timestamps.csv``).
-        processed_frames: (K,) the frames the live pipeline processed, by number (-1: the frame
-            was not recorded); ``processed_t`` (K,) their own times; ``processed_taken`` (K,)
-            when the pipeline took them.
-    """
-
-    dir: Path
-    frame_times: dict[int, float]
-    processed_frames: np.ndarray
-    processed_t: np.ndarray
-    processed_taken: np.ndarray
-
-    @property
-    def video(self) -> Path:
-        return self.dir / VIDEO_NAME
-
-    @property
-    def settings_toml(self) -> Path:
-        return self.dir / "session.toml"
-
-
-def read_recording(path: str | Path) -> Recording:
-    """Read a recording directory; a missing or malformed file is named in the error."""
-    d = Path(path)
-    for name in (VIDEO_NAME, TIMESTAMPS_NAME, "camera.yaml", "session.toml", "processed.csv"):
-        if not (d / name).is_file():
-            raise InputError(f"{d}: not a fanfive recording (no {name})")
-    stamps = d / TIMESTAMPS_NAME
-    times: dict[int, float] = {}
-    for line_no, (frame, t) in rows_by_column(stamps, ("frame", "t"), "timestamps file"):
-        try:
-            times[int(frame)] = float(t)
-        except ValueError:
-            raise InputError(f"{stamps}:{line_no}: malformed frame or t") from None
-    rows: list[tuple[int, float, float]] = []
-    processed = d / "processed.csv"
-    columns = ("frame", "t", "taken")
-    for line_no, (frame, t, taken) in rows_by_column(processed, columns, "frames file"):
-        try:
-            rows.append((int(frame), float(t), float(taken)))
-        except ValueError:
-            raise InputError(f"{processed}:{line_no}: malformed row") from None
-    a = np.array(rows, dtype=float).reshape(-1, 3)
-    return Recording(d, times, a[:, 0].astype(int), a[:, 1], a[:, 2])
-
-
-@dataclass
-class VideoCheck:
-    """How a recording's video compares with its timestamps file, after reading it through.
-
-    Attributes:
-        listed: frames ``video.timestamps.csv`` lists; ``whole``: of them, frames the video
-            holds whole; ``unlisted``: whole frames after them the timestamps file does not
-            list (recorded as the session stopped, not replayed); ``cut``: a frame cut short at
-            the end of the file (left out); ``damaged``: why decoding stopped before the end of
-            the file, or None.
-    """
-
-    listed: int
-    whole: int = 0
-    unlisted: int = 0
-    cut: bool = False
-    damaged: str | None = None
-
-    @property
-    def complete(self) -> bool:
-        return self.whole == self.listed and not (self.unlisted or self.cut or self.damaged)
-
-    def line(self) -> str:
-        """One line saying what the video lacks or holds beyond the list; '' if they agree."""
-        if self.complete:
-            return ""
-        parts = [f"the video holds {self.whole} of {self.listed} recorded frames"]
-        missing = self.listed - self.whole
-        are = "is" if missing == 1 else "are"
-        if self.damaged:
-            parts.append(
-                self.damaged + (f"; {missing} from there {are} left out" if missing else "")
-            )
-        elif missing > 0:
-            end = f"partway through frame {self.whole}" if self.cut else "there"
-            parts.append(f"{missing} at the end {are} missing (the file ends {end})")
-        elif self.cut:
-            parts.append("a frame after them is cut short (left out)")
-        if self.unlisted:
-            frames = f"{self.unlisted} whole frames after them are"
-            if self.unlisted == 1:
-                frames = "1 whole frame after them is"
-            parts.append(f"{frames} not in {TIMESTAMPS_NAME} (left out)")
-        return "; ".join(parts)
-
-
-class RecordedVideo:
-    """The frames of a recording's video, in order, each numbered by its place in the video and
-    timed by ``video.timestamps.csv``; reading stops at the first frame not whole in the file.
-
-    :meth:`frames` decodes the frames asked for and steps over the others (every frame decodes
-    alone); afterwards :attr:`check` says how the video compares with the timestamps file.
-    """
-
-    def __init__(self, recording: Recording, camera: CameraModel) -> None:
-        self.recording, self.camera = recording, camera
-        self.check = VideoCheck(len(recording.frame_times))
-
-    def frames(self, wanted: Iterable[int] | None = None) -> Iterator[Frame]:
-        """Frames whose numbers are in ``wanted`` (default all), in order."""
-        want = None if wanted is None else set(wanted)
-        times, check = self.recording.frame_times, self.check
-        try:
-            container = av.open(str(self.recording.video))
-        except av.error.FFmpegError as exc:
-            check.damaged = f"{VIDEO_NAME} does not open ({_reason(exc)})"
-            return
-        with container:
-            stream = container.streams.video[0]
-            stream.codec_context.thread_count = 1  # one frame out per packet in
-            jpeg = stream.codec_context.name == JPEG_CODEC
-            number = 0
-            for packet in container.demux(stream):
-                if packet.size == 0:
-                    continue
-                if packet.is_corrupt:
-                    check.cut = True
-                    break
-                if number not in times:
-                    check.unlisted += 1
-                elif want is None or number in want:
-                    try:
-                        frame = self._decode(packet, number, jpeg)
-                    except av.error.FFmpegError as exc:
-                        check.damaged = f"frame {number} does not decode: {_reason(exc)}"
-                        break
-                    if frame is None:
-                        check.damaged = f"frame {number} does not decode"
-                        break
-                    yield frame
-                    check.whole += 1
-                else:
-                    check.whole += 1
-                number += 1
-
-    def _decode(self, packet: av.Packet, number: int, jpeg: bool) -> Frame | None:
-        """Frame ``number`` from its packet: a stored JPEG decoded as the live source decoded
-        it (:func:`~fanfive.capture.jpeg.decode_jpeg`), else by the video's codec."""
-        t = self.recording.frame_times[number]
-        if jpeg:
-            encoded = bytes(packet)
-            image = decode_jpeg(encoded)
-            return None if image is None else Frame(image, t, number, self.camera, None, encoded)
-        decoded = packet.decode()
-        if len(decoded) != 1:
-            return None
-        return Frame(decoded[0].to_ndarray(format="bgr24"), t, number, self.camera)

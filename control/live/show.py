@@ -37,14 +37,8 @@ from fanfive.pose.body.solve import CALIBRATION_SECONDS
 from .loop import LiveLoop, LiveSummary, Output
 from .outputs import AvatarsCsvOutput, network_outputs
 from .pipeline import LivePipeline, LiveResult
-from .recording import (
-    BYTES_PER_PIXEL,
-    RecordedVideo,
-    SessionRecorder,
-    VideoCheck,
-    check_record_dir,
-    read_recording,
-)
+from .recorded import RecordedVideo, VideoCheck, read_recording
+from .recording import BYTES_PER_PIXEL, SessionRecorder, check_record_dir
 from .session import SessionSettings, load_settings
 
 log = logging.getLogger(__name__)
@@ -183,7 +177,9 @@ def startup_lines(
         lines.append("participants: none (--listen or --crowd N)")
     if settings.record:
         size = ""
-        if fps:
+        if source.sends_jpeg:
+            size = ", storing the camera's own JPEGs (a minute is their mean size x fps x 60)"
+        elif fps:
             per_minute = BYTES_PER_PIXEL * w * h * fps * 60
             size = f", lossless: up to {per_minute / 1e9:.1f} GB a minute at {w}x{h} {fps:g} fps"
         lines.append(f"recording into {settings.record}{size}")

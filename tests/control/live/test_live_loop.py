@@ -15,7 +15,8 @@ from fanfive.capture.points import SixPoints
 from fanfive.capture.sources.video import VideoFileSource
 from fanfive.control.live.latest import LatestSlot
 from fanfive.control.live.loop import LiveLoop
-from fanfive.control.live.recording import SessionRecorder, read_recording
+from fanfive.control.live.recorded import read_recording
+from fanfive.control.live.recording import SessionRecorder
 
 from video_files import decoded_index, write_video
 

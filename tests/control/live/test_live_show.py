@@ -19,7 +19,7 @@ import pytest
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.points import read_points_csv
 from fanfive.capture.sources.video import VideoFileSource, read_timestamps
-from fanfive.control.live.recording import RecordedVideo, read_recording
+from fanfive.control.live.recorded import RecordedVideo, read_recording
 from fanfive.control.live.show import replay_recording
 
 SOURCE = "synthetic:seconds=60,fps=30,size=640x360,pitch=6,seed=3,script=session"

@@ -23,15 +23,13 @@ from fanfive.capture.points import SixPoints, read_points_csv
 from fanfive.capture.sources.video import VideoFileSource
 from fanfive.control.live import recording
 from fanfive.control.live.loop import LiveLoop
+from fanfive.control.live.recorded import RecordedVideo, VideoCheck, read_recording
 from fanfive.control.live.recording import (
     ENCODER_QUEUE_FRAMES,
     ENCODER_RESERVE_FRAMES,
-    ENCODER_THREADS,
-    RecordedVideo,
     SessionRecorder,
-    VideoCheck,
-    read_recording,
 )
+from fanfive.control.live.recording_video import ENCODER_THREADS
 from fanfive.control.participants.file import read_participants_csv
 from fanfive.control.participants.table import ParticipantsSample
 

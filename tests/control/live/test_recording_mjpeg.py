@@ -20,7 +20,8 @@ from fanfive.capture.points import SixPoints, read_points_csv
 from fanfive.capture.sources.base import open_source
 from fanfive.capture.sources.webcam import WebcamSource
 from fanfive.control.live.loop import LiveLoop
-from fanfive.control.live.recording import RecordedVideo, SessionRecorder, read_recording
+from fanfive.control.live.recorded import RecordedVideo, read_recording
+from fanfive.control.live.recording import SessionRecorder
 from fanfive.control.live.session import SessionSettings
 from fanfive.control.live.show import build_pipeline, replay_recording
 

@@ -3,7 +3,6 @@ output and synthetic tracks with a known marker-noise model."""
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 
 import numpy as np
@@ -16,6 +15,17 @@ from fanfive.capture.points import POINT_NAMES, RIGHT_HAND, SixPoints, read_poin
 from fanfive.capture.sources.base import open_source
 from fanfive.capture.synthetic.performer import Performer
 from fanfive.fixtures import ONE_EURO_REFERENCE
+from fanfive.pose.evaluation.filter_response import (
+    CAMERA,
+    FPS,
+    REST_S,
+    filtered_hand,
+    lag_s,
+    one_euro_conformance,
+    reach,
+    rest_jitter,
+    stage_noise,
+)
 from fanfive.pose.filter.dropout import DropoutBridge, angular_gate, velocity_gate
 from fanfive.pose.filter.one_euro import OneEuroFilter, RotationOneEuroFilter
 from fanfive.pose.filter.point_filter import PointFilter, ray_weighted_norm
@@ -23,8 +33,6 @@ from fanfive.pose.filter.settings import PRESETS, TUNING_NOISE_M
 from fanfive.pose.tracking.markers import track_markers
 
 FIXTURE = ONE_EURO_REFERENCE
-CAMERA = np.array([0.0, 1.2, 0.0])
-FPS = 60.0
 
 # Marker noise model: median depth error 5 / 20 / 54 mm at 1.5 / 2.5 / 3.5 m (bare IPPE_SQUARE,
 # 0.12 m markers, measured in the markers issue), i.e. median = 5 mm * (d / 1.5 m) ** 2.81,
@@ -59,74 +67,12 @@ def marker_noise(truth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return truth + lateral + rng.normal(size=d.shape) * sigma * u
 
 
-def minimum_jerk(a: np.ndarray, b: np.ndarray, duration: float, t: np.ndarray) -> np.ndarray:
-    u = np.clip(t / duration, 0.0, 1.0)[:, None]
-    return a + (b - a) * (10 * u**3 - 15 * u**4 + 6 * u**5)
-
-
-REST_S = 20.0  # rest before the reach; jitter is measured from 4 s on (the filter settles)
-
-
-def reach(distance: float, direction: tuple[float, float, float] = (0.0, 0.4, -0.3)):
-    """Right hand at rest, then a minimum-jerk reach peaking at 1 m/s (peak = 1.875 D / T),
-    then rest. Default direction: up and toward the camera (a high five), 0.5 m."""
-    a = np.array([-0.25, 1.0, distance])
-    b = a + np.asarray(direction)
-    length = float(np.linalg.norm(b - a))
-    duration = 1.875 * length / 1.0
-    t = np.arange(0.0, REST_S + duration + 1.5, 1.0 / FPS)
-    return t, minimum_jerk(a, b, duration, t - REST_S), duration
-
-
-def samples(t: np.ndarray, hand: np.ndarray, visible: np.ndarray | None = None):
-    """SixPoints with the right hand at ``hand`` (T, 3) and the other points far and fixed."""
-    others = np.array([[0, 1.6, 2.5], [0.3, 1.0, 2.5], [0, 0, 0], [0, 1.0, 2.5], [0.1, 0, 2.5]])
-    for i, ti in enumerate(t):
-        p = np.insert(others.astype(float), RIGHT_HAND, hand[i], axis=0)
-        c = np.ones(6)
-        if visible is not None and not visible[i]:
-            p[RIGHT_HAND] = np.nan
-            c[RIGHT_HAND] = 0.0
-        yield SixPoints(ti, p, np.full((6, 4), np.nan), c)
-
-
-def run(filter_: PointFilter, t, measured, visible=None) -> np.ndarray:
-    return np.array(
-        [filter_.update(s).positions[RIGHT_HAND] for s in samples(t, measured, visible)]
-    )
-
-
-def lag_s(t: np.ndarray, out: np.ndarray, truth: np.ndarray, duration: float) -> float:
-    """Lag: the time shift s (1 ms steps, 0..150 ms) minimising the RMS 3D distance between the
-    output and the truth delayed by s, over the reach (5 % .. 95 % of its duration)."""
-    during = (t > REST_S + 0.05 * duration) & (t < REST_S + 0.95 * duration)
-    shifts = np.arange(0.0, 0.1505, 0.001)
-    errors = []
-    for s in shifts:
-        delayed = interp(t[during] - s, t, truth)
-        errors.append(np.sqrt(np.mean(np.sum((out[during] - delayed) ** 2, -1))))
-    return float(shifts[int(np.argmin(errors))])
-
-
-def rest_jitter(t: np.ndarray, x: np.ndarray, truth: np.ndarray) -> float:
-    """RMS 3D error over the rest before the reach, from 4 s on (metres)."""
-    rest = (t > 4.0) & (t < REST_S)
-    return float(np.sqrt(np.mean(np.sum((x[rest] - truth[rest]) ** 2, -1))))
-
-
 # ---- One Euro -----------------------------------------------------------------------------
 
 
 def test_one_euro_reproduces_the_authors_reference_within_1e_4():
-    with FIXTURE.open() as f:
-        rows = [
-            (float(r["timestamp"]), float(r["noisy"]), float(r["filtered"]))
-            for r in csv.DictReader(f)
-        ]
-    f1 = OneEuroFilter(min_cutoff=1.0, beta=0.1, d_cutoff=1.0, rate=120.0)
-    out = np.array([f1(np.array([x]), t)[0] for t, x, _ in rows])
-    assert len(rows) == 1200
-    assert np.max(np.abs(out - np.array([r[2] for r in rows]))) < 1e-4
+    error, rows = one_euro_conformance(FIXTURE)
+    assert rows == 1200 and error < 1e-4
 
 
 def test_one_euro_is_elementwise_and_nan_leaves_state_alone():
@@ -231,7 +177,7 @@ def test_a_point_lost_for_good_is_nan_never_zero_and_returns_where_it_is_measure
     t = np.arange(0, 3, 1 / FPS)
     hand = np.tile([-0.25, 1.0, 2.5], (t.size, 1))
     hand[t > 2.0] = [0.2, 1.5, 2.0]  # moved while unseen
-    out = run(f, t, hand, visible=(t < 1.0) | (t > 2.5))
+    out = filtered_hand(f, t, hand, visible=(t < 1.0) | (t > 2.5))
     assert np.all(np.isnan(out[(t > 2.1) & (t <= 2.5)]))
     assert not np.any(np.all(out == 0, axis=-1))
     back = np.argmax(t > 2.5)
@@ -246,7 +192,7 @@ def reach_at_2_5_m():
     t, truth, duration = reach(2.5)
     rng = np.random.default_rng(7)
     measured = marker_noise(truth, rng)
-    out = run(PointFilter(BARE_IPPE), t, measured)
+    out = filtered_hand(PointFilter(BARE_IPPE), t, measured)
     return t, truth, measured, out, duration
 
 
@@ -264,7 +210,7 @@ def test_markers_preset_lags_at_most_30_ms_on_a_1_m_s_reach(reach_at_2_5_m):
 def test_markers_preset_lags_at_most_30_ms_on_a_reach_straight_at_the_camera():
     t, truth, duration = reach(2.5, direction=(0.0, 0.0, -0.5))
     measured = marker_noise(truth, np.random.default_rng(7))
-    out = run(PointFilter(BARE_IPPE), t, measured)
+    out = filtered_hand(PointFilter(BARE_IPPE), t, measured)
     assert lag_s(t, out, truth, duration) <= 0.030
 
 
@@ -278,7 +224,7 @@ def test_half_second_dropout_never_jumps_more_than_the_true_motion(reach_at_2_5_
     t, truth, measured, _, duration = reach_at_2_5_m
     start = REST_S + 0.2 * duration
     visible = ~((t >= start) & (t < start + 0.5))
-    out = run(PointFilter(BARE_IPPE), t, measured, visible)
+    out = filtered_hand(PointFilter(BARE_IPPE), t, measured, visible)
     assert np.all(np.isfinite(out))
     catch_up = 0.5 / PRESETS["markers"].blend_speed  # the miss is below the 0.5 m moved
     window = (t >= start - 0.1) & (t < start + 0.5 + catch_up + 0.1)
@@ -288,7 +234,7 @@ def test_half_second_dropout_never_jumps_more_than_the_true_motion(reach_at_2_5_
     )
     assert steps.max() < true_motion
     rejoined = t > start + 0.5 + catch_up
-    undisturbed = run(PointFilter(BARE_IPPE), t, measured)
+    undisturbed = filtered_hand(PointFilter(BARE_IPPE), t, measured)
     assert np.max(np.linalg.norm(out[rejoined] - undisturbed[rejoined], axis=-1)) < 0.03
 
 
@@ -297,7 +243,7 @@ def test_a_swapped_marker_is_rejected_and_bridged():
     measured = truth.copy()
     swap = (t > 1.0) & (t < 1.05)  # three frames
     measured[swap] += np.array([0.6, 0.0, 0.0])  # the left hand's marker read as the right one
-    out = run(PointFilter("markers"), t, measured)
+    out = filtered_hand(PointFilter("markers"), t, measured)
     assert np.max(np.linalg.norm(out[swap] - truth[swap], axis=-1)) < 0.01
 
 
@@ -315,7 +261,7 @@ def test_depth_outliers_in_fast_motion_do_not_get_the_next_good_frames_rejected(
     measured[k : k + 5, 2] -= (0.015, 0.041, 0.080, 0.022, 0.007)
     for compiled in (True, False):
         error = np.linalg.norm(
-            run(PointFilter("markers", compiled=compiled), t, measured) - truth, axis=-1
+            filtered_hand(PointFilter("markers", compiled=compiled), t, measured) - truth, axis=-1
         )
         assert error.max() <= 0.08 + 1e-9, compiled
         assert error[k + 6 :].max() < 0.005, compiled
@@ -332,7 +278,7 @@ def test_the_first_samples_after_a_start_are_averaged_as_a_running_mean():
     ray /= np.linalg.norm(ray)
     running_mean = np.cumsum(measured, axis=0) / np.arange(1, len(t) + 1)[:, None]
     for compiled in (True, False):
-        out = run(PointFilter("markers", compiled=compiled), t, measured)
+        out = filtered_hand(PointFilter("markers", compiled=compiled), t, measured)
         # along the camera ray (across it the filter opens for the much smaller lateral noise)
         assert np.allclose(out @ ray, running_mean @ ray, atol=1e-7, rtol=0), compiled
 
@@ -382,26 +328,6 @@ def test_performer_reach_at_1_m_s_lags_at_most_30_ms_and_static_jitter_drops_ten
     assert raw / filtered >= 10.0
 
 
-# fanfive's own marker stage, measured on rendered static recordings (1280x720, 70 deg, 0.10 m
-# markers, sensor noise 1.5 grey levels, blur 0.6 px): along-ray sigma 0.31 / 0.91 / 1.53 mm at
-# 1.5 / 2.5 / 3.5 m, lateral about 0.02 mm.
-STAGE_SIGMA_M = {1.5: 0.00031, 2.5: 0.00091, 3.5: 0.00153}
-STAGE_LATERAL_FRACTION = 0.02
-
-
-def stage_noise(truth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """``truth`` (..., 3) plus white noise of fanfive's marker stage: sigma along the camera ray
-    through the three measured values (piecewise power law in distance), lateral a fiftieth."""
-    ray = truth - CAMERA
-    d = np.linalg.norm(ray, axis=-1, keepdims=True)
-    u = ray / d
-    known = np.log(list(STAGE_SIGMA_M))
-    sigma = np.exp(np.interp(np.log(d), known, np.log(list(STAGE_SIGMA_M.values()))))
-    lateral = rng.normal(size=truth.shape) * sigma * STAGE_LATERAL_FRACTION
-    lateral -= np.sum(lateral * u, axis=-1, keepdims=True) * u
-    return truth + lateral + rng.normal(size=d.shape) * sigma * u
-
-
 @pytest.mark.parametrize("distance", [1.5, 2.5, 3.5])
 @pytest.mark.parametrize("direction", [(0.0, 0.4, -0.3), (0.0, 0.0, -0.5)])
 def test_markers_preset_on_marker_stage_noise_cuts_jitter_tenfold_and_lags_at_most_30_ms(
@@ -409,7 +335,7 @@ def test_markers_preset_on_marker_stage_noise_cuts_jitter_tenfold_and_lags_at_mo
 ):
     t, truth, duration = reach(distance, direction)
     measured = stage_noise(truth, np.random.default_rng(7))
-    out = run(PointFilter("markers"), t, measured)
+    out = filtered_hand(PointFilter("markers"), t, measured)
     assert rest_jitter(t, measured, truth) / rest_jitter(t, out, truth) >= 10.0
     assert lag_s(t, out, truth, duration) <= 0.030
 
@@ -422,7 +348,7 @@ def test_slow_motion_across_the_ray_is_not_smoothed_like_depth():
     t = np.arange(0.0, 12.0, 1.0 / FPS)
     truth = np.array([-0.25, 1.0, 2.5]) + np.outer(0.03 * np.sin(t), [1.0, 0.0, 0.0])
     measured = stage_noise(truth, np.random.default_rng(11))
-    out = run(PointFilter("markers"), t, measured)
+    out = filtered_hand(PointFilter("markers"), t, measured)
     settled = t > 4.0
     rays = (truth - CAMERA) / np.linalg.norm(truth - CAMERA, axis=-1, keepdims=True)
 
@@ -445,7 +371,7 @@ def test_a_small_miss_after_a_dropout_closes_on_the_return_frame():
     t = np.arange(0.0, 2.0, 1 / FPS)
     hand = np.array([-0.25, 1.0, 2.5]) + np.outer(np.clip(t - 1.0, 0, None) ** 2, [1.0, 0, 0])
     gap = (t > 1.3) & (t < 1.34)
-    out = run(PointFilter("markers"), t, hand, visible=~gap)
+    out = filtered_hand(PointFilter("markers"), t, hand, visible=~gap)
     back = np.argmax(t > 1.34)
     missed = np.linalg.norm(out[back - 1] + (out[back - 1] - out[back - 2]) - hand[back])
     assert 0.001 < missed < PRESETS["markers"].blend_speed / FPS
