@@ -25,7 +25,7 @@ from fanfive.capture.camera_model import CameraModel, camera_pose
 from fanfive.capture.errors import InputError, SourceUnavailable, StreamError
 from fanfive.capture.frame import Frame
 
-from .base import FrameSource
+from .base import FrameSource, size_mismatch
 
 DEFAULT_SIZE = (640, 480)
 DEFAULT_FPS = 30.0
@@ -177,11 +177,8 @@ class OakSource(FrameSource):
             raise InputError(f"source 'oak': fps '{fps}' is not a number") from None
         if not self.fps > 0:
             raise InputError(f"source 'oak': fps must be > 0, got {fps}")
-        if camera is not None and camera.image_size != self.size:
-            raise InputError(
-                f"source 'oak': camera model is {camera.image_size[0]}x{camera.image_size[1]} "
-                f"but size is {self.size[0]}x{self.size[1]}"
-            )
+        if camera is not None and (clash := size_mismatch(camera, *self.size)) is not None:
+            raise InputError(f"source 'oak': size is {clash}")
         dai = import_depthai()
         try:
             dev = dai.Device(device) if device else dai.Device()

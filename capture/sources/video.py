@@ -150,6 +150,7 @@ class VideoFileSource(FrameSource):
             raise InputError(f"{self.path}: video is {clash}")
         self.realtime, self.start, self.end, self.loop = realtime, start, end, loop
         self.dropped = 0
+        self._closed = False
 
     @property
     def frame_count(self) -> int | None:
@@ -196,7 +197,11 @@ class VideoFileSource(FrameSource):
         last_t: float | None = None
         interval = 0.0
         while True:
+            if self._closed:
+                return  # closed by its consumer mid-pass: an end, not damage
             ok, image = self._cap.read()
+            if self._closed:
+                return
             if not ok or image is None:
                 at_end = not (self._ends_early(last_t, interval) or self._falls_short(number + 1))
                 if at_end or failed >= MAX_UNDECODABLE:
@@ -263,4 +268,6 @@ class VideoFileSource(FrameSource):
             offset += span + (span / (frames_this_pass - 1) if frames_this_pass > 1 else 0.0)
 
     def close(self) -> None:
+        """Release the file; a pass under way ends at its next frame."""
+        self._closed = True
         self._cap.release()

@@ -220,7 +220,7 @@ class LiveLoop:
         finally:
             self._stop.set()
             # A source between frames sees the stop at its next frame; one waiting on a device
-            # is closed to wake it (closing a file mid-read would look like a damaged file).
+            # is closed to wake it (not at once: a decoder released mid-read may crash).
             capture.join(timeout=STOP_WAIT_S)
             self.source.close()
             capture.join(timeout=5.0)

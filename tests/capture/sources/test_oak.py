@@ -74,6 +74,18 @@ def test_size_option_is_checked() -> None:
             parse_size(bad)
 
 
+def test_a_camera_model_of_another_size_is_refused_naming_both_sizes() -> None:
+    from fanfive.capture.sources.oak import OakSource
+
+    camera = CameraModel.from_fov(640, 480, 1.2)
+    with pytest.raises(InputError) as refused:
+        OakSource(camera=camera, size="1280x720")
+    assert str(refused.value) == (
+        "source 'oak': size is 1280x720 but the camera model is 640x480 "
+        "(image_width, image_height)"
+    )
+
+
 def test_intrinsics_scale_from_the_device_calibration() -> None:
     dai = _depthai()
     calib = dai.CalibrationHandler()

@@ -153,3 +153,13 @@ def test_ffmpegs_own_messages_never_show_only_fanfives_one_line(tmp_path, damage
         status, err = fanfive_stderr(*argv, cwd=tmp_path)
         assert status == 2 and len(err) == 1, err
         assert err[0].startswith(f"fanfive {argv[0]}: error: video.mp4: "), err
+
+
+def test_a_video_closed_by_its_consumer_mid_pass_ends_without_calling_itself_damaged(tmp_path):
+    video = write_video(tmp_path / "v.mp4", [i / 30 for i in range(60)])
+    src = VideoFileSource(video)
+    frames = iter(src)
+    taken = [next(frames) for _ in range(5)]
+    src.close()
+    assert list(frames) == []  # no DamagedVideo: nothing is wrong with the file
+    assert [decoded_index(f.image) for f in taken] == list(range(5))
