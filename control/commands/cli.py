@@ -471,6 +471,7 @@ _STREAMS = (
     ("vmt", "SteamVR virtual trackers out (VMT)"),
     ("avatars", "every participant's avatar copy out"),
     ("listen", "participants in over OSC"),
+    ("web", "participants in from browsers: the page served at HOST:PORT"),
 )
 
 

@@ -21,6 +21,7 @@ except ``source``)::
     vmt = "127.0.0.1:39570"
     avatars = "127.0.0.1:39541"    # per-participant avatar copies
     listen = "127.0.0.1:39600"     # participants in over OSC
+    web = "127.0.0.1:8080"         # participants in from browsers (the page served here)
 
 Relative paths in a session file are relative to the file.
 """
@@ -41,6 +42,7 @@ DEFAULT_ENDPOINTS: dict[str, str] = {
     "vmt": "127.0.0.1:39570",
     "avatars": "127.0.0.1:39541",
     "listen": "127.0.0.1:39600",
+    "web": "127.0.0.1:8080",
 }
 """Where each stream goes (or, for ``listen``, is received) when its option is given without a
 value: the receivers' own default ports (VMC Marionette, VRChat's OSC input, VMT, fanfive's
@@ -94,6 +96,7 @@ class SessionSettings:
     vmt: str = ""
     avatars: str = ""
     listen: str = ""
+    web: str = ""
 
     def __post_init__(self) -> None:
         if self.method not in ("markers", "model"):
@@ -106,9 +109,10 @@ class SessionSettings:
         for name in ("spacing", "distance"):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name}: must be > 0, got {getattr(self, name)}")
-        if self.crowd and self.listen:
-            raise InputError("crowd and listen: give one source of participants, not both")
-        for name in ("vmc", "vrchat", "vmt", "avatars", "listen"):
+        if self.crowd and (self.listen or self.web):
+            other = "listen" if self.listen else "web"
+            raise InputError(f"crowd and {other}: a simulated crowd takes no other participants")
+        for name in ("vmc", "vrchat", "vmt", "avatars", "listen", "web"):
             value = getattr(self, name)
             if value:
                 parse_endpoint(value, name)

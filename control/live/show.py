@@ -32,6 +32,7 @@ from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
 from fanfive.control.participants.osc import HEAD, LiveParticipants, ParticipantsListener
 from fanfive.control.participants.table import ParticipantsSample
+from fanfive.control.web.bridge import WebParticipants
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
 
 from .loop import LiveLoop, LiveSummary, Output
@@ -107,6 +108,16 @@ class CrowdFeed:
         return self.crowd.sample(clock - self._start)
 
 
+class TableFeed:
+    """A participant table as the live loop's feed (when no OSC listener owns it)."""
+
+    def __init__(self, table: LiveParticipants) -> None:
+        self.table = table
+
+    def snapshot(self, clock: float) -> ParticipantsSample:
+        return self.table.snapshot(clock)
+
+
 class RecordedTable(LiveParticipants):
     """The listener's participant table, also logging every message into the recording."""
 
@@ -173,8 +184,8 @@ def startup_lines(
     )
     if crowd is not None:
         lines.append(f"participants: a simulated crowd of {crowd.n}")
-    elif settings.endpoint("listen") is None:
-        lines.append("participants: none (--listen or --crowd N)")
+    elif settings.endpoint("listen") is None and settings.endpoint("web") is None:
+        lines.append("participants: none (--listen, --web or --crowd N)")
     if settings.record:
         size = ""
         if source.sends_jpeg:
@@ -205,14 +216,21 @@ def run_show(settings: SessionSettings) -> LiveSummary:
         outputs: list[Output] = list(network_outputs(settings))
         if recorder is not None:
             outputs.append(recorder.attach(AvatarsCsvOutput(recorder.dir)))
-        feed: CrowdFeed | ParticipantsListener | None = None
+        feed: CrowdFeed | ParticipantsListener | TableFeed | None = None
+        web: WebParticipants | None = None
         if crowd is not None:
             feed = CrowdFeed(crowd)
-        elif (e := settings.endpoint("listen")) is not None:
-            table = RecordedTable(recorder) if recorder is not None else None
-            listener = ParticipantsListener(e.host, e.port, table=table).start()
-            log.info("participants in: listening on %s:%d", *listener.address)
-            feed = listener
+        else:
+            table = RecordedTable(recorder) if recorder is not None else LiveParticipants()
+            if (e := settings.endpoint("listen")) is not None:
+                listener = ParticipantsListener(e.host, e.port, table=table).start()
+                log.info("participants in: listening on %s:%d", *listener.address)
+                feed = listener
+            if (e := settings.endpoint("web")) is not None:
+                web = WebParticipants(table, e.host, e.port)
+                outputs.append(web)
+                log.info("participants in: the page is at %s", web.url)
+                feed = feed or TableFeed(table)
         try:
             loop = LiveLoop(
                 source,
@@ -235,6 +253,8 @@ def run_show(settings: SessionSettings) -> LiveSummary:
         finally:
             if isinstance(feed, ParticipantsListener):
                 feed.close()
+            if web is not None and web not in outputs:
+                web.close()
     finally:
         source.close()
 
@@ -277,7 +297,7 @@ def replay_recording(recording_dir: str | Path, out_dir: str | Path) -> ReplaySu
     seen: dict[float, ParticipantsSample] = {}
     if (rec.dir / "participants.csv").is_file():
         seen = {s.t: s for s in read_participants_csv(rec.dir / "participants.csv").samples}
-    participants_on = bool(settings.crowd or settings.listen)
+    participants_on = bool(settings.crowd or settings.listen or settings.web)
     crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
     camera = CameraModel.load(rec.dir / "camera.yaml")
     video = RecordedVideo(rec, camera)

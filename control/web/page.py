@@ -1,0 +1,305 @@
+"""The participants' page: a viser server, run in a process of its own by
+:class:`~fanfive.control.web.bridge.WebParticipants`.
+
+Every browser tab that connects is a participant with an id the server gives it
+(``web-<n>``): it cannot choose one or move another's. Its scene is its own (viser's per-client
+scene, never the shared one): the floor, its own copy of the avatar (a capsule per bone), and a
+ball it drags as its right hand. Its camera is its head. The page starts the camera 1.2 m in
+front of its copy at eye height 1.6 m, looking at the copy's chest, with the hand ball 0.3 m
+ahead of the face, a little low and to the right, where a raised hand is.
+
+How a person moves (documented in the README): drag the view to look around; W A S D (or the
+arrow keys) walk; drag the ball's arrows to move the hand: the blue arrow pushes it forward to
+the copy for the high-five. On a touch screen the same: one finger looks, the arrows drag.
+
+Messages with the show (over two pipes, tuples):
+
+* from the show: ``("frame", t, ids, joints, events)`` -- the browser participants' ids (N),
+  their copies' joints (N, J, 3) float32 in fanfive's world, and each one's contact count so
+  far; ``("stop",)``.
+* to the show: ``("ready", port)`` or ``("error", line)`` once; then ``("inputs", rows)`` at
+  :data:`INPUT_RATE_HZ` with one ``(id, head (3,), right hand (3,))`` per participant, world
+  frame, metres; ``("leave", id)`` when a tab closes.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from .body import bone_instances, unit_cylinder
+from .three_frame import from_three, to_three
+
+INPUT_RATE_HZ = 30.0
+"""How often every participant's head and hand go to the show (well under the participant
+table's rate limit, and often enough that the table's 2 s silence timeout never fires)."""
+EYE_HEIGHT_M = 1.6
+VIEWING_DISTANCE_M = 1.2
+"""Where a participant's camera starts: this far in front of their copy, at eye height."""
+CHEST_HEIGHT_M = 1.3
+"""Where on the copy the camera starts looking."""
+UP = np.array([0.0, 1.0, 0.0])
+HAND_OFFSET = np.array([0.15, -0.35, 0.30])
+"""Where the hand ball starts relative to the head, in the head's facing frame (x right,
+y up, z forward), metres."""
+START_SPACING_M = 4.0
+"""Start heads of successive tabs, along x before their copies are known (the show places a
+copy at the free booth nearest to the head)."""
+MAX_COORDINATE_M = 1000.0
+"""Positions beyond this from the origin are ignored (a garbled client)."""
+COPY_COLOUR = (235, 130, 70)
+FLASH_COLOUR = (255, 240, 90)
+FLASH_S = 0.3
+
+log = logging.getLogger(__name__)
+
+
+def _facing(yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """Forward and right unit vectors (world frame) of a facing yaw (radians)."""
+    forward = np.array([math.sin(yaw), 0.0, math.cos(yaw)])
+    return forward, np.array([forward[2], 0.0, -forward[0]])
+
+
+@dataclass
+class Participant:
+    """One tab: its id, the viser client, its scene handles and its latest head and hand
+    (world frame, metres)."""
+
+    pid: str
+    client: Any
+    head: np.ndarray
+    hand: np.ndarray
+    body: Any = None
+    hand_handle: Any = None
+    counter: Any = None
+    placed: bool = False
+    contacts: int = 0
+    flash_until: float = 0.0
+    colour: tuple[int, int, int] | None = None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def show(self, joints: np.ndarray, contacts: int, now: float) -> None:
+        """Draw the copy at ``joints`` (J, 3) and the contact count."""
+        if not self.placed:
+            self._place(joints)
+        positions, wxyzs, scales = bone_instances(joints[None])
+        if contacts > self.contacts:
+            self.contacts = contacts
+            self.counter.content = _count_text(contacts)
+            self.flash_until = now + FLASH_S
+        colour = FLASH_COLOUR if now < self.flash_until else COPY_COLOUR
+        with self.client.atomic():
+            self.body.batched_positions = positions[0]
+            self.body.batched_wxyzs = wxyzs[0]
+            self.body.batched_scales = scales[0]
+            if colour != self.colour:
+                self.colour = colour
+                self.body.batched_colors = np.tile(np.array(colour, np.uint8), (len(scales[0]), 1))
+            self.body.visible = True
+
+    def _place(self, joints: np.ndarray) -> None:
+        """Move the camera in front of the copy, facing it, and the hand ball before the face."""
+        root = np.array([joints[0, 0], 0.0, joints[0, 2]])
+        away = self.head - root
+        away[1] = 0.0
+        yaw = math.atan2(-away[0], -away[2]) if np.linalg.norm(away) > 1e-6 else math.pi
+        forward, right = _facing(yaw)
+        head = root - VIEWING_DISTANCE_M * forward + EYE_HEIGHT_M * UP
+        hand = head + HAND_OFFSET[0] * right + HAND_OFFSET[1] * UP + HAND_OFFSET[2] * forward
+        with self.lock:
+            self.head, self.hand, self.placed = head, hand, True
+        self.client.camera.position = to_three(head)
+        self.client.camera.look_at = to_three(root + CHEST_HEIGHT_M * UP)
+        self.hand_handle.position = to_three(hand)
+
+
+def _count_text(n: int) -> str:
+    return f"### High-fives: {n}"
+
+
+def _finite_near(p: np.ndarray) -> bool:
+    return bool(np.all(np.isfinite(p)) and np.all(np.abs(p) < MAX_COORDINATE_M))
+
+
+class ParticipantsPage:
+    """The viser server and its participants (in the web process)."""
+
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        send: Callable[[tuple[Any, ...]], None],
+        max_participants: int,
+    ) -> None:
+        import viser
+
+        self._send, self.max_participants = send, max_participants
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.server.gui.configure_theme(show_share_button=False, show_logo=False)
+        self.server.scene.set_up_direction("+y")
+        self.server.scene.world_axes.visible = False
+        self._participants: dict[int, Participant] = {}
+        self._lock = threading.Lock()
+        self._next = 0
+        self._cylinder = unit_cylinder()
+        self.server.on_client_connect(self._join)
+        self.server.on_client_disconnect(self._leave)
+
+    @property
+    def port(self) -> int:
+        return int(self.server.get_port())
+
+    def _join(self, client: Any) -> None:
+        with self._lock:
+            full = len(self._participants) >= self.max_participants
+            k = self._next
+            self._next += 1
+        if full:
+            client.gui.add_markdown("The show is full; try again later.")
+            return
+        pid = f"web-{k}"
+        head = np.array([START_SPACING_M * k, EYE_HEIGHT_M, -VIEWING_DISTANCE_M])
+        hand = head + HAND_OFFSET  # facing +z: the facing frame is the world's
+        p = Participant(pid, client, head, hand)
+        scene = client.scene
+        scene.add_grid("/floor", width=40, height=40, plane="xz", cell_size=0.5)
+        vertices, faces = self._cylinder
+        none = np.zeros((0, 3))
+        p.body = scene.add_batched_meshes_simple(
+            "/copy", vertices, faces, np.zeros((0, 4)), none, batched_colors=COPY_COLOUR
+        )
+        p.body.visible = False
+        p.hand_handle = scene.add_transform_controls(
+            "/hand", scale=0.25, disable_rotations=True, position=to_three(hand)
+        )
+        scene.add_icosphere("/hand/ball", radius=0.05, color=(60, 140, 255))
+        client.gui.add_markdown(
+            f"**You are {pid}.** Look: drag. Walk: W A S D. Hand: drag the arrows of the ball; "
+            "the blue arrow pushes it to the avatar."
+        )
+        p.counter = client.gui.add_markdown(_count_text(0))
+        client.camera.position = to_three(head)
+        client.camera.look_at = to_three(head + np.array([0.0, -0.3, 1.0]))
+
+        @client.camera.on_update
+        def _(camera: Any) -> None:
+            at = from_three(np.asarray(camera.position, dtype=float))
+            if _finite_near(at):
+                with p.lock:
+                    p.head = at
+
+        @p.hand_handle.on_update
+        def _(handle: Any) -> None:
+            at = from_three(np.asarray(handle.position, dtype=float))
+            if _finite_near(at):
+                with p.lock:
+                    p.hand = at
+
+        with self._lock:
+            self._participants[client.client_id] = p
+        log.info("%s joined", pid)
+
+    def _leave(self, client: Any) -> None:
+        with self._lock:
+            p = self._participants.pop(client.client_id, None)
+        if p is not None:
+            self._send(("leave", p.pid))
+            log.info("%s left", p.pid)
+
+    def inputs(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """Every participant's id, head and hand, world frame."""
+        with self._lock:
+            participants = list(self._participants.values())
+        rows = []
+        for p in participants:
+            with p.lock:
+                rows.append((p.pid, p.head.copy(), p.hand.copy()))
+        return rows
+
+    def show(self, ids: tuple[str, ...], joints: np.ndarray, contacts: np.ndarray) -> None:
+        """Draw each participant's own copy (rows of ``joints`` follow ``ids``)."""
+        with self._lock:
+            by_id = {p.pid: p for p in self._participants.values()}
+        now = time.monotonic()
+        for k, pid in enumerate(ids):  # one websocket per tab: one message each
+            p = by_id.get(pid)
+            if p is None:
+                continue
+            try:
+                p.show(joints[k], int(contacts[k]), now)
+            except Exception:  # one tab's failure must not take the page down
+                log.exception("%s: frame not shown", pid)
+
+    def stop(self) -> None:
+        self.server.stop()
+
+
+def port_refused(host: str, port: int) -> str | None:
+    """Why ``host:port`` cannot be listened on (the OS's reason), or None."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            return exc.strerror or str(exc)
+        except (OverflowError, ValueError) as exc:  # a port past 65535
+            return str(exc)
+    return None
+
+
+def serve(
+    inbox: Connection, outbox: Connection, host: str, port: int, max_participants: int
+) -> None:
+    """The web process: serve the page until the show says stop or goes away."""
+    logging.basicConfig(level=logging.WARNING)
+    sys.stdout = open(os.devnull, "w")  # viser's banner: the show says where the page is
+    why = port_refused(host, port)
+    page = None
+    if why is None:
+        page = ParticipantsPage(host, port, outbox.send, max_participants)
+        if port and page.port != port:  # viser moves on to the next free port by itself
+            why = "the port is in use"
+    if why is not None or page is None:
+        outbox.send(("error", f"--web {host}:{port}: cannot serve there ({why})"))
+        if page is not None:
+            page.stop()
+        return
+    outbox.send(("ready", page.port))
+    stop = threading.Event()
+
+    def send_inputs() -> None:
+        while not stop.wait(1.0 / INPUT_RATE_HZ):
+            rows = page.inputs()
+            if rows:
+                try:
+                    outbox.send(("inputs", rows))
+                except OSError:
+                    return
+
+    sender = threading.Thread(target=send_inputs, name="inputs", daemon=True)
+    sender.start()
+    try:
+        while True:
+            message = inbox.recv()
+            if message[0] == "stop":
+                break
+            if message[0] == "frame":
+                _, _t, ids, joints, contacts = message
+                page.show(ids, joints, contacts)
+    except (EOFError, OSError):
+        pass  # the show went away
+    finally:
+        stop.set()
+        page.stop()

@@ -1,0 +1,169 @@
+"""A browser tab joins a live show as a participant: the page works with nothing but loopback,
+draws the tab's own copy, and the copy turns to face the tab when it walks sideways.
+
+The show is ``fanfive live`` on the synthetic performer, recording, with ``--web``; what the
+copy did is read from the recording's ``avatars.csv`` and where the tab's head was from its
+``participants.csv``."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from urllib.parse import urlparse
+
+import numpy as np
+import pytest
+from browser import launch, require_browser
+
+SOURCE = "synthetic:seconds=400,fps=30,size=640x360,script=session"
+COPY_COLOUR = np.array([235, 130, 70])
+WAIT_S = 120.0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _rows(path: Path, participant: str) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        return [r for r in csv.DictReader(f) if r.get("participant") == participant]
+
+
+def _wait(check, what: str, timeout: float = WAIT_S):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if got := check():
+            return got
+        time.sleep(0.2)
+    raise AssertionError(f"waited {timeout:g} s for {what}")
+
+
+@pytest.fixture(scope="module")
+def show(tmp_path_factory):
+    """The show, its page's URL and its recording directory."""
+    require_browser()
+    rec = tmp_path_factory.mktemp("web") / "rec"
+    port = _free_port()
+    command = [sys.executable, "-m", "fanfive.control", "live", SOURCE, "--record", str(rec),
+               "--web", f"127.0.0.1:{port}", "--seconds", "300"]  # fmt: skip
+    proc = subprocess.Popen(
+        command, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )  # fmt: skip
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()
+    try:
+        _wait(lambda: any("the page is at" in line for line in lines), "the page")
+        url = re.search(r"the page is at (\S+)", "".join(lines))[1]
+        yield url, rec
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+@pytest.fixture(scope="module")
+def tab(show):
+    """One tab on the page, joined, with every request it made."""
+    from playwright.sync_api import sync_playwright
+
+    url, rec = show
+    with sync_playwright() as playwright:
+        browser = launch(playwright)
+        page = browser.new_page(viewport={"width": 640, "height": 480})
+        requests: list[str] = []
+        page.on("request", lambda r: requests.append(r.url))
+        page.goto(url)
+        _wait(lambda: _rows(rec / "avatars.csv", "web-0"), "the tab's copy in avatars.csv")
+        page.wait_for_timeout(3000)  # the copy reaches the page and is drawn
+        yield page, requests, rec
+        browser.close()
+
+
+def test_the_page_needs_nothing_but_loopback_and_draws_the_copy(tab, tmp_path):
+    page, requests, _ = tab
+
+    def local(url: str) -> bool:  # blob: and data: URLs are made inside the page
+        parsed = urlparse(url)
+        return parsed.scheme in ("blob", "data") or parsed.hostname == "127.0.0.1"
+
+    assert requests and all(local(u) for u in requests), requests
+    shot = tmp_path / "participant.png"
+    page.screenshot(path=str(shot), timeout=120_000)
+    import cv2
+
+    image = cv2.imread(str(shot))[:, :, ::-1].astype(int)  # RGB
+    # the copy's orange, lit: red over green over blue (the floor and the panels are grey, the
+    # hand's handle red over blue or green over red)
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    copy = (r > g) & (g > b) & (r - b > 25)
+    assert copy.sum() > 3000, copy.sum()
+    xs = np.nonzero(copy)[1]
+    assert 160 < xs.mean() < 480  # the camera starts facing its copy
+
+
+def test_walking_a_metre_sideways_turns_the_copy_to_face_the_tab_within_a_second(tab):
+    page, _, rec = tab
+    heads = rec / "participants.csv"
+
+    def head() -> np.ndarray:
+        last = _rows(heads, "web-0")[-1]
+        return np.array([float(last[k]) for k in ("head_x", "head_y", "head_z")])
+
+    start = head()
+    began = float(_rows(heads, "web-0")[-1]["t"])
+    page.mouse.move(320, 240)
+    page.keyboard.down("d")
+    try:
+        _wait(lambda: np.hypot(*(head() - start)[[0, 2]]) >= 1.0, "the head to move 1 m", 60)
+    finally:
+        page.keyboard.up("d")
+    page.wait_for_timeout(3000)
+    walked = _rows(heads, "web-0")
+    at = np.array([[float(r[k]) for k in ("t", "head_x", "head_y", "head_z")] for r in walked])
+    final = at[-1, 1:]
+    assert abs(final[1] - start[1]) < 0.05  # sideways, not up or down
+    # the tab stood still from here on: its copy must face it from a second later
+    still = at[np.flatnonzero(np.linalg.norm(at[:, 1:] - final, axis=1) > 0.01)[-1] + 1, 0]
+    rows = [r for r in _rows(rec / "avatars.csv", "web-0") if float(r["t"]) >= still + 1.0]
+    assert rows, "no copy rows a second after the tab stopped"
+    for r in rows:
+        root = np.array([float(r["root_x"]), float(r["root_z"])])
+        facing = math.atan2(final[0] - root[0], final[2] - root[1])
+        error = (float(r["body_yaw"]) - facing + math.pi) % (2 * math.pi) - math.pi
+        assert abs(math.degrees(error)) < 10, (r["t"], math.degrees(error))
+    before = [r for r in _rows(rec / "avatars.csv", "web-0") if float(r["t"]) <= began]
+    turned = float(rows[-1]["body_yaw"]) - float(before[-1]["body_yaw"])
+    assert abs(math.degrees((turned + math.pi) % (2 * math.pi) - math.pi)) > 20  # it did turn
+
+
+def test_a_port_in_use_is_one_line_and_exit_2():
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        done = subprocess.run(
+            [sys.executable, "-m", "fanfive.control", "live", "synthetic:seconds=2",
+             "--web", f"127.0.0.1:{port}"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    errors = [line for line in done.stderr.splitlines() if not line.startswith("INFO")]
+    assert errors == [
+        f"fanfive live: error: --web 127.0.0.1:{port}: cannot serve there (Address already in use)"
+    ], errors
