@@ -9,8 +9,9 @@ front of its copy at eye height 1.6 m, looking at the copy's chest, with the han
 ahead of the face, a little low and to the right, where a raised hand is.
 
 How a person moves (documented in the README): drag the view to look around; W A S D (or the
-arrow keys) walk; drag the ball's arrows to move the hand: the blue arrow pushes it forward to
-the copy for the high-five. On a touch screen the same: one finger looks, the arrows drag.
+arrow keys) walk; the "High-five!" button holds the hand out to the copy (and back), or the
+ball's arrows drag it anywhere. On a touch screen the same: one finger looks, a tap on the
+button reaches out, the arrows drag.
 
 Messages with the show (over two pipes, tuples):
 
@@ -38,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from fanfive.pose.body.skeleton import BONE
+
 from .body import bone_instances, unit_cylinder
 from .three_frame import from_three, to_three
 
@@ -53,6 +56,11 @@ UP = np.array([0.0, 1.0, 0.0])
 HAND_OFFSET = np.array([0.15, -0.35, 0.30])
 """Where the hand ball starts relative to the head, in the head's facing frame (x right,
 y up, z forward), metres."""
+REACH_M = 0.30
+"""How far before the copy's chest the "High-five!" button holds the hand (at the copy's
+shoulder height, on the line to the participant's head): where the copy's hand meets it at
+the top of the performer's push."""
+_CHEST, _SHOULDER = BONE["UpperChest"], BONE["RightUpperArm"]
 START_SPACING_M = 4.0
 """Start heads of successive tabs, along x before their copies are known (the show places a
 copy at the free booth nearest to the head)."""
@@ -87,10 +95,15 @@ class Participant:
     contacts: int = 0
     flash_until: float = 0.0
     colour: tuple[int, int, int] | None = None
+    forward: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    right: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    reaching: bool = False
+    joints: np.ndarray | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def show(self, joints: np.ndarray, contacts: int, now: float) -> None:
         """Draw the copy at ``joints`` (J, 3) and the contact count."""
+        self.joints = joints
         if not self.placed:
             self._place(joints)
         positions, wxyzs, scales = bone_instances(joints[None])
@@ -108,6 +121,28 @@ class Participant:
                 self.body.batched_colors = np.tile(np.array(colour, np.uint8), (len(scales[0]), 1))
             self.body.visible = True
 
+    def hand_at(self, offset: np.ndarray) -> np.ndarray:
+        """The head plus ``offset`` in the head's facing frame (x right, y up, z forward)."""
+        return self.head + offset[0] * self.right + offset[1] * UP + offset[2] * self.forward
+
+    def toggle_reach(self) -> bool:
+        """Hold the hand out to the copy for a high-five, or back before the face; True when
+        it is out now."""
+        with self.lock:
+            self.reaching = not self.reaching and self.joints is not None
+            if self.reaching and self.joints is not None:
+                chest = self.joints[_CHEST]
+                toward = self.head - chest
+                toward[1] = 0.0
+                toward /= max(float(np.linalg.norm(toward)), 1e-6)
+                self.hand = chest + REACH_M * toward
+                self.hand[1] = self.joints[_SHOULDER, 1]
+            else:
+                self.hand = self.hand_at(HAND_OFFSET)
+            hand = self.hand
+        self.hand_handle.position = to_three(hand)
+        return self.reaching
+
     def _place(self, joints: np.ndarray) -> None:
         """Move the camera in front of the copy, facing it, and the hand ball before the face."""
         root = np.array([joints[0, 0], 0.0, joints[0, 2]])
@@ -119,6 +154,7 @@ class Participant:
         hand = head + HAND_OFFSET[0] * right + HAND_OFFSET[1] * UP + HAND_OFFSET[2] * forward
         with self.lock:
             self.head, self.hand, self.placed = head, hand, True
+            self.forward, self.right = forward, right
         self.client.camera.position = to_three(head)
         self.client.camera.look_at = to_three(root + CHEST_HEIGHT_M * UP)
         self.hand_handle.position = to_three(hand)
@@ -185,10 +221,16 @@ class ParticipantsPage:
         )
         scene.add_icosphere("/hand/ball", radius=0.05, color=(60, 140, 255))
         client.gui.add_markdown(
-            f"**You are {pid}.** Look: drag. Walk: W A S D. Hand: drag the arrows of the ball; "
-            "the blue arrow pushes it to the avatar."
+            f"**You are {pid}.** Look: drag. Walk: W A S D. Hand: press High-five! to hold it "
+            "out to the avatar, or drag the arrows of the ball."
         )
         p.counter = client.gui.add_markdown(_count_text(0))
+        reach = client.gui.add_button("High-five!")
+
+        @reach.on_click
+        def _(_event: Any) -> None:
+            reach.label = "Hand back" if p.toggle_reach() else "High-five!"
+
         client.camera.position = to_three(head)
         client.camera.look_at = to_three(head + np.array([0.0, -0.3, 1.0]))
 

@@ -81,8 +81,7 @@ def test_a_camera_model_of_another_size_is_refused_naming_both_sizes() -> None:
     with pytest.raises(InputError) as refused:
         OakSource(camera=camera, size="1280x720")
     assert str(refused.value) == (
-        "source 'oak': size is 1280x720 but the camera model is 640x480 "
-        "(image_width, image_height)"
+        "source 'oak': size is 1280x720 but the camera model is 640x480 (image_width, image_height)"
     )
 
 

@@ -85,7 +85,7 @@ def tab(show):
     url, rec = show
     with sync_playwright() as playwright:
         browser = launch(playwright)
-        page = browser.new_page(viewport={"width": 640, "height": 480})
+        page = browser.new_page(viewport={"width": 640, "height": 720})
         requests: list[str] = []
         page.on("request", lambda r: requests.append(r.url))
         page.goto(url)
@@ -133,7 +133,17 @@ def test_walking_a_metre_sideways_turns_the_copy_to_face_the_tab_within_a_second
         _wait(lambda: np.hypot(*(head() - start)[[0, 2]]) >= 1.0, "the head to move 1 m", 60)
     finally:
         page.keyboard.up("d")
-    page.wait_for_timeout(3000)
+
+    def settled() -> bool:  # the head has not moved for 2 s (a camera may coast)
+        rows = _rows(heads, "web-0")
+        t = float(rows[-1]["t"])
+        recent = [r for r in rows if float(r["t"]) >= t - 2.0]
+        if float(recent[0]["t"]) > t - 1.9:
+            return False
+        xs = np.array([[float(r[k]) for k in ("head_x", "head_y", "head_z")] for r in recent])
+        return bool(np.ptp(xs, axis=0).max() < 0.01)
+
+    _wait(settled, "the head to stand still", 60)
     walked = _rows(heads, "web-0")
     at = np.array([[float(r[k]) for k in ("t", "head_x", "head_y", "head_z")] for r in walked])
     final = at[-1, 1:]
@@ -150,6 +160,21 @@ def test_walking_a_metre_sideways_turns_the_copy_to_face_the_tab_within_a_second
     before = [r for r in _rows(rec / "avatars.csv", "web-0") if float(r["t"]) <= began]
     turned = float(rows[-1]["body_yaw"]) - float(before[-1]["body_yaw"])
     assert abs(math.degrees((turned + math.pi) % (2 * math.pi) - math.pi)) > 20  # it did turn
+
+
+def test_a_hand_held_out_meets_the_copys_and_the_page_counts_it(tab):
+    page, _, rec = tab
+    page.get_by_role("button", name="High-five!").click()
+    events = rec / "events.csv"
+    _wait(lambda: _rows(events, "web-0"), "a high-five of the tab in events.csv", 90)
+
+    def counted() -> int | None:
+        shown = re.search(r"High-fives: (\d+)", page.inner_text("body"))
+        return int(shown[1]) if shown else None
+
+    # the page shows what events.csv holds (both go on counting while the performer pushes)
+    _wait(lambda: counted() == len(_rows(events, "web-0")), "the counter to match", 30)
+    assert counted() >= 1
 
 
 def test_a_port_in_use_is_one_line_and_exit_2():
