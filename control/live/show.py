@@ -230,6 +230,7 @@ def run_show(settings: SessionSettings) -> LiveSummary:
                 web = WebParticipants(table, e.host, e.port)
                 outputs.append(web)
                 log.info("participants in: the page is at %s", web.url)
+                log.info("stage view: %s (operator token %s)", web.stage_url, web.operator_token)
                 feed = feed or TableFeed(table)
         try:
             loop = LiveLoop(

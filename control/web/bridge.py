@@ -14,6 +14,7 @@ from __future__ import annotations
 import ipaddress
 import logging
 import multiprocessing
+import secrets
 import threading
 import time
 from collections.abc import Callable
@@ -26,6 +27,7 @@ from fanfive.control.participants.osc import HEAD, RIGHT_HAND, LiveParticipants
 
 from .body import copy_joints
 from .page import serve
+from .stage import StageFrame
 
 WEB_PREFIX = "web-"
 """Ids the page gives its participants; OSC ids with it are the page's to give (the listener
@@ -45,7 +47,8 @@ def is_loopback(host: str) -> bool:
 
 
 class WebParticipants:
-    """Browser participants of a live show (see the module docstring).
+    """Browser participants of a live show (see the module docstring), and the stage view on
+    the next port, which asks for :attr:`operator_token`.
 
     Args:
         table: the participant table they join (shared with an OSC listener, if any).
@@ -64,13 +67,15 @@ class WebParticipants:
     ) -> None:
         self.table, self.clock = table, clock
         self.contacts: dict[str, int] = {}
+        self.events = 0
+        self.operator_token = secrets.token_urlsafe(9)
         context = multiprocessing.get_context("spawn")
         self._to_page, page_inbox = context.Pipe(duplex=False)[::-1]
         from_page, page_outbox = context.Pipe(duplex=False)
         self._from_page = from_page
         self._process = context.Process(
             target=serve,
-            args=(page_inbox, page_outbox, host, port, max_participants),
+            args=(page_inbox, page_outbox, host, port, max_participants, self.operator_token),
             name="fanfive-web",
             daemon=True,
         )
@@ -80,11 +85,11 @@ class WebParticipants:
         if not from_page.poll(START_TIMEOUT_S):
             self._process.kill()
             raise InputError(f"--web {host}:{port}: the page did not start")
-        kind, value = from_page.recv()
+        kind, *value = from_page.recv()
         if kind == "error":
             self._process.join(timeout=5)
-            raise InputError(value)
-        self.host, self.port = host, int(value)
+            raise InputError(value[0])
+        self.host, self.port, self.stage_port = host, int(value[0]), int(value[1])
         if not is_loopback(host):
             log.warning("--web %s: the page is reachable from other machines", host)
         self._mailbox: tuple[Any, ...] | None = None
@@ -97,7 +102,13 @@ class WebParticipants:
 
     @property
     def url(self) -> str:
+        """The participants' page."""
         return f"http://{self.host}:{self.port}/"
+
+    @property
+    def stage_url(self) -> str:
+        """The stage view (it asks for :attr:`operator_token`)."""
+        return f"http://{self.host}:{self.stage_port}/"
 
     # ---- participants in --------------------------------------------------------------------
     def _read(self) -> None:
@@ -117,22 +128,30 @@ class WebParticipants:
     # ---- copies out (an output of the live loop) ---------------------------------------------
     def send(self, result: Any) -> None:
         """Queue this frame's copies of the browser participants for their tabs."""
-        copies = result.copies
-        if copies is None or not len(copies):
+        if result.copies is None or not len(result.copies):
             return
         if result.events is not None:
             for pid in result.events.participant:
                 self.contacts[pid] = self.contacts.get(pid, 0) + 1
+            self.events += len(result.events.participant)
+        with self._mail:
+            self._mailbox = result
+            self._mail.notify()
+
+    def _message(self, result: Any) -> tuple[Any, ...]:
+        """The page's frame message for ``result`` (on the sender thread, off the show's)."""
+        copies = result.copies
+        joints = copy_joints(copies).astype(np.float32)
         ids = np.array(copies.ids, dtype=str)
         rows = np.flatnonzero(np.char.startswith(ids, WEB_PREFIX))
-        if not len(rows):
-            return
-        joints = copy_joints(copies, rows).astype(np.float32)
         mine = tuple(ids[rows].tolist())
         contacts = np.array([self.contacts.get(pid, 0) for pid in mine])
-        with self._mail:
-            self._mailbox = ("frame", result.t, mine, joints, contacts)
-            self._mail.notify()
+        hands = result.participant_hands
+        if hands is None:
+            hands = np.full((len(ids), 3), np.nan)
+        status = f"High-fives so far: {self.events}."
+        stage = StageFrame(result.t, copies.ids, joints, np.asarray(hands, float), status)
+        return ("frame", result.t, mine, joints[rows], contacts, stage)
 
     def _send_frames(self) -> None:
         while True:
@@ -140,9 +159,9 @@ class WebParticipants:
                 self._mail.wait_for(lambda: self._mailbox is not None or self._closed)
                 if self._closed:
                     return
-                message, self._mailbox = self._mailbox, None
+                result, self._mailbox = self._mailbox, None
             try:
-                self._to_page.send(message)
+                self._to_page.send(self._message(result))
             except OSError:
                 return
 

@@ -15,12 +15,12 @@ button reaches out, the arrows drag.
 
 Messages with the show (over two pipes, tuples):
 
-* from the show: ``("frame", t, ids, joints, events)`` -- the browser participants' ids (N),
-  their copies' joints (N, J, 3) float32 in fanfive's world, and each one's contact count so
-  far; ``("stop",)``.
-* to the show: ``("ready", port)`` or ``("error", line)`` once; then ``("inputs", rows)`` at
-  :data:`INPUT_RATE_HZ` with one ``(id, head (3,), right hand (3,))`` per participant, world
-  frame, metres; ``("leave", id)`` when a tab closes.
+* from the show: ``("frame", t, ids, joints, events, stage)`` -- the browser participants' ids
+  (N), their copies' joints (N, J, 3) float32 in fanfive's world, each one's contact count so
+  far, and the stage view's :class:`~fanfive.control.web.stage.StageFrame`; ``("stop",)``.
+* to the show: ``("ready", port, stage port)`` or ``("error", line)`` once; then
+  ``("inputs", rows)`` at :data:`INPUT_RATE_HZ` with one ``(id, head (3,), right hand (3,))``
+  per participant, world frame, metres; ``("leave", id)`` when a tab closes.
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ import numpy as np
 from fanfive.pose.body.skeleton import BONE
 
 from .body import bone_instances, unit_cylinder
+from .stage import StagePage
 from .three_frame import from_three, to_three
 
 INPUT_RATE_HZ = 30.0
@@ -302,23 +303,33 @@ def port_refused(host: str, port: int) -> str | None:
 
 
 def serve(
-    inbox: Connection, outbox: Connection, host: str, port: int, max_participants: int
+    inbox: Connection,
+    outbox: Connection,
+    host: str,
+    port: int,
+    max_participants: int,
+    operator_token: str,
 ) -> None:
-    """The web process: serve the page until the show says stop or goes away."""
+    """The web process: serve the participants' page on ``port`` and the stage view on the next
+    port until the show says stop or goes away."""
     logging.basicConfig(level=logging.WARNING)
     sys.stdout = open(os.devnull, "w")  # viser's banner: the show says where the page is
-    why = port_refused(host, port)
-    page = None
+    stage_port = port + 1 if port else 0
+    pages: list[Any] = []
+    why = port_refused(host, port) or port_refused(host, stage_port)
     if why is None:
         page = ParticipantsPage(host, port, outbox.send, max_participants)
-        if port and page.port != port:  # viser moves on to the next free port by itself
-            why = "the port is in use"
-    if why is not None or page is None:
+        pages.append(page)
+        stage = StagePage(host, stage_port, operator_token)
+        pages.append(stage)
+        if port and (page.port, stage.port) != (port, stage_port):
+            why = "the port is in use"  # viser moves on to the next free port by itself
+    if why is not None:
         outbox.send(("error", f"--web {host}:{port}: cannot serve there ({why})"))
-        if page is not None:
-            page.stop()
+        for p in pages:
+            p.stop()
         return
-    outbox.send(("ready", page.port))
+    outbox.send(("ready", page.port, stage.port))
     stop = threading.Event()
 
     def send_inputs() -> None:
@@ -338,10 +349,12 @@ def serve(
             if message[0] == "stop":
                 break
             if message[0] == "frame":
-                _, _t, ids, joints, contacts = message
+                _, _t, ids, joints, contacts, stage_frame = message
                 page.show(ids, joints, contacts)
+                stage.show(stage_frame)
     except (EOFError, OSError):
         pass  # the show went away
     finally:
         stop.set()
-        page.stop()
+        for p in pages:
+            p.stop()

@@ -25,7 +25,7 @@ import pytest
 from browser import launch, require_browser
 
 SOURCE = "synthetic:seconds=400,fps=30,size=640x360,script=session"
-COPY_COLOUR = np.array([235, 130, 70])
+STAGE: tuple[str, str] = ("", "")  # the stage view's URL and operator token, from the show
 WAIT_S = 120.0
 
 
@@ -52,7 +52,7 @@ def _wait(check, what: str, timeout: float = WAIT_S):
 
 
 @pytest.fixture(scope="module")
-def show(tmp_path_factory):
+def show(tmp_path_factory, request):
     """The show, its page's URL and its recording directory."""
     require_browser()
     rec = tmp_path_factory.mktemp("web") / "rec"
@@ -67,7 +67,10 @@ def show(tmp_path_factory):
     threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()
     try:
         _wait(lambda: any("the page is at" in line for line in lines), "the page")
-        url = re.search(r"the page is at (\S+)", "".join(lines))[1]
+        text = "".join(lines)
+        url = re.search(r"the page is at (\S+)", text)[1]
+        stage = re.search(r"stage view: (\S+) \(operator token (\S+)\)", text)
+        request.module.STAGE = stage[1], stage[2]
         yield url, rec
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -175,6 +178,23 @@ def test_a_hand_held_out_meets_the_copys_and_the_page_counts_it(tab):
     # the page shows what events.csv holds (both go on counting while the performer pushes)
     _wait(lambda: counted() == len(_rows(events, "web-0")), "the counter to match", 30)
     assert counted() >= 1
+
+
+def test_the_stage_view_shows_nothing_without_the_operator_token_and_every_copy_with_it(tab):
+    page, _, _ = tab
+    stage_url, token = STAGE
+    stage = page.context.browser.new_page(viewport={"width": 640, "height": 720})
+    stage.goto(stage_url)
+    stage.get_by_role("button", name="Enter").wait_for(timeout=60_000)
+    assert "copies" not in stage.inner_text("body")
+    stage.get_by_role("textbox").first.fill(token[::-1] + "x")
+    stage.get_by_role("button", name="Enter").click()
+    stage.get_by_text("Wrong token").wait_for(timeout=30_000)
+    assert "copies" not in stage.inner_text("body")
+    stage.get_by_role("textbox").first.fill(token)
+    stage.get_by_role("button", name="Enter").click()
+    stage.get_by_text(re.compile(r"t = [\d.]+ s\*?\*?, 1 copies")).wait_for(timeout=60_000)
+    stage.close()
 
 
 def test_a_port_in_use_is_one_line_and_exit_2():
