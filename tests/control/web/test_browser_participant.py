@@ -24,8 +24,9 @@ import numpy as np
 import pytest
 from browser import launch, require_browser
 
-SOURCE = "synthetic:seconds=400,fps=30,size=640x360,script=session"
+SOURCE = "synthetic:seconds=400,fps=20,size=640x360,script=session"
 STAGE: tuple[str, str] = ("", "")  # the stage view's URL and operator token, from the show
+SHOW: subprocess.Popen[str] | None = None  # the show's process
 WAIT_S = 120.0
 
 
@@ -71,6 +72,7 @@ def show(tmp_path_factory, request):
         url = re.search(r"the page is at (\S+)", text)[1]
         stage = re.search(r"stage view: (\S+) \(operator token (\S+)\)", text)
         request.module.STAGE = stage[1], stage[2]
+        request.module.SHOW = proc
         yield url, rec
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -212,3 +214,20 @@ def test_a_port_in_use_is_one_line_and_exit_2():
     assert errors == [
         f"fanfive live: error: --web 127.0.0.1:{port}: cannot serve there (Address already in use)"
     ], errors
+
+
+def test_the_shows_browser_participant_replays_exactly(tab, tmp_path):
+    """Last in this module: stops the show, then replays its recording."""
+    _, _, rec = tab
+    assert SHOW is not None
+    SHOW.send_signal(signal.SIGTERM)
+    assert SHOW.wait(timeout=60) == 0
+    done = subprocess.run(
+        [sys.executable, "-m", "fanfive.control", "-q", "replay", str(rec), "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    recorded = (rec / "avatars.csv").read_text()
+    assert "web-0" in recorded
+    assert (tmp_path / "avatars.csv").read_text() == recorded
+    assert (tmp_path / "events.csv").read_text() == (rec / "events.csv").read_text()
