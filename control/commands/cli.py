@@ -509,6 +509,17 @@ def _live_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--crowd", type=int, metavar="N", help="a simulated crowd of N participants")
     p.add_argument("--record", metavar="DIR", help="record the session (loss-free) into a new DIR")
+    p.add_argument(
+        "--join-key",
+        metavar="KEY",
+        help="with --web: a tab joins only with this key (default: none)",
+    )
+    p.add_argument(
+        "--max-participants",
+        type=int,
+        metavar="N",
+        help=f"with --web: browser tabs at once (default: {d.max_participants})",
+    )
     for name, what in _STREAMS:
         p.add_argument(
             f"--{name}",

@@ -22,6 +22,8 @@ except ``source``)::
     avatars = "127.0.0.1:39541"    # per-participant avatar copies
     listen = "127.0.0.1:39600"     # participants in over OSC
     web = "127.0.0.1:8080"         # participants in from browsers (the page served here)
+    join_key = ""                  # browsers join only with this key ("": anyone who opens it)
+    max_participants = 64          # browser tabs at once
 
 Relative paths in a session file are relative to the file.
 """
@@ -97,12 +99,16 @@ class SessionSettings:
     avatars: str = ""
     listen: str = ""
     web: str = ""
+    join_key: str = ""
+    max_participants: int = 64
 
     def __post_init__(self) -> None:
         if self.method not in ("markers", "model"):
             raise InputError(f"method: '{self.method}' is not 'markers' or 'model'")
         if self.placement not in ("booths", "in_front"):
             raise InputError(f"placement: '{self.placement}' is not 'booths' or 'in_front'")
+        if self.max_participants < 1:
+            raise InputError(f"max_participants: must be >= 1, got {self.max_participants}")
         for name in ("seconds", "height", "crowd"):
             if getattr(self, name) < 0:
                 raise InputError(f"{name}: must be >= 0, got {getattr(self, name)}")
@@ -122,8 +128,11 @@ class SessionSettings:
         return parse_endpoint(value, f"--{name}") if value else None
 
     def to_toml(self) -> str:
+        """The settings as a session file, less the join key (a recording keeps no secret)."""
         lines = []
         for key, value in asdict(self).items():
+            if key == "join_key":
+                continue
             if isinstance(value, str):
                 lines.append(f"{key} = {_toml_string(value)}")
             else:

@@ -227,7 +227,9 @@ def run_show(settings: SessionSettings) -> LiveSummary:
                 log.info("participants in: listening on %s:%d", *listener.address)
                 feed = listener
             if (e := settings.endpoint("web")) is not None:
-                web = WebParticipants(table, e.host, e.port)
+                web = WebParticipants(
+                    table, e.host, e.port, settings.max_participants, settings.join_key
+                )
                 outputs.append(web)
                 log.info("participants in: the page is at %s", web.url)
                 log.info("stage view: %s (operator token %s)", web.stage_url, web.operator_token)

@@ -23,7 +23,12 @@ from typing import Any
 import numpy as np
 
 from fanfive.capture.errors import InputError
-from fanfive.control.participants.osc import HEAD, RIGHT_HAND, LiveParticipants
+from fanfive.control.participants.osc import (
+    DEFAULT_MAX_PARTICIPANTS,
+    HEAD,
+    RIGHT_HAND,
+    LiveParticipants,
+)
 
 from .body import copy_joints
 from .page import serve
@@ -54,6 +59,7 @@ class WebParticipants:
         table: the participant table they join (shared with an OSC listener, if any).
         host, port: where the page is served; port 0 picks a free one (:attr:`port`).
         max_participants: tabs that may join at once; later ones are told the show is full.
+        join_key: when given, a tab joins only once it has entered it on the page.
         clock: the session clock the table's times are on.
     """
 
@@ -62,9 +68,12 @@ class WebParticipants:
         table: LiveParticipants,
         host: str = "127.0.0.1",
         port: int = DEFAULT_WEB_PORT,
-        max_participants: int = 64,
+        max_participants: int = DEFAULT_MAX_PARTICIPANTS,
+        join_key: str = "",
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
+        if max_participants < 1:
+            raise InputError(f"--max-participants: must be at least 1, got {max_participants}")
         self.table, self.clock = table, clock
         self.contacts: dict[str, int] = {}
         self.events = 0
@@ -75,7 +84,15 @@ class WebParticipants:
         self._from_page = from_page
         self._process = context.Process(
             target=serve,
-            args=(page_inbox, page_outbox, host, port, max_participants, self.operator_token),
+            args=(
+                page_inbox,
+                page_outbox,
+                host,
+                port,
+                max_participants,
+                self.operator_token,
+                join_key,
+            ),
             name="fanfive-web",
             daemon=True,
         )

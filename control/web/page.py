@@ -25,6 +25,7 @@ Messages with the show (over two pipes, tuples):
 
 from __future__ import annotations
 
+import hmac
 import logging
 import math
 import os
@@ -178,10 +179,11 @@ class ParticipantsPage:
         port: int,
         send: Callable[[tuple[Any, ...]], None],
         max_participants: int,
+        join_key: str = "",
     ) -> None:
         import viser
 
-        self._send, self.max_participants = send, max_participants
+        self._send, self.max_participants, self.join_key = send, max_participants, join_key
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.configure_theme(show_share_button=False, show_logo=False)
         self.server.scene.set_up_direction("+y")
@@ -190,12 +192,30 @@ class ParticipantsPage:
         self._lock = threading.Lock()
         self._next = 0
         self._cylinder = unit_cylinder()
-        self.server.on_client_connect(self._join)
+        self.server.on_client_connect(self._arrive)
         self.server.on_client_disconnect(self._leave)
 
     @property
     def port(self) -> int:
         return int(self.server.get_port())
+
+    def _arrive(self, client: Any) -> None:
+        """A tab connected: it joins at once, or once it gives the join key."""
+        if not self.join_key:
+            self._join(client)
+            return
+        prompt = client.gui.add_markdown("**fanfive.** Enter the join key you were given.")
+        field = client.gui.add_text("Join key", initial_value="")
+        enter = client.gui.add_button("Join")
+
+        @enter.on_click
+        def _(_event: Any) -> None:
+            if not hmac.compare_digest(field.value.strip().encode(), self.join_key.encode()):
+                prompt.content = "**Wrong key.** Enter the join key you were given."
+                return
+            for handle in (prompt, field, enter):
+                handle.remove()
+            self._join(client)
 
     def _join(self, client: Any) -> None:
         with self._lock:
@@ -309,6 +329,7 @@ def serve(
     port: int,
     max_participants: int,
     operator_token: str,
+    join_key: str = "",
 ) -> None:
     """The web process: serve the participants' page on ``port`` and the stage view on the next
     port until the show says stop or goes away."""
@@ -318,7 +339,7 @@ def serve(
     pages: list[Any] = []
     why = port_refused(host, port) or port_refused(host, stage_port)
     if why is None:
-        page = ParticipantsPage(host, port, outbox.send, max_participants)
+        page = ParticipantsPage(host, port, outbox.send, max_participants, join_key)
         pages.append(page)
         stage = StagePage(host, stage_port, operator_token)
         pages.append(stage)

@@ -24,6 +24,8 @@ import numpy as np
 import pytest
 from browser import launch, require_browser
 
+pytestmark = pytest.mark.slow
+
 SOURCE = "synthetic:seconds=400,fps=20,size=640x360,script=session"
 STAGE: tuple[str, str] = ("", "")  # the stage view's URL and operator token, from the show
 SHOW: subprocess.Popen[str] | None = None  # the show's process

@@ -1,0 +1,102 @@
+"""Who may join the page, without a show behind it: the page's own process and a participant
+table. With a join key a tab joins only after entering it; past the cap a tab is told the show
+is full; a client sending garbage on the websocket is dropped and the page serves on."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import time
+
+import pytest
+from browser import launch, require_browser
+
+from fanfive.control.participants.osc import LiveParticipants
+from fanfive.control.web.bridge import WebParticipants
+
+pytestmark = pytest.mark.slow
+WAIT_MS = 60_000
+
+
+def _present(table: LiveParticipants, ids: tuple[str, ...], timeout: float = 60.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if table.snapshot(time.monotonic()).ids == ids:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.fixture()
+def page_with_key():
+    table = LiveParticipants()
+    web = WebParticipants(table, "127.0.0.1", 0, max_participants=1, join_key="open sesame")
+    yield web, table
+    web.close()
+
+
+def test_a_join_key_keeps_others_out_and_a_full_page_says_so(page_with_key):
+    require_browser()
+    from playwright.sync_api import sync_playwright
+
+    web, table = page_with_key
+    with sync_playwright() as playwright:
+        browser = launch(playwright)
+        first = browser.new_page(viewport={"width": 640, "height": 720})
+        first.goto(web.url)
+        first.get_by_role("button", name="Join").wait_for(timeout=WAIT_MS)
+        assert not _present(table, ("web-0",), timeout=3) and table.present() == 0
+        first.get_by_role("textbox").first.fill("open says me")
+        first.get_by_role("button", name="Join").click()
+        first.get_by_text("Wrong key").wait_for(timeout=WAIT_MS)
+        assert table.present() == 0
+        first.get_by_role("textbox").first.fill("open sesame")
+        first.get_by_role("button", name="Join").click()
+        first.get_by_text("You are web-").wait_for(timeout=WAIT_MS)
+        assert _present(table, ("web-0",)) and table.present() == 1
+        second = browser.new_page(viewport={"width": 640, "height": 720})
+        second.goto(web.url)
+        second.get_by_role("button", name="Join").wait_for(timeout=WAIT_MS)
+        second.get_by_role("textbox").first.fill("open sesame")
+        second.get_by_role("button", name="Join").click()
+        second.get_by_text("The show is full").wait_for(timeout=WAIT_MS)
+        assert table.present() == 1
+        first.close()  # a closed tab leaves at once (its websocket closes)
+        end = time.monotonic() + 10
+        while table.present() and time.monotonic() < end:
+            time.sleep(0.1)
+        assert table.present() == 0
+        browser.close()
+
+
+def test_garbage_on_the_websocket_is_dropped_and_the_page_serves_on():
+    import websockets
+
+    table = LiveParticipants()
+    web = WebParticipants(table, "127.0.0.1", 0)
+    try:
+
+        async def hammer() -> None:
+            uri = f"ws://127.0.0.1:{web.port}"
+            for payload in (
+                os.urandom(64),
+                b"\x00" * 100_000,
+                "not msgpack",
+                os.urandom(2_000_000),
+            ):
+                try:
+                    async with websockets.connect(uri, subprotocols=["viser-v1.1.1"]) as ws:
+                        await ws.send(payload)
+                        await asyncio.wait_for(ws.recv(), timeout=2)
+                except Exception:
+                    pass  # dropped: what a garbled client deserves
+
+        asyncio.run(hammer())
+        assert web._process.is_alive()
+        # the page still serves: a well-formed client still gets its scene
+        import urllib.request
+
+        with urllib.request.urlopen(web.url, timeout=10) as response:
+            assert response.status == 200
+    finally:
+        web.close()
