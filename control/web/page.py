@@ -25,7 +25,6 @@ Messages with the show (over two pipes, tuples):
 
 from __future__ import annotations
 
-import hmac
 import logging
 import math
 import os
@@ -43,6 +42,7 @@ import numpy as np
 from fanfive.pose.body.skeleton import BONE
 
 from .body import bone_instances, unit_cylinder
+from .server import ask_secret, viser_server
 from .stage import StagePage
 from .three_frame import from_three, to_three
 
@@ -123,6 +123,14 @@ class Participant:
                 self.body.batched_colors = np.tile(np.array(colour, np.uint8), (len(scales[0]), 1))
             self.body.visible = True
 
+    def moved(self, what: str, three_position: Any) -> None:
+        """The tab moved its ``"head"`` or ``"hand"`` to ``three_position`` (three.js frame);
+        a position not finite or absurdly far is ignored."""
+        at = from_three(np.asarray(three_position, dtype=float))
+        if _finite_near(at):
+            with self.lock:
+                setattr(self, what, at)
+
     def hand_at(self, offset: np.ndarray) -> np.ndarray:
         """The head plus ``offset`` in the head's facing frame (x right, y up, z forward)."""
         return self.head + offset[0] * self.right + offset[1] * UP + offset[2] * self.forward
@@ -181,13 +189,8 @@ class ParticipantsPage:
         max_participants: int,
         join_key: str = "",
     ) -> None:
-        import viser
-
         self._send, self.max_participants, self.join_key = send, max_participants, join_key
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.server.gui.configure_theme(show_share_button=False, show_logo=False)
-        self.server.scene.set_up_direction("+y")
-        self.server.scene.world_axes.visible = False
+        self.server = viser_server(host, port)
         self._participants: dict[int, Participant] = {}
         self._lock = threading.Lock()
         self._next = 0
@@ -204,18 +207,8 @@ class ParticipantsPage:
         if not self.join_key:
             self._join(client)
             return
-        prompt = client.gui.add_markdown("**fanfive.** Enter the join key you were given.")
-        field = client.gui.add_text("Join key", initial_value="")
-        enter = client.gui.add_button("Join")
-
-        @enter.on_click
-        def _(_event: Any) -> None:
-            if not hmac.compare_digest(field.value.strip().encode(), self.join_key.encode()):
-                prompt.content = "**Wrong key.** Enter the join key you were given."
-                return
-            for handle in (prompt, field, enter):
-                handle.remove()
-            self._join(client)
+        ask = "**fanfive.** Enter the join key you were given."
+        ask_secret(client, ask, "Join key", "Join", self.join_key, self._join)
 
     def _join(self, client: Any) -> None:
         with self._lock:
@@ -255,19 +248,8 @@ class ParticipantsPage:
         client.camera.position = to_three(head)
         client.camera.look_at = to_three(head + np.array([0.0, -0.3, 1.0]))
 
-        @client.camera.on_update
-        def _(camera: Any) -> None:
-            at = from_three(np.asarray(camera.position, dtype=float))
-            if _finite_near(at):
-                with p.lock:
-                    p.head = at
-
-        @p.hand_handle.on_update
-        def _(handle: Any) -> None:
-            at = from_three(np.asarray(handle.position, dtype=float))
-            if _finite_near(at):
-                with p.lock:
-                    p.hand = at
+        client.camera.on_update(lambda camera: p.moved("head", camera.position))
+        p.hand_handle.on_update(lambda handle: p.moved("hand", handle.position))
 
         with self._lock:
             self._participants[client.client_id] = p

@@ -8,7 +8,6 @@ to it. Everything it draws lives in that tab's own scene, never in viser's share
 
 from __future__ import annotations
 
-import hmac
 import logging
 import threading
 from dataclasses import dataclass
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .body import bone_instances, unit_cylinder
+from .server import ask_secret, viser_server
 from .three_frame import to_three
 
 log = logging.getLogger(__name__)
@@ -41,17 +41,11 @@ class StagePage:
     """The stage's viser server (see the module docstring)."""
 
     def __init__(self, host: str, port: int, token: str) -> None:
-        import viser
-
         self.token = token
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.server.gui.configure_theme(show_share_button=False, show_logo=False)
-        self.server.scene.set_up_direction("+y")
-        self.server.scene.world_axes.visible = False
+        self.server = viser_server(host, port)
         self._views: dict[int, dict[str, Any]] = {}
         self._lock = threading.Lock()
         self._cylinder = unit_cylinder()
-        self.refused = 0
         self.server.on_client_connect(self._ask_token)
         self.server.on_client_disconnect(self._gone)
 
@@ -60,21 +54,8 @@ class StagePage:
         return int(self.server.get_port())
 
     def _ask_token(self, client: Any) -> None:
-        prompt = client.gui.add_markdown(
-            "**fanfive stage.** Enter the operator token the show printed."
-        )
-        field = client.gui.add_text("Operator token", initial_value="")
-        enter = client.gui.add_button("Enter")
-
-        @enter.on_click
-        def _(_event: Any) -> None:
-            if not hmac.compare_digest(field.value.strip().encode(), self.token.encode()):
-                self.refused += 1
-                prompt.content = "**Wrong token.** Enter the operator token the show printed."
-                return
-            for handle in (prompt, field, enter):
-                handle.remove()
-            self._open(client)
+        ask = "**fanfive stage.** Enter the operator token the show printed."
+        ask_secret(client, ask, "Operator token", "Enter", self.token, self._open)
 
     def _open(self, client: Any) -> None:
         scene = client.scene
