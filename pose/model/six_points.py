@@ -6,11 +6,21 @@ left_hand = left wrist (15), right_hand = right wrist (16), waist = midpoint of 
 are the subject's own, as fanfive's are. Confidence is the landmark's visibility (the smaller of
 a pair's); below :data:`MIN_VISIBILITY` a point is not seen (NaN, confidence 0).
 
-3D without depth: the model's world landmarks (metres, hip-centred, camera-aligned axes) are
-placed in the camera frame by PnP against the image landmarks with the camera's intrinsics.
-With a depth frame: the measured depth at each point's pixel (robust to holes and to the
-background behind an edge), back-projected through the intrinsics; where depth has nothing, the
-PnP placement is kept. The camera frame goes to the world only through
+3D: each point lies on its own image ray, the ray through its 2D pixel, at a depth (the OpenCV
+camera frame's z, metres) from one of two sources:
+
+1. without a depth frame, the metric fit: the model's world landmarks (metres, hip-centred,
+   camera-aligned axes) placed in the camera frame by PnP against the image landmarks with the
+   camera's intrinsics; a point's depth is its placed landmark's z (a pair's: the mean);
+2. with a depth frame, the measured depth at the point's pixel (robust to holes and to the
+   background behind an edge); where depth has nothing, the fit's depth is kept.
+
+The fit alone puts a point where the rigid world-landmark shape lands, off its own ray (on
+pose2sim's real cam01 video with the uncalibrated camera guess: 13–41 px median per point,
+17 px overall), because the shape never matches the person exactly; the 2D landmarks are the model's accurate output (about 1 px from
+MediaPipe's own), so only the depth is taken from the fit and the point moves across its ray:
+its z is the fit's, its reprojection is its 2D landmark (within the lens model's inversion, a
+few thousandths of a pixel). The camera frame goes to the world only through
 :meth:`CameraModel.camera_to_world`. Rotations are unknown (NaN).
 """
 
@@ -73,6 +83,13 @@ def place_world_landmarks(lm: PoseLandmarks, camera: CameraModel) -> np.ndarray 
     return lm.world @ cv2.Rodrigues(rvec)[0].T + shift
 
 
+def fitted_depth(placed: np.ndarray, landmarks: tuple[tuple[int, int], ...]) -> np.ndarray:
+    """(K,) camera-frame depth z in metres of each of ``landmarks`` (pairs of landmark indices,
+    averaged; a repeated index is one landmark) in the fit's (33, 3) ``placed`` landmarks."""
+    first, second = (np.array(side) for side in zip(*landmarks, strict=True))
+    return (placed[first, 2] + placed[second, 2]) / 2.0
+
+
 def depth_at(depth: np.ndarray, pixels: np.ndarray, half: int = DEPTH_WINDOW_PX) -> np.ndarray:
     """(N,) depth in metres at (N, 2) ``pixels`` of an (H, W) depth image (NaN = unknown).
 
@@ -105,11 +122,20 @@ def depth_at(depth: np.ndarray, pixels: np.ndarray, half: int = DEPTH_WINDOW_PX)
     return out
 
 
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-9)
+"""Iterate the lens model's inversion to convergence (OpenCV's default, a fixed 5 iterations,
+leaves pixels of error towards the corners of a strongly distorted image)."""
+
+
 def back_project(camera: CameraModel, pixels: np.ndarray, z: np.ndarray) -> np.ndarray:
     """(N, 3) OpenCV camera-frame points at depth ``z`` (N,) metres along the rays of
-    ``pixels`` (N, 2), undoing lens distortion."""
+    ``pixels`` (N, 2), undoing lens distortion; NaN where a pixel or a depth is NaN."""
     px = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
-    n = cv2.undistortPoints(px, camera.matrix, camera.distortion).reshape(-1, 2)
+    if px.size == 0:
+        return np.empty((0, 3))
+    n = cv2.undistortPoints(
+        px, camera.matrix, camera.distortion, criteria=_UNDISTORT_CRITERIA
+    ).reshape(-1, 2)
     z = np.asarray(z, dtype=float)
     return np.stack([n[:, 0] * z, n[:, 1] * z, z], axis=1)
 
@@ -121,15 +147,12 @@ def model_six_points(
     if lm is None:
         return SixPoints.unseen(t)
     xy, conf = six_points_2d(lm)
-    cam = np.full((N_POINTS, 3), np.nan)
     placed = place_world_landmarks(lm, camera)
-    if placed is not None:
-        cam = (placed[_FIRST] + placed[_SECOND]) / 2.0
+    z = np.full(N_POINTS, np.nan) if placed is None else fitted_depth(placed, SIX_LANDMARKS)
     if depth is not None:
-        z = depth_at(depth, xy)
-        measured = np.isfinite(z)
-        cam[measured] = back_project(camera, xy[measured], z[measured])
-    pos = camera.camera_to_world(cam)  # a NaN coordinate makes the whole row NaN
+        measured = depth_at(depth, xy)
+        z = np.where(np.isfinite(measured), measured, z)
+    pos = camera.camera_to_world(back_project(camera, xy, z))  # NaN rows stay NaN
     seen = (conf > 0) & np.isfinite(pos[:, 0])
     pos[~seen] = np.nan
     return SixPoints(t, pos, np.full((N_POINTS, 4), np.nan), np.where(seen, conf, 0.0))

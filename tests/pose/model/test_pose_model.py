@@ -15,8 +15,9 @@ import pytest
 
 from fanfive.capture.camera_model import CameraModel, camera_pose
 from fanfive.capture.errors import InputError
-from fanfive.capture.points import LEFT_HAND, RIGHT_HAND, read_points_csv
+from fanfive.capture.points import HEAD, LEFT_HAND, RIGHT_HAND, read_points_csv
 from fanfive.pose.model.blazepose import (
+    N_LANDMARKS,
     BlazePoseModel,
     BlazePoseTracker,
     PoseLandmarks,
@@ -180,6 +181,38 @@ def test_tracking_matches_mediapipe_on_the_real_video_within_2_px_median() -> No
     assert np.all(per_point <= 2.0), np.round(per_point, 2)
 
 
+@pytest.mark.slow
+def test_model_points_on_the_real_video_reproject_onto_their_landmarks_and_mediapipes() -> None:
+    """Through the whole placement (fit, ray, world frame) on a real video with the camera a
+    user without a camera file gets: every seen point projects back onto the model's own 2D
+    point within 0.5 px, at the fit's depth, and so within 2 px (median per point) of
+    MediaPipe's."""
+    ref = np.load(mediapipe_pose_reference("cam01", [pose2sim_cam01_mp4()], video=True))
+    h, w = _video_frames()[0].shape[:2]
+    cam = CameraModel.from_fov(w, h, math.radians(60))
+    idx = np.array(SIX_LANDMARKS)
+    on_ray, to_mediapipe = [], []
+    for i, lm in enumerate(_tracked_video()):
+        if lm is None or not ref["found"][i]:
+            continue
+        sample = model_six_points(lm, cam, i * SIMULATED_DT)
+        seen = sample.confidence > 0
+        px = cam.project(sample.positions)
+        xy, _ = six_points_2d(lm)
+        on_ray.append(np.linalg.norm(px - xy, axis=1)[seen])
+        placed = place_world_landmarks(lm, cam)
+        assert placed is not None
+        fit_z = (placed[idx[:, 0], 2] + placed[idx[:, 1], 2]) / 2
+        np.testing.assert_allclose(cam.world_to_camera(sample.positions)[seen, 2], fit_z[seen])
+        to_mediapipe.append(
+            np.where(seen, np.linalg.norm(px - _six_xy(ref["image"][i]), axis=1), np.nan)
+        )
+    assert len(on_ray) >= 95
+    assert np.concatenate(on_ray).max() <= 0.5
+    per_point = np.nanmedian(np.array(to_mediapipe), axis=0)
+    assert np.all(per_point <= 2.0), np.round(per_point, 2)
+
+
 def test_six_points_found_in_95_percent_of_video_frames_left_and_right_the_subjects_own() -> None:
     ours = _tracked_video()
     found = np.array(
@@ -244,8 +277,56 @@ def test_pnp_places_the_world_landmarks_where_the_body_stands() -> None:
     sample = model_six_points(lm, cam, 0.5)
     idx = np.array(SIX_LANDMARKS)
     truth_world = cam.camera_to_world((truth_cam[idx[:, 0]] + truth_cam[idx[:, 1]]) / 2)
-    np.testing.assert_allclose(sample.positions, truth_world, atol=1e-4)
+    # Hands and feet are single landmarks; the hips lie at one depth, so the ray through their
+    # 2D midpoint meets their 3D midpoint. The ears do not (up to 0.3 m apart in depth here):
+    # the head is on the ray of their 2D midpoint, millimetres from their 3D midpoint.
+    np.testing.assert_allclose(sample.positions[1:], truth_world[1:], atol=1e-4)
+    assert np.linalg.norm(sample.positions[HEAD] - truth_world[HEAD]) < 5e-3
     assert np.all(np.isnan(sample.rotations))
+
+
+def _off_shape_landmarks(cam: CameraModel, seed: int) -> PoseLandmarks:
+    """Synthetic landmarks whose 2D positions are moved 3–8 px off the rigid shape's
+    projection (as a real person never matches the world landmarks' shape), so the PnP fit
+    cannot put every landmark on its own ray."""
+    lm, _ = synthetic_landmarks(cam, np.array([0.3, 0.9, 2.4]), seed=seed)
+    rng = np.random.default_rng(seed)
+    angle = rng.uniform(0, 2 * np.pi, N_LANDMARKS)
+    shift = rng.uniform(3.0, 8.0, N_LANDMARKS)[:, None] * np.stack(
+        [np.cos(angle), np.sin(angle), 0.0 * angle], axis=1
+    )
+    return PoseLandmarks(
+        lm.image + shift, lm.visibility, lm.presence, lm.world, 1.0, lm.roi, lm.aux
+    )
+
+
+@pytest.mark.parametrize("k1", [0.0, -0.25])
+def test_model_points_lie_on_their_image_rays_at_the_fits_depth(k1: float) -> None:
+    cam = CameraModel.from_fov(
+        1280,
+        720,
+        math.radians(75),
+        camera_pose((0.2, 1.3, -0.1), 0.15, -0.1),
+        distortion=np.array([k1, 0.4 * k1**2, 0.0, 0.0, 0.0]),
+    )
+    for seed in range(4):
+        lm = _off_shape_landmarks(cam, seed)
+        placed = place_world_landmarks(lm, cam)
+        assert placed is not None
+        xy, _ = six_points_2d(lm)
+        idx = np.array(SIX_LANDMARKS)
+        fit = (placed[idx[:, 0]] + placed[idx[:, 1]]) / 2  # the fit's own six points
+        fit_px = cam.project(cam.camera_to_world(fit))
+        assert np.median(np.linalg.norm(fit_px - xy, axis=1)) > 2.0  # the fit is off the rays
+        sample = model_six_points(lm, cam, 0.0)
+        # On the ray: projecting with the camera model (projectPoints, lens included) lands on
+        # the 2D point; the depth (camera z) is the fit's, so the point moved across its ray.
+        np.testing.assert_array_less(
+            np.linalg.norm(cam.project(sample.positions) - xy, axis=1), 0.5
+        )
+        np.testing.assert_allclose(
+            cam.world_to_camera(sample.positions)[:, 2], fit[:, 2], atol=1e-9
+        )
 
 
 def test_low_visibility_points_are_unseen_not_zero() -> None:
