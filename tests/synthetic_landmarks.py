@@ -30,3 +30,18 @@ def synthetic_landmarks(
         aux=np.zeros((2, 2)),
     )
     return lm, truth_cam
+
+
+def off_shape_landmarks(cam: CameraModel, seed: int) -> PoseLandmarks:
+    """Synthetic landmarks whose 2D positions are moved 3–8 px off the rigid shape's
+    projection (as a real person never matches the world landmarks' shape), so the PnP fit
+    cannot put every landmark on its own ray."""
+    lm, _ = synthetic_landmarks(cam, np.array([0.3, 0.9, 2.4]), seed=seed)
+    rng = np.random.default_rng(seed)
+    angle = rng.uniform(0, 2 * np.pi, N_LANDMARKS)
+    shift = rng.uniform(3.0, 8.0, N_LANDMARKS)[:, None] * np.stack(
+        [np.cos(angle), np.sin(angle), 0.0 * angle], axis=1
+    )
+    return PoseLandmarks(
+        lm.image + shift, lm.visibility, lm.presence, lm.world, 1.0, lm.roi, lm.aux
+    )

@@ -258,6 +258,12 @@ def _track_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--annotated", help="also write a video with markers, axes and points")
     p.add_argument("--raw", action="store_true", help="per-frame measurements, unfiltered")
     p.add_argument(
+        "--joints-out",
+        metavar="CSV",
+        help="--method model: joint hints file (shoulders, elbows, hips, knees; default "
+        "POINTS.joints.csv beside --out)",
+    )
+    p.add_argument(
         "--refinement",
         default="fanfive",
         help="corner refinement: fanfive (default), none, subpix, contour, apriltag",
@@ -270,8 +276,10 @@ def _track(args: argparse.Namespace) -> str:
 
         return track_model(
             args.source, args.out, args.camera, args.annotated, args.raw,
-            args.model_landmarks, args.threads,
+            args.model_landmarks, args.threads, joints_out=args.joints_out,
         ).report()  # fmt: skip
+    if args.joints_out is not None:
+        raise InputError("--joints-out: only with --method model (markers see no joints)")
     from fanfive.pose.tracking.markers import track_markers
 
     return track_markers(

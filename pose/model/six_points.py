@@ -1,13 +1,15 @@
-"""BlazePose landmarks to fanfive's six points, in the room.
+"""BlazePose landmarks to fanfive's six points and joint hints, in the room.
 
 2D: head = midpoint of the ears (7, 8; the head's centre, which the nose is ~10 cm in front of),
 left_hand = left wrist (15), right_hand = right wrist (16), waist = midpoint of the hips
 (23, 24), left_foot = left ankle (27), right_foot = right ankle (28). BlazePose's left and right
 are the subject's own, as fanfive's are. Confidence is the landmark's visibility (the smaller of
-a pair's); below :data:`MIN_VISIBILITY` a point is not seen (NaN, confidence 0).
+a pair's); below :data:`MIN_VISIBILITY` a point is not seen (NaN, confidence 0). The joint
+hints (shoulders, elbows, hips, knees: :mod:`~fanfive.pose.model.joint_hints`) are single
+landmarks placed the same way.
 
-3D: each point lies on its own image ray, the ray through its 2D pixel, at a depth (the OpenCV
-camera frame's z, metres) from one of two sources:
+3D: each point (and hint) lies on its own image ray, the ray through its 2D pixel, at a depth
+(the OpenCV camera frame's z, metres) from one of two sources:
 
 1. without a depth frame, the metric fit: the model's world landmarks (metres, hip-centred,
    camera-aligned axes) placed in the camera frame by PnP against the image landmarks with the
@@ -17,11 +19,11 @@ camera frame's z, metres) from one of two sources:
 
 The fit alone puts a point where the rigid world-landmark shape lands, off its own ray (on
 pose2sim's real cam01 video with the uncalibrated camera guess: 13–41 px median per point,
-17 px overall), because the shape never matches the person exactly; the 2D landmarks are the model's accurate output (about 1 px from
-MediaPipe's own), so only the depth is taken from the fit and the point moves across its ray:
-its z is the fit's, its reprojection is its 2D landmark (within the lens model's inversion, a
-few thousandths of a pixel). The camera frame goes to the world only through
-:meth:`CameraModel.camera_to_world`. Rotations are unknown (NaN).
+17 px overall), because the shape never matches the person exactly; the 2D landmarks are the
+model's accurate output (about 1 px from MediaPipe's own), so only the depth is taken from the
+fit and the point moves across its ray: its z is the fit's, its reprojection is its 2D landmark
+(within the lens model's inversion, a few thousandths of a pixel). The camera frame goes to the
+world only through :meth:`CameraModel.camera_to_world`. Rotations are unknown (NaN).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from fanfive.capture.frame import Frame
 from fanfive.capture.points import N_POINTS, SixPoints
 
 from .blazepose import BlazePoseModel, BlazePoseTracker, PoseLandmarks
+from .joint_hints import HINT_LANDMARKS, JointHints
 
 SIX_LANDMARKS: tuple[tuple[int, int], ...] = (
     (7, 8),
@@ -46,7 +49,8 @@ SIX_LANDMARKS: tuple[tuple[int, int], ...] = (
     (28, 28),
 )
 """BlazePose landmark pair averaged for each of the six points (a repeated index is one point)."""
-_FIRST, _SECOND = (np.array(side) for side in zip(*SIX_LANDMARKS, strict=True))
+HINT_PAIRS: tuple[tuple[int, int], ...] = tuple((i, i) for i in HINT_LANDMARKS)
+_BOTH = SIX_LANDMARKS + HINT_PAIRS  # one placement per frame gives the six points and the hints
 MIN_VISIBILITY = 0.5
 """Visibility below which a point is not seen (MediaPipe's drawing utilities use 0.5 too)."""
 MIN_PNP_POINTS = 6
@@ -57,13 +61,28 @@ FOREGROUND_BAND_M = 0.10
 _NEAR_PERCENTILE = 10.0  # the near surface, robust to a few flying pixels in front
 
 
-def six_points_2d(lm: PoseLandmarks) -> tuple[np.ndarray, np.ndarray]:
-    """(6, 2) pixel positions and (6,) confidences; NaN and 0 where not seen."""
-    xy = (lm.image[_FIRST, :2] + lm.image[_SECOND, :2]) / 2.0
-    conf = np.minimum(lm.visibility[_FIRST], lm.visibility[_SECOND])
+def _sides(pairs: tuple[tuple[int, int], ...]) -> tuple[np.ndarray, np.ndarray]:
+    first, second = zip(*pairs, strict=True)
+    return np.array(first), np.array(second)
+
+
+def landmark_pixels(
+    lm: PoseLandmarks, pairs: tuple[tuple[int, int], ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 2) pixel positions and (K,) confidences of ``pairs`` of landmark indices (a pair's
+    midpoint and smaller visibility; a repeated index is one landmark); NaN and 0 where not
+    seen."""
+    first, second = _sides(pairs)
+    xy = (lm.image[first, :2] + lm.image[second, :2]) / 2.0
+    conf = np.minimum(lm.visibility[first], lm.visibility[second])
     seen = conf >= MIN_VISIBILITY
     xy[~seen] = np.nan
     return xy, np.where(seen, conf, 0.0)
+
+
+def six_points_2d(lm: PoseLandmarks) -> tuple[np.ndarray, np.ndarray]:
+    """(6, 2) pixel positions and (6,) confidences; NaN and 0 where not seen."""
+    return landmark_pixels(lm, SIX_LANDMARKS)
 
 
 def place_world_landmarks(lm: PoseLandmarks, camera: CameraModel) -> np.ndarray | None:
@@ -86,7 +105,7 @@ def place_world_landmarks(lm: PoseLandmarks, camera: CameraModel) -> np.ndarray 
 def fitted_depth(placed: np.ndarray, landmarks: tuple[tuple[int, int], ...]) -> np.ndarray:
     """(K,) camera-frame depth z in metres of each of ``landmarks`` (pairs of landmark indices,
     averaged; a repeated index is one landmark) in the fit's (33, 3) ``placed`` landmarks."""
-    first, second = (np.array(side) for side in zip(*landmarks, strict=True))
+    first, second = _sides(landmarks)
     return (placed[first, 2] + placed[second, 2]) / 2.0
 
 
@@ -140,29 +159,54 @@ def back_project(camera: CameraModel, pixels: np.ndarray, z: np.ndarray) -> np.n
     return np.stack([n[:, 0] * z, n[:, 1] * z, z], axis=1)
 
 
-def model_six_points(
-    lm: PoseLandmarks | None, camera: CameraModel, t: float, depth: np.ndarray | None = None
-) -> SixPoints:
-    """The six points (world frame, metres) of one person's landmarks at ``t`` seconds."""
-    if lm is None:
-        return SixPoints.unseen(t)
-    xy, conf = six_points_2d(lm)
+def place_on_rays(
+    lm: PoseLandmarks,
+    camera: CameraModel,
+    pairs: tuple[tuple[int, int], ...],
+    depth: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 3) world positions in metres and (K,) confidences of ``pairs`` of landmarks (see
+    :func:`landmark_pixels`), each on the ray of its pixel at the fit's depth or, where
+    ``depth`` (an (H, W) depth frame) has one, the measured depth; NaN and 0 where not seen or
+    not placed."""
+    xy, conf = landmark_pixels(lm, pairs)
     placed = place_world_landmarks(lm, camera)
-    z = np.full(N_POINTS, np.nan) if placed is None else fitted_depth(placed, SIX_LANDMARKS)
+    z = np.full(len(pairs), np.nan) if placed is None else fitted_depth(placed, pairs)
     if depth is not None:
         measured = depth_at(depth, xy)
         z = np.where(np.isfinite(measured), measured, z)
     pos = camera.camera_to_world(back_project(camera, xy, z))  # NaN rows stay NaN
     seen = (conf > 0) & np.isfinite(pos[:, 0])
     pos[~seen] = np.nan
-    return SixPoints(t, pos, np.full((N_POINTS, 4), np.nan), np.where(seen, conf, 0.0))
+    return pos, np.where(seen, conf, 0.0)
+
+
+def model_observations(
+    lm: PoseLandmarks | None, camera: CameraModel, t: float, depth: np.ndarray | None = None
+) -> tuple[SixPoints, JointHints]:
+    """The six points and the joint hints (world frame, metres) of one person's landmarks at
+    ``t`` seconds, from one placement."""
+    if lm is None:
+        return SixPoints.unseen(t), JointHints.unseen(t)
+    pos, conf = place_on_rays(lm, camera, _BOTH, depth)
+    six = SixPoints(t, pos[:N_POINTS], np.full((N_POINTS, 4), np.nan), conf[:N_POINTS])
+    return six, JointHints(t, pos[N_POINTS:], conf[N_POINTS:])
+
+
+def model_six_points(
+    lm: PoseLandmarks | None, camera: CameraModel, t: float, depth: np.ndarray | None = None
+) -> SixPoints:
+    """The six points (world frame, metres) of one person's landmarks at ``t`` seconds."""
+    return model_observations(lm, camera, t, depth)[0]
 
 
 class ModelPointsTracker:
     """Frames to six points with BlazePose, tracking one person across frames.
 
     State: the :class:`BlazePoseTracker` (the tracked region); ``reset()`` forgets it.
-    ``last`` holds the landmarks of the latest frame (None if no person), for drawing.
+    ``last`` holds the landmarks of the latest frame (None if no person), for drawing, and
+    ``hints`` that frame's :class:`~fanfive.pose.model.joint_hints.JointHints` (the joints
+    beyond the six points, for the IK).
     """
 
     def __init__(
@@ -170,12 +214,16 @@ class ModelPointsTracker:
     ) -> None:
         self.pose = BlazePoseTracker(model or BlazePoseModel(landmarks, threads))
         self.last: PoseLandmarks | None = None
+        self.hints = JointHints.unseen(0.0)
 
     def reset(self) -> None:
         self.pose.reset()
         self.last = None
+        self.hints = JointHints.unseen(0.0)
 
     def measure(self, frame: Frame) -> SixPoints:
-        """The six points of ``frame`` (its depth used when it has one)."""
+        """The six points of ``frame`` (its depth used when it has one); its joint hints are
+        left in :attr:`hints`."""
         self.last = self.pose(frame.image, frame.t)
-        return model_six_points(self.last, frame.camera, frame.t, frame.depth)
+        points, self.hints = model_observations(self.last, frame.camera, frame.t, frame.depth)
+        return points

@@ -3,7 +3,11 @@
 By default the points go through :class:`~fanfive.pose.filter.point_filter.PointFilter` (preset
 ``model``); ``raw=True`` writes the per-frame measurements. The loop, its outputs and the
 annotation of the six points are :func:`~fanfive.pose.tracking.markers.run_tracking`'s; the
-annotated video shows the skeleton of the 33 landmarks beneath them.
+annotated video shows the skeleton of the 33 landmarks beneath them. Beside the points file, the
+joint hints of every frame (shoulders, elbows, hips, knees; unfiltered) go into a joints file,
+``points.joints.csv`` for ``points.csv`` unless named (:mod:`~fanfive.pose.model.joint_hints`);
+it is written through a partial file as the points are, and keeps the same frames when the
+video is damaged.
 """
 
 from __future__ import annotations
@@ -14,8 +18,13 @@ import cv2
 import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
+from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
+from fanfive.capture.output_file import writable_output, written_whole
+from fanfive.capture.points import SixPoints
+from fanfive.capture.sources.video import DamagedVideo
 from fanfive.pose.model.blazepose import PoseLandmarks
+from fanfive.pose.model.joint_hints import JointHintsWriter, joint_hints_path
 from fanfive.pose.model.six_points import MIN_VISIBILITY, ModelPointsTracker
 
 from .markers import TrackSummary, run_tracking
@@ -51,12 +60,34 @@ def track_model(
     landmarks: str = "full",
     threads: int = 1,
     progress: bool | None = None,
+    joints_out: str | Path | None = None,
 ) -> TrackSummary:
-    """Track one person in every frame of ``source`` with BlazePose and write ``out``."""
+    """Track one person in every frame of ``source`` with BlazePose and write ``out`` and the
+    joint hints file ``joints_out`` (default :func:`joint_hints_path` of ``out``)."""
+    joints = Path(joints_out) if joints_out is not None else joint_hints_path(out)
+    if joints.resolve() == Path(out).resolve():
+        raise InputError(f"--joints-out {joints}: is the points file (--out); give another name")
+    writable_output(out, "--out")
     cam = CameraModel.load(camera) if camera is not None else None
     tracker = ModelPointsTracker(landmarks, threads)
 
     def draw(frame: Frame) -> np.ndarray:
         return draw_landmarks(frame.image, tracker.last)
 
-    return run_tracking(source, out, tracker.measure, draw, cam, "model", raw, annotated, progress)
+    damage: DamagedVideo | None = None
+    with written_whole(joints, "--joints-out") as partial, JointHintsWriter(partial) as hints:
+
+        def measure(frame: Frame) -> SixPoints:
+            points = tracker.measure(frame)
+            hints.write(tracker.hints)
+            return points
+
+        try:
+            summary = run_tracking(
+                source, out, measure, draw, cam, "model", raw, annotated, progress
+            )
+        except DamagedVideo as exc:
+            damage = exc  # the frames that decoded are kept in both files
+    if damage is not None:
+        raise damage
+    return summary

@@ -6,18 +6,17 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from functools import cache
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from model_video import SIMULATED_DT, model, tracked_video, video_frames
 
 from fanfive.capture.camera_model import CameraModel, camera_pose
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import HEAD, LEFT_HAND, RIGHT_HAND, read_points_csv
 from fanfive.pose.model.blazepose import (
-    N_LANDMARKS,
     BlazePoseModel,
     BlazePoseTracker,
     PoseLandmarks,
@@ -26,6 +25,7 @@ from fanfive.pose.model.blazepose import (
     refine_from_heatmap,
     ssd_anchors,
 )
+from fanfive.pose.model.joint_hints import read_joint_hints_csv
 from fanfive.pose.model.six_points import (
     MIN_VISIBILITY,
     SIX_LANDMARKS,
@@ -41,33 +41,7 @@ from data_cache import (
     pose2sim_cam01_mp4,
     skimage_astronaut_png,
 )
-from synthetic_landmarks import synthetic_landmarks
-
-SIMULATED_DT = 0.033333  # MediaPipe's Python solution stamps frames 33333 µs apart
-
-
-@cache
-def _model() -> BlazePoseModel:
-    return BlazePoseModel("full")
-
-
-@cache
-def _video_frames() -> list[np.ndarray]:
-    cap = cv2.VideoCapture(str(pose2sim_cam01_mp4()))
-    frames = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        frames.append(img)
-    cap.release()
-    return frames
-
-
-@cache
-def _tracked_video() -> list[PoseLandmarks | None]:
-    tracker = BlazePoseTracker(_model())
-    return [tracker(img, (i + 1) * SIMULATED_DT) for i, img in enumerate(_video_frames())]
+from synthetic_landmarks import off_shape_landmarks, synthetic_landmarks
 
 
 def _six_xy(image: np.ndarray) -> np.ndarray:
@@ -77,7 +51,7 @@ def _six_xy(image: np.ndarray) -> np.ndarray:
 
 
 def _still_images() -> list[Path]:
-    frames = _video_frames()
+    frames = video_frames()
     folder = CACHE / "pose2sim-0.10.49"
     paths = []
     for i in (0, 33, 66, 99):
@@ -134,9 +108,9 @@ def test_heatmap_refinement_moves_to_the_weighted_centre_only_when_confident() -
 @pytest.mark.slow
 def test_detector_finds_one_person_and_the_roi_covers_them() -> None:
     img = cv2.imread(str(_still_images()[0]))
-    rois = _model().detect(img)
+    rois = model().detect(img)
     assert len(rois) >= 1
-    lm = _model().landmarks(img, rois[0])
+    lm = model().landmarks(img, rois[0])
     assert lm is not None
     inside = np.linalg.norm(lm.image[:, :2] - rois[0].centre, axis=1) < rois[0].size / 2 * 1.5
     assert inside.all()
@@ -151,7 +125,7 @@ def test_six_points_match_mediapipe_on_real_photos() -> None:
     ref = np.load(mediapipe_pose_reference("stills", paths, video=False))
     errors = []
     for k, path in enumerate(paths):
-        lm = estimate_landmarks(cv2.imread(str(path)), _model())
+        lm = estimate_landmarks(cv2.imread(str(path)), model())
         assert (lm is not None) == bool(ref["found"][k]), path.name
         assert lm is not None
         ref_seen = six_points_2d_from(ref["image"][k], ref["visibility"][k])
@@ -171,7 +145,7 @@ def six_points_2d_from(image: np.ndarray, visibility: np.ndarray) -> np.ndarray:
 @pytest.mark.slow
 def test_tracking_matches_mediapipe_on_the_real_video_within_2_px_median() -> None:
     ref = np.load(mediapipe_pose_reference("cam01", [pose2sim_cam01_mp4()], video=True))
-    ours = _tracked_video()
+    ours = tracked_video()
     assert len(ours) == len(ref["found"]) == 100
     both = [i for i, lm in enumerate(ours) if lm is not None and ref["found"][i]]
     assert len(both) >= 95
@@ -188,11 +162,11 @@ def test_model_points_on_the_real_video_reproject_onto_their_landmarks_and_media
     point within 0.5 px, at the fit's depth, and so within 2 px (median per point) of
     MediaPipe's."""
     ref = np.load(mediapipe_pose_reference("cam01", [pose2sim_cam01_mp4()], video=True))
-    h, w = _video_frames()[0].shape[:2]
+    h, w = video_frames()[0].shape[:2]
     cam = CameraModel.from_fov(w, h, math.radians(60))
     idx = np.array(SIX_LANDMARKS)
     on_ray, to_mediapipe = [], []
-    for i, lm in enumerate(_tracked_video()):
+    for i, lm in enumerate(tracked_video()):
         if lm is None or not ref["found"][i]:
             continue
         sample = model_six_points(lm, cam, i * SIMULATED_DT)
@@ -214,7 +188,7 @@ def test_model_points_on_the_real_video_reproject_onto_their_landmarks_and_media
 
 
 def test_six_points_found_in_95_percent_of_video_frames_left_and_right_the_subjects_own() -> None:
-    ours = _tracked_video()
+    ours = tracked_video()
     found = np.array(
         [lm is not None and bool(np.all(six_points_2d(lm)[1] > 0)) for lm in ours], dtype=bool
     )
@@ -229,8 +203,8 @@ def test_six_points_found_in_95_percent_of_video_frames_left_and_right_the_subje
 
 
 def test_detector_runs_only_on_the_first_frame_while_tracking_holds() -> None:
-    tracker = BlazePoseTracker(_model())
-    frames = _video_frames()[:10]
+    tracker = BlazePoseTracker(model())
+    frames = video_frames()[:10]
     results = [tracker(img, i * SIMULATED_DT) for i, img in enumerate(frames)]
     assert all(r is not None for r in results)
     assert tracker.detector_runs == 1
@@ -242,7 +216,7 @@ def test_detector_runs_only_on_the_first_frame_while_tracking_holds() -> None:
 @pytest.mark.slow
 def test_track_method_model_writes_points_and_annotated_video(tmp_path: Path) -> None:
     clip = tmp_path / "clip.mp4"
-    frames = _video_frames()[:12]
+    frames = video_frames()[:12]
     h, w = frames[0].shape[:2]
     out = cv2.VideoWriter(str(clip), cv2.VideoWriter.fourcc(*"mp4v"), 60.0, (w, h))
     for f in frames:
@@ -260,9 +234,28 @@ def test_track_method_model_writes_points_and_annotated_video(tmp_path: Path) ->
     track = read_points_csv(points)
     assert len(track) == 12
     assert np.all(track.confidence > 0)
+    hints = read_joint_hints_csv(tmp_path / "points.joints.csv")  # the default, beside --out
+    np.testing.assert_array_equal(hints.t, track.t)
+    assert np.mean(hints.confidence > 0) >= 0.9
     cap = cv2.VideoCapture(str(video))
     assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 12
     cap.release()
+
+
+def test_track_joints_out_names_the_file_and_is_refused_for_markers(tmp_path: Path) -> None:
+    cmd = [sys.executable, "-m", "fanfive.control", "-q", "track", "synthetic:seconds=0.2"]
+    run = lambda *a: subprocess.run([*cmd, *a], capture_output=True, text=True, timeout=120)  # noqa: E731
+    res = run("--out", str(tmp_path / "p.csv"), "--joints-out", str(tmp_path / "j.csv"))
+    assert res.returncode == 2
+    assert (
+        res.stderr.strip()
+        .splitlines()[-1]
+        .endswith("--joints-out: only with --method model (markers see no joints)")
+    )
+    assert not (tmp_path / "p.csv").exists()
+    res = run("--method", "model", "--out", str(tmp_path / "p.csv"), "--joints-out",
+              str(tmp_path / "p.csv"))  # fmt: skip
+    assert res.returncode == 2 and "is the points file" in res.stderr
 
 
 # ---- six points in the room -----------------------------------------------------------------
@@ -285,21 +278,6 @@ def test_pnp_places_the_world_landmarks_where_the_body_stands() -> None:
     assert np.all(np.isnan(sample.rotations))
 
 
-def _off_shape_landmarks(cam: CameraModel, seed: int) -> PoseLandmarks:
-    """Synthetic landmarks whose 2D positions are moved 3–8 px off the rigid shape's
-    projection (as a real person never matches the world landmarks' shape), so the PnP fit
-    cannot put every landmark on its own ray."""
-    lm, _ = synthetic_landmarks(cam, np.array([0.3, 0.9, 2.4]), seed=seed)
-    rng = np.random.default_rng(seed)
-    angle = rng.uniform(0, 2 * np.pi, N_LANDMARKS)
-    shift = rng.uniform(3.0, 8.0, N_LANDMARKS)[:, None] * np.stack(
-        [np.cos(angle), np.sin(angle), 0.0 * angle], axis=1
-    )
-    return PoseLandmarks(
-        lm.image + shift, lm.visibility, lm.presence, lm.world, 1.0, lm.roi, lm.aux
-    )
-
-
 @pytest.mark.parametrize("k1", [0.0, -0.25])
 def test_model_points_lie_on_their_image_rays_at_the_fits_depth(k1: float) -> None:
     cam = CameraModel.from_fov(
@@ -310,7 +288,7 @@ def test_model_points_lie_on_their_image_rays_at_the_fits_depth(k1: float) -> No
         distortion=np.array([k1, 0.4 * k1**2, 0.0, 0.0, 0.0]),
     )
     for seed in range(4):
-        lm = _off_shape_landmarks(cam, seed)
+        lm = off_shape_landmarks(cam, seed)
         placed = place_world_landmarks(lm, cam)
         assert placed is not None
         xy, _ = six_points_2d(lm)
