@@ -12,6 +12,8 @@ import statistics
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
 
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
@@ -122,10 +124,13 @@ def cross_stage_ratios(rows: list[BenchRow]) -> list[BenchRow]:
 
 
 def format_table(rows: list[BenchRow]) -> str:
-    lines = [f"{'stage':<12} {'case':<44} {'ms':>9} {'p95 ms':>9} {'ratio':>8}  goal"]
+    width = max([44, *(len(r.case) for r in rows)])
+    lines = [f"{'stage':<12} {'case':<{width}} {'ms':>9} {'p95 ms':>9} {'ratio':>8}  goal"]
     for r in rows:
         ratio = "" if r.ratio != r.ratio else f"{r.ratio:8.3f}"
-        lines.append(f"{r.stage:<12} {r.case:<44} {r.ms:9.3f} {r.p95_ms:9.3f} {ratio:>8}  {r.goal}")
+        lines.append(
+            f"{r.stage:<12} {r.case:<{width}} {r.ms:9.3f} {r.p95_ms:9.3f} {ratio:>8}  {r.goal}"
+        )
     return "\n".join(lines)
 
 
@@ -487,14 +492,50 @@ def _summary_row(stage: str, case: str, times_ms: list[float], calls: int) -> Be
     return BenchRow(stage, case, statistics.median(ordered), p95, calls)
 
 
+class _TimedSession:
+    """An onnxruntime session whose ``run`` calls are timed (milliseconds in ``times``)."""
+
+    def __init__(self, session: Any) -> None:
+        self.session = session
+        self.times: list[float] = []
+
+    def run(self, *args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        out = self.session.run(*args, **kwargs)
+        self.times.append((time.perf_counter() - t0) * 1e3)
+        return out
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.session, name)
+
+
+MODEL_SIZES = ((640, 480), (1280, 720), (1920, 1080))
+"""Image sizes ``bench model`` tracks at: VGA, 720p and 1080p."""
+
+
+def _photo_at(image: Any, width: int, height: int) -> Any:
+    """``image`` scaled to ``height`` (its pixels upsampled: a real camera's would be sharper;
+    the model's cost does not depend on it) and centred on grey, ``width`` wide."""
+    import cv2
+    import numpy as np
+
+    h, w = image.shape[:2]
+    scaled_w = min(width, round(w * height / h))
+    scaled = cv2.resize(image, (scaled_w, height), interpolation=cv2.INTER_LINEAR)
+    canvas = np.full((height, width, 3), 110, np.uint8)
+    x0 = (width - scaled_w) // 2
+    canvas[:, x0 : x0 + scaled_w] = scaled
+    return canvas
+
+
 def bench_model(quick: bool) -> list[BenchRow]:
-    """BlazePose at 640x480 in tracking mode (the detector does not run): one frame to the six
-    points in the room, against the ``session.run`` calls of the landmark model made inside
-    those very frames (timed where they are made). The full and lite trackers take turns frame
-    by frame on the same image, so both see the same machine load; and the detector's
-    ``session.run`` on its own."""
+    """BlazePose in tracking mode (the detector does not run) at 640x480, 1280x720 and
+    1920x1080: one frame to the six points and joint hints in the room, against the
+    ``session.run`` calls of the landmark model made inside those very frames (timed where
+    they are made), for the full and the lite landmark model. The six trackers take turns
+    frame by frame, so all see the same machine load. The frames are the 640x480 photo of a
+    real person, scaled to each height; and the detector's ``session.run`` on its own."""
     import math
-    from typing import Any
 
     import cv2
 
@@ -505,62 +546,52 @@ def bench_model(quick: bool) -> list[BenchRow]:
     from fanfive.pose.model.blazepose import BlazePoseModel
     from fanfive.pose.model.six_points import ModelPointsTracker
 
-    class _TimedSession:
-        """An onnxruntime session whose ``run`` calls are timed (milliseconds in ``times``)."""
-
-        def __init__(self, session: Any) -> None:
-            self.session = session
-            self.times: list[float] = []
-
-        def run(self, *args: Any, **kwargs: Any) -> Any:
-            t0 = time.perf_counter()
-            out = self.session.run(*args, **kwargs)
-            self.times.append((time.perf_counter() - t0) * 1e3)
-            return out
-
     path = POSE_PHOTO
-    image = cv2.imread(str(path))
-    if image is None:
+    photo = cv2.imread(str(path))
+    if photo is None:
         raise InputError(f"bench model: {path} is missing")
-    camera = CameraModel.from_fov(640, 480, math.radians(60))
     repeat = 30 if quick else 200
-    names = ("full", "lite")
-    sessions: dict[str, _TimedSession] = {}
+    cases = [(size, name) for size in MODEL_SIZES for name in ("full", "lite")]
+    images = {size: _photo_at(photo, *size) for size in MODEL_SIZES}
+    cameras = {size: CameraModel.from_fov(*size, math.radians(60)) for size in MODEL_SIZES}
+    sessions: dict[tuple[tuple[int, int], str], _TimedSession] = {}
+    trackers = {}
+    for case in cases:
 
-    def timed(name: str, session: Any) -> Any:
-        if name == "detection":
-            return session
-        sessions[name] = _TimedSession(session)
-        return sessions[name]
+        def timed(name: str, session: Any, case: tuple[tuple[int, int], str] = case) -> Any:
+            if name == "detection":
+                return session
+            sessions[case] = _TimedSession(session)
+            return sessions[case]
 
-    trackers = {
-        name: ModelPointsTracker(model=BlazePoseModel(name, wrap_session=timed)) for name in names
-    }
-    frame_ms: dict[str, list[float]] = {name: [] for name in names}
+        model = BlazePoseModel(case[1], wrap_session=timed)
+        trackers[case] = ModelPointsTracker(model=model)
+    frame_ms: dict[tuple[tuple[int, int], str], list[float]] = {case: [] for case in cases}
     for i in range(repeat + 2):  # the first two frames (detection, warm-up) are not timed
-        for name in names:
-            frame = Frame(image, i / 30, i, camera)
+        for case in cases:
+            frame = Frame(images[case[0]], i / 30, i, cameras[case[0]])
             t0 = time.perf_counter()
-            points = trackers[name].measure(frame)
-            frame_ms[name].append((time.perf_counter() - t0) * 1e3)
+            points = trackers[case].measure(frame)
+            frame_ms[case].append((time.perf_counter() - t0) * 1e3)
             if i == 0 and points.confidence.sum() == 0:
-                raise InputError(f"bench model: no person found in {path}")
+                raise InputError(f"bench model: no person found in {path} at {case[0]}")
     rows = []
-    for name in names:
-        if trackers[name].pose.detector_runs != 1:
-            raise InputError(f"bench model: tracking lost in {path}")
-        runs = sessions[name].times[-repeat:]
-        frames = frame_ms[name][-repeat:]
-        bare = _summary_row("model", f"landmark {name} session.run in those frames", runs, repeat)
-        full = _summary_row("model", f"tracking 640x480 {name} to six points", frames, repeat)
+    for (w, h), name in cases:
+        case = ((w, h), name)
+        if trackers[case].pose.detector_runs != 1:
+            raise InputError(f"bench model: tracking lost in {path} at {w}x{h}")
+        runs = sessions[case].times[-repeat:]
+        frames = frame_ms[case][-repeat:]
+        bare = _summary_row("model", f"{w}x{h} {name}: session.run in those frames", runs, repeat)
+        full = _summary_row("model", f"{w}x{h} {name}: tracking to six points", frames, repeat)
         outside = [f - r for f, r in zip(frames, runs, strict=True)]
         rows += [
             bare,
             with_ratio(full, bare, f"<= 1.15; >= 50 fps (here {1e3 / full.ms:.0f})"),
-            _summary_row("model", f"{name}: per frame outside session.run", outside, repeat),
+            _summary_row("model", f"{w}x{h} {name}: outside session.run", outside, repeat),
         ]
-    model = trackers["full"].pose.model
-    det_x, _ = model.detector_input(image)
+    model = trackers[cases[0]].pose.model
+    det_x, _ = model.detector_input(images[MODEL_SIZES[0]])
     det_feed = {model.detector.get_inputs()[0].name: det_x}
     rows.append(
         row("model", "detector session.run", lambda: model.detector.run(None, det_feed), repeat)
@@ -650,9 +681,55 @@ class _PacedFrames(FrameSource):
         self.frames = self.frames[:1]
 
 
+def _live_rows(case: str, loop: Any, fps: float, own_ms: float, own: str) -> list[BenchRow]:
+    """A live run's rows: the tracking time per frame with the rates in and out, and the
+    capture-to-send latency as a ratio of its p95 to one frame interval plus ``own_ms`` (the
+    tracking's own time, named ``own``)."""
+    summary = loop.summary()
+    s, n = loop.stats, summary.frames_out
+    bound = 1e3 / fps + own_ms
+    return [
+        BenchRow(
+            "live",
+            f"{case}: track per frame, {s.fps_in():.1f} fps in, {s.fps_out():.1f} out",
+            summary.stage_p50_ms.get("track", float("nan")),
+            1e3 * s.percentile("track", 95),
+            n,
+        ),
+        BenchRow(
+            "live",
+            f"{case}: capture->send, {summary.dropped} stale skipped of {summary.frames_in}",
+            summary.latency_p50_ms,
+            summary.latency_p95_ms,
+            n,
+            f"frame interval + {own}",
+            summary.latency_p95_ms / bound,
+            f"p95 / (1/{fps:g} s + {own}) <= 1",
+        ),
+    ]
+
+
 def bench_live(quick: bool) -> list[BenchRow]:
-    """The live loop on a real-time synthetic 60 fps 1280x720 source with a crowd of 20:
-    capture-to-send latency against one frame interval plus the measured tracking time."""
+    """The live loop with a crowd of 20, capture-to-send latency against one frame interval
+    plus the tracking's own time:
+
+    * markers on a real-time synthetic 60 fps 1280x720 source (frames rendered beforehand);
+    * the pose model on a 1920x1080 30 fps video file played in real time, decoded as
+      ``fanfive live VIDEO`` decodes it: a rendered clip of the synthetic performer (4 s,
+      looped), the model's own time being the median of the landmark model's ``session.run``
+      calls in that run; with :data:`LIVE_MODEL_CASES` in turn (the full landmark model on its
+      default two threads, on one thread as before, and the lite model).
+    """
+    rows = _live_markers(quick)
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="fanfive-bench-live-") as folder:
+        for landmarks, threads in LIVE_MODEL_CASES:
+            rows += _live_model(quick, landmarks, threads, Path(folder))
+    return rows
+
+
+def _live_markers(quick: bool) -> list[BenchRow]:
     import itertools
 
     from fanfive.capture.sources.base import open_source
@@ -674,28 +751,70 @@ def bench_live(quick: bool) -> list[BenchRow]:
     # A VMC receiver nobody runs: the datagrams still leave through the loopback.
     vmc = VmcOutput(VmcSender("127.0.0.1", 39539))
     loop = LiveLoop(source, pipeline, [vmc], CrowdFeed(crowd))
-    summary = loop.run()
-    track = summary.stage_p50_ms.get("track", float("nan"))
-    bound = 1e3 / fps + track
-    s, n = loop.stats, summary.frames_out
+    loop.run()
+    track = loop.summary().stage_p50_ms.get("track", float("nan"))
+    return _live_rows("markers 1280x720 60 fps", loop, fps, track, "track")
+
+
+LIVE_MODEL_SIZE, LIVE_MODEL_FPS, LIVE_MODEL_CLIP_S = (1920, 1080), 30.0, 4.0
+"""``bench live``'s pose-model case: 1080p at 30 fps from a clip of this many seconds."""
+LIVE_MODEL_CASES: tuple[tuple[str, int | None], ...] = (("full", None), ("full", 1), ("lite", None))
+"""(landmark model, onnxruntime threads; None: the model's default) of each pose-model run."""
+
+
+def _live_model(quick: bool, landmarks: str, threads: int | None, folder: Path) -> list[BenchRow]:
+    from fanfive.capture.sources.base import open_source
+    from fanfive.capture.synthetic.recording import write_recording
+    from fanfive.capture.synthetic.source import SynthOptions
+    from fanfive.control.crowd.simulated import SimulatedCrowd
+    from fanfive.control.live.loop import LiveLoop
+    from fanfive.control.live.outputs import VmcOutput
+    from fanfive.control.live.pipeline import LivePipeline
+    from fanfive.control.live.session import SessionSettings
+    from fanfive.control.live.show import CrowdFeed, placement_for_show
+    from fanfive.control.outputs.vmc import VmcSender
+    from fanfive.pose.filter.point_filter import PointFilter
+    from fanfive.pose.model.blazepose import BlazePoseModel, default_threads
+    from fanfive.pose.model.six_points import ModelPointsTracker
+
+    (w, h), fps = LIVE_MODEL_SIZE, LIVE_MODEL_FPS
+    seconds = 3.0 if quick else 8.0
+    video = folder / "video.mp4"
+    if not video.is_file():
+        opts = SynthOptions(seconds=LIVE_MODEL_CLIP_S, fps=fps, size=f"{w}x{h}", script="show")
+        write_recording(folder, opts, progress=False)
+    sessions: list[_TimedSession] = []
+
+    def timed(name: str, session: Any) -> Any:
+        if name == "detection":
+            return session
+        sessions.append(_TimedSession(session))
+        return sessions[-1]
+
+    model = BlazePoseModel(landmarks, threads, wrap_session=timed)
+    tracker = ModelPointsTracker(model=model)
+    source = open_source(str(video), realtime=True, loop=True)
+    crowd = SimulatedCrowd(20)
+    settings = SessionSettings(source=str(video), method="model", crowd=20)
+    pipeline = LivePipeline(
+        tracker.measure,
+        PointFilter("model", camera=source.camera),
+        placement_for_show(settings, crowd),
+        reset_measure=tracker.reset,
+    )
+    vmc = VmcOutput(VmcSender("127.0.0.1", 39539))
+    loop = LiveLoop(source, pipeline, [vmc], CrowdFeed(crowd), seconds=seconds)
+    try:
+        loop.run()
+    finally:
+        source.close()
+    own = statistics.median(sessions[0].times) if sessions[0].times else float("nan")
+    used = threads or default_threads(landmarks)
+    case = f"model {landmarks} x{used} {w}x{h}@{fps:g} video"
+    times = sessions[0].times
     return [
-        BenchRow(
-            "live",
-            f"track per frame, {s.fps_in():.1f} fps in, {s.fps_out():.1f} out",
-            track,
-            1e3 * s.percentile("track", 95),
-            n,
-        ),
-        BenchRow(
-            "live",
-            f"capture->send, {summary.dropped} stale skipped of {summary.frames_in}",
-            summary.latency_p50_ms,
-            summary.latency_p95_ms,
-            n,
-            "frame interval + track",
-            summary.latency_p95_ms / bound,
-            "p95 / (1/60 s + track) <= 1",
-        ),
+        *_live_rows(case, loop, fps, own, "session.run"),
+        _summary_row("live", f"{case}: landmark session.run", times, len(times)),
     ]
 
 

@@ -251,7 +251,11 @@ def _track_options(p: argparse.ArgumentParser) -> None:
         default="full",
         help="BlazePose landmark model for --method model (default full)",
     )
-    p.add_argument("--threads", type=int, default=1, help="onnxruntime threads (--method model)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        help="onnxruntime threads (--method model; default 2 for full and heavy, 1 for lite)",
+    )
     p.add_argument("--camera", help="camera.yaml (default: the source's own)")
     p.add_argument("--markers", help="marker set TOML (default: DICT_4X4_50 ids 0-5, 0.10 m)")
     p.add_argument("--out", required=True, help="points file to write (CSV)")

@@ -24,6 +24,7 @@ Pixel coordinates are OpenCV's (x right, y down, pixel centres at integers), in 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -184,6 +185,18 @@ def model_path(name: str) -> Path:
     return path
 
 
+DEFAULT_THREADS = {"lite": 1, "full": 2, "heavy": 2}
+"""onnxruntime intra-op threads per landmark model when none are asked for (at most the
+machine's cores). Measured on a 2-core machine with a core free, landmark ``session.run``
+throughput: full 33 fps on one thread, 52 on two; lite 57 on one, 54 on two (its convolutions
+are too small to split)."""
+
+
+def default_threads(landmarks: str) -> int:
+    """The intra-op threads :class:`BlazePoseModel` uses for ``landmarks`` by default."""
+    return max(1, min(DEFAULT_THREADS.get(landmarks, 1), os.cpu_count() or 1))
+
+
 def _session(path: Path, threads: int) -> Any:
     import onnxruntime as ort
 
@@ -191,6 +204,10 @@ def _session(path: Path, threads: int) -> Any:
     opts.intra_op_num_threads = threads
     opts.inter_op_num_threads = 1
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    # Idle pool threads sleep instead of spinning: with other work on the two cores (the
+    # capture thread's decoding, other processes) spinning halved the full model's throughput
+    # on two threads (59 -> 15-30 fps), and it bought nothing measurable without such work.
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
     return ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
 
 
@@ -225,7 +242,8 @@ class BlazePoseModel:
 
     Args:
         landmarks: ``lite``, ``full`` or ``heavy`` (heavy only if converted locally).
-        threads: onnxruntime intra-op threads (1 by default: two were erratic on 2-core machines).
+        threads: onnxruntime intra-op threads of both networks; None: :func:`default_threads`
+            (two for the full model, whose time they cut by a third when a core is free).
         wrap_session: called as ``wrap_session(name, session)`` for ``"detection"`` and the
             landmark model's name; what it returns runs instead (e.g. a session that times its
             ``run`` calls, as ``fanfive bench model`` does). Default: the sessions themselves.
@@ -234,9 +252,11 @@ class BlazePoseModel:
     def __init__(
         self,
         landmarks: str = "full",
-        threads: int = 1,
+        threads: int | None = None,
         wrap_session: Callable[[str, Any], Any] | None = None,
     ) -> None:
+        if threads is None:
+            threads = default_threads(landmarks)
         if threads < 1:
             raise InputError(f"pose model threads must be >= 1, got {threads}")
         wrap = wrap_session or (lambda _name, session: session)

@@ -210,7 +210,10 @@ class ModelPointsTracker:
     """
 
     def __init__(
-        self, landmarks: str = "full", threads: int = 1, model: BlazePoseModel | None = None
+        self,
+        landmarks: str = "full",
+        threads: int | None = None,
+        model: BlazePoseModel | None = None,
     ) -> None:
         self.pose = BlazePoseTracker(model or BlazePoseModel(landmarks, threads))
         self.last: PoseLandmarks | None = None

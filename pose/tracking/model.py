@@ -58,7 +58,7 @@ def track_model(
     annotated: str | Path | None = None,
     raw: bool = False,
     landmarks: str = "full",
-    threads: int = 1,
+    threads: int | None = None,
     progress: bool | None = None,
     joints_out: str | Path | None = None,
 ) -> TrackSummary:

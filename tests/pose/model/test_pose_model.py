@@ -4,6 +4,7 @@ on real photos and a real video, and the six points placed in the room."""
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +22,7 @@ from fanfive.pose.model.blazepose import (
     BlazePoseTracker,
     PoseLandmarks,
     Roi,
+    default_threads,
     estimate_landmarks,
     refine_from_heatmap,
     ssd_anchors,
@@ -330,6 +332,19 @@ def test_depth_at_ignores_holes_and_the_background_behind_an_edge() -> None:
     assert z[0] == pytest.approx(1.80)
     assert z[1] == pytest.approx(3.0)
     assert np.isnan(z[2]) and np.isnan(z[3])
+
+
+def test_two_onnxruntime_threads_give_the_very_landmarks_one_gives() -> None:
+    """The full model's default of two threads changes its speed, not its output (so a replay
+    reproduces a show whatever threads either used)."""
+    assert default_threads("full") == min(2, os.cpu_count() or 1)
+    assert default_threads("lite") == 1
+    one, two = (BlazePoseTracker(BlazePoseModel("full", threads=k)) for k in (1, 2))
+    for i, img in enumerate(video_frames()[:4]):
+        a, b = one(img, i * SIMULATED_DT), two(img, i * SIMULATED_DT)
+        assert a is not None and b is not None
+        np.testing.assert_array_equal(a.image, b.image)
+        np.testing.assert_array_equal(a.world, b.world)
 
 
 def test_unknown_or_missing_landmark_model_is_an_input_error() -> None:
