@@ -716,9 +716,9 @@ def bench_live(quick: bool) -> list[BenchRow]:
     * markers on a real-time synthetic 60 fps 1280x720 source (frames rendered beforehand);
     * the pose model on a 1920x1080 30 fps video file played in real time, decoded as
       ``fanfive live VIDEO`` decodes it: a rendered clip of the synthetic performer (4 s,
-      looped), the model's own time being the median of the landmark model's ``session.run``
-      calls in that run; with :data:`LIVE_MODEL_CASES` in turn (the full landmark model on its
-      default two threads, on one thread as before, and the lite model).
+      looped; 2 s with ``quick``), the model's own time being the median of the landmark
+      model's ``session.run`` calls in that run; with :data:`LIVE_MODEL_CASES` in turn (the
+      full landmark model on its default two threads, on one thread as before, and lite).
     """
     rows = _live_markers(quick)
     import tempfile
@@ -778,10 +778,11 @@ def _live_model(quick: bool, landmarks: str, threads: int | None, folder: Path) 
     from fanfive.pose.model.six_points import ModelPointsTracker
 
     (w, h), fps = LIVE_MODEL_SIZE, LIVE_MODEL_FPS
-    seconds = 3.0 if quick else 8.0
+    seconds = 2.5 if quick else 8.0
     video = folder / "video.mp4"
     if not video.is_file():
-        opts = SynthOptions(seconds=LIVE_MODEL_CLIP_S, fps=fps, size=f"{w}x{h}", script="show")
+        clip = LIVE_MODEL_CLIP_S / 2 if quick else LIVE_MODEL_CLIP_S
+        opts = SynthOptions(seconds=clip, fps=fps, size=f"{w}x{h}", script="show")
         write_recording(folder, opts, progress=False)
     sessions: list[_TimedSession] = []
 
