@@ -532,7 +532,8 @@ def bench_model(quick: bool) -> list[BenchRow]:
     """BlazePose in tracking mode (the detector does not run) at 640x480, 1280x720 and
     1920x1080: one frame to the six points and joint hints in the room, against the
     ``session.run`` calls of the landmark model made inside those very frames (timed where
-    they are made), for the full and the lite landmark model. The six trackers take turns
+    they are made), for the full (two onnxruntime threads, its default) and the lite landmark
+    model (one), and at 1080p the full model on one thread too. The seven trackers take turns
     frame by frame, so all see the same machine load. The frames are the 640x480 photo of a
     real person, scaled to each height; and the detector's ``session.run`` on its own."""
     import math
@@ -543,7 +544,7 @@ def bench_model(quick: bool) -> list[BenchRow]:
     from fanfive.capture.errors import InputError
     from fanfive.capture.frame import Frame
     from fanfive.fixtures import POSE_PHOTO
-    from fanfive.pose.model.blazepose import BlazePoseModel
+    from fanfive.pose.model.blazepose import BlazePoseModel, default_threads
     from fanfive.pose.model.six_points import ModelPointsTracker
 
     path = POSE_PHOTO
@@ -551,22 +552,27 @@ def bench_model(quick: bool) -> list[BenchRow]:
     if photo is None:
         raise InputError(f"bench model: {path} is missing")
     repeat = 30 if quick else 200
-    cases = [(size, name) for size in MODEL_SIZES for name in ("full", "lite")]
+    cases: list[tuple[tuple[int, int], str, int | None]] = [
+        (size, name, None) for size in MODEL_SIZES for name in ("full", "lite")
+    ]
+    cases.append((MODEL_SIZES[-1], "full", 1))  # the full model's default two threads vs one
     images = {size: _photo_at(photo, *size) for size in MODEL_SIZES}
     cameras = {size: CameraModel.from_fov(*size, math.radians(60)) for size in MODEL_SIZES}
-    sessions: dict[tuple[tuple[int, int], str], _TimedSession] = {}
+    sessions: dict[tuple[tuple[int, int], str, int | None], _TimedSession] = {}
     trackers = {}
     for case in cases:
 
-        def timed(name: str, session: Any, case: tuple[tuple[int, int], str] = case) -> Any:
+        def timed(
+            name: str, session: Any, case: tuple[tuple[int, int], str, int | None] = case
+        ) -> Any:
             if name == "detection":
                 return session
             sessions[case] = _TimedSession(session)
             return sessions[case]
 
-        model = BlazePoseModel(case[1], wrap_session=timed)
+        model = BlazePoseModel(case[1], case[2], wrap_session=timed)
         trackers[case] = ModelPointsTracker(model=model)
-    frame_ms: dict[tuple[tuple[int, int], str], list[float]] = {case: [] for case in cases}
+    frame_ms: dict[tuple[tuple[int, int], str, int | None], list[float]] = {c: [] for c in cases}
     for i in range(repeat + 2):  # the first two frames (detection, warm-up) are not timed
         for case in cases:
             frame = Frame(images[case[0]], i / 30, i, cameras[case[0]])
@@ -576,19 +582,20 @@ def bench_model(quick: bool) -> list[BenchRow]:
             if i == 0 and points.confidence.sum() == 0:
                 raise InputError(f"bench model: no person found in {path} at {case[0]}")
     rows = []
-    for (w, h), name in cases:
-        case = ((w, h), name)
+    for case in cases:
+        (w, h), name, threads = case
         if trackers[case].pose.detector_runs != 1:
             raise InputError(f"bench model: tracking lost in {path} at {w}x{h}")
         runs = sessions[case].times[-repeat:]
         frames = frame_ms[case][-repeat:]
-        bare = _summary_row("model", f"{w}x{h} {name}: session.run in those frames", runs, repeat)
-        full = _summary_row("model", f"{w}x{h} {name}: tracking to six points", frames, repeat)
+        label = f"{w}x{h} {name} x{threads or default_threads(name)}"
+        bare = _summary_row("model", f"{label}: session.run in those frames", runs, repeat)
+        full = _summary_row("model", f"{label}: tracking to six points", frames, repeat)
         outside = [f - r for f, r in zip(frames, runs, strict=True)]
         rows += [
             bare,
             with_ratio(full, bare, f"<= 1.15; >= 50 fps (here {1e3 / full.ms:.0f})"),
-            _summary_row("model", f"{w}x{h} {name}: outside session.run", outside, repeat),
+            _summary_row("model", f"{label}: outside session.run", outside, repeat),
         ]
     model = trackers[cases[0]].pose.model
     det_x, _ = model.detector_input(images[MODEL_SIZES[0]])
