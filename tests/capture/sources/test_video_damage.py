@@ -111,32 +111,25 @@ def test_frame_count_of_a_pass_follows_start_end_and_loop(tmp_path):
 
 
 @pytest.mark.slow
-def test_track_of_a_damaged_video_keeps_its_points_and_exits_2_saying_how_many(tmp_path, capsys):
+@pytest.mark.parametrize("method", ["markers", "model"])
+def test_track_of_a_damaged_video_keeps_its_points_and_exits_2_saying_how_many(
+    tmp_path, capsys, method
+):
     video = stopped_video(tmp_path)
     camera = tmp_path / "camera.yaml"
     CameraModel.from_fov(64, 48, math.radians(60)).save(camera)
     out = tmp_path / "points.csv"
-    assert main(["track", str(video), "--camera", str(camera), "--out", str(out)]) == 2
+    argv = ["track", str(video), "--method", method, "--camera", str(camera), "--out", str(out)]
+    assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     assert "decoding stopped at frame 40 of 120" in err[0]
     assert f"{out} holds 40 of 120 frames" in err[0]
     assert len(read_points_csv(out)) == 40
-
-
-@pytest.mark.slow
-def test_track_model_of_a_damaged_video_keeps_the_joint_hints_of_the_same_frames(tmp_path, capsys):
-    video = stopped_video(tmp_path)
-    camera = tmp_path / "camera.yaml"
-    CameraModel.from_fov(64, 48, math.radians(60)).save(camera)
-    out = tmp_path / "points.csv"
-    argv = ["track", str(video), "--method", "model", "--camera", str(camera), "--out", str(out)]
-    assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"{out} holds 40 of 120 frames" in err[0], err
-    hints = read_joint_hints_csv(tmp_path / "points.joints.csv")
-    np.testing.assert_array_equal(hints.t, read_points_csv(out).t)
-    assert len(hints) == 40 and not (tmp_path / ".points.joints.partial.csv").exists()
+    if method == "model":  # the joint hints of the very frames the points file keeps
+        hints = read_joint_hints_csv(tmp_path / "points.joints.csv")
+        np.testing.assert_array_equal(hints.t, read_points_csv(out).t)
+        assert not (tmp_path / ".points.joints.partial.csv").exists()
 
 
 def fanfive_stderr(*argv: str, cwd: Path) -> tuple[int, list[str]]:
