@@ -812,17 +812,23 @@ def _live_model(quick: bool, landmarks: str, threads: int | None, folder: Path) 
     )
     vmc = VmcOutput(VmcSender("127.0.0.1", 39539))
     loop = LiveLoop(source, pipeline, [vmc], CrowdFeed(crowd), seconds=seconds)
+    wall0, cpu0 = time.monotonic(), time.process_time()
     try:
         loop.run()
     finally:
         source.close()
+    cores = (time.process_time() - cpu0) / (time.monotonic() - wall0)
     own = statistics.median(sessions[0].times) if sessions[0].times else float("nan")
     used = threads or default_threads(landmarks)
     case = f"model {landmarks} x{used} {w}x{h}@{fps:g} video"
     times = sessions[0].times
     return [
         *_live_rows(case, loop, fps, own, "session.run"),
-        _summary_row("live", f"{case}: landmark session.run", times, len(times)),
+        # How much CPU the show got (every thread: decoding, the model's pool, the rest): well
+        # under 2 cores with frames skipped means other processes held the machine.
+        _summary_row(
+            "live", f"{case}: landmark session.run; {cores:.2f} cores busy", times, len(times)
+        ),
     ]
 
 
