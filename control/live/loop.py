@@ -37,9 +37,13 @@ from .recording import SessionRecorder
 
 log = logging.getLogger(__name__)
 
-STOP_WAIT_S = 0.5
+STOP_WAIT_S = 3.0
 """How long a stopping loop waits for the capture thread to see the stop by itself before it
-closes the source under it."""
+closes the source under it (to wake a device that stopped delivering). A source delivering
+frames is seen to stop within a frame; a decoder must not be released mid-read: OpenCV's
+FFmpeg capture released while another thread reads aborted or crashed the process in 3 of 3
+runs of 20 tries (H.264 1080p), and one 1080p read of a starved machine took over the 0.5 s
+waited before."""
 
 
 class FrameResult(Protocol):

@@ -57,6 +57,42 @@ def test_latest_slot_keeps_only_the_newest_and_counts_the_rest():
     assert slot2.take(timeout=2.0) == 7
 
 
+class SlowReads:
+    """A source whose every read takes ``read_s`` (a decoder on a starved machine); it records
+    whether it was closed while a read was under way."""
+
+    def __init__(self, read_s: float) -> None:
+        from fanfive.capture.camera_model import CameraModel
+
+        self.read_s, self.reading, self.closed_mid_read, self.closed = read_s, False, False, False
+        self.camera, self.name, self.dropped = CameraModel.from_fov(64, 48, 1.0), "slow", 0
+
+    def __iter__(self):
+        from fanfive.capture.frame import Frame
+
+        from video_files import frame_image
+
+        for i in range(10**6):
+            self.reading = True
+            time.sleep(self.read_s)
+            self.reading = False
+            if self.closed:
+                return
+            yield Frame(frame_image(i), i * self.read_s, i, self.camera)
+
+    def close(self) -> None:
+        self.closed_mid_read |= self.reading
+        self.closed = True
+
+
+def test_stopping_waits_for_a_slow_read_instead_of_closing_the_source_under_it():
+    source = SlowReads(read_s=1.2)
+    loop = LiveLoop(source, SlowPipeline(0.0), seconds=1.5)  # type: ignore[arg-type]
+    summary = loop.run()
+    assert summary.frames_in >= 1
+    assert source.closed and not source.closed_mid_read
+
+
 def test_slow_pipeline_skips_stale_frames_and_survives_failures(tmp_path):
     n = 25
     video = write_video(tmp_path / "v.mp4", [i / 100 for i in range(n)])
