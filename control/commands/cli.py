@@ -251,12 +251,22 @@ def _track_options(p: argparse.ArgumentParser) -> None:
         default="full",
         help="BlazePose landmark model for --method model (default full)",
     )
-    p.add_argument("--threads", type=int, default=1, help="onnxruntime threads (--method model)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        help="onnxruntime threads (--method model; default 2 for full and heavy, 1 for lite)",
+    )
     p.add_argument("--camera", help="camera.yaml (default: the source's own)")
     p.add_argument("--markers", help="marker set TOML (default: DICT_4X4_50 ids 0-5, 0.10 m)")
     p.add_argument("--out", required=True, help="points file to write (CSV)")
     p.add_argument("--annotated", help="also write a video with markers, axes and points")
     p.add_argument("--raw", action="store_true", help="per-frame measurements, unfiltered")
+    p.add_argument(
+        "--joints-out",
+        metavar="CSV",
+        help="--method model: joint hints file (shoulders, elbows, hips, knees; default "
+        "POINTS.joints.csv beside --out)",
+    )
     p.add_argument(
         "--refinement",
         default="fanfive",
@@ -270,8 +280,10 @@ def _track(args: argparse.Namespace) -> str:
 
         return track_model(
             args.source, args.out, args.camera, args.annotated, args.raw,
-            args.model_landmarks, args.threads,
+            args.model_landmarks, args.threads, joints_out=args.joints_out,
         ).report()  # fmt: skip
+    if args.joints_out is not None:
+        raise InputError("--joints-out: only with --method model (markers see no joints)")
     from fanfive.pose.tracking.markers import track_markers
 
     return track_markers(
