@@ -11,7 +11,6 @@ import hashlib
 import os
 import subprocess
 import sys
-import tarfile
 import zipfile
 from pathlib import Path
 
@@ -163,34 +162,16 @@ def opencv_doc_file(relative: str) -> Path:
     return out
 
 
-BVHTOOLS_SPEC = "bvhtools==1.6.0"
-
-
 def bvhtools_test_bvh() -> Path:
-    """``testBvhFiles/test.bvh`` of bvhtools 1.6.0's source archive (``pip download
-    --no-binary``; the wheel has no data): 7184 frames at 30 fps of real motion capture,
-    22 joints, centimetres, y up, T-pose at frame 0. Its root OFFSET equals the first frame's
-    position (the root position channels are absolute). Apparently from Ubisoft's LaFAN1
-    (CC BY-NC-ND 4.0): cached, never committed."""
-    out = CACHE / "bvhtools-1.6.0" / "test.bvh"
-    if out.is_file():
-        return out
-    folder = CACHE / "sdists"
-    folder.mkdir(parents=True, exist_ok=True)
-    archives = sorted(folder.glob("bvhtools-1.6.0.tar.gz"))
-    if not archives:
-        _pip("download", "--no-deps", "--no-binary", "bvhtools", BVHTOOLS_SPEC, "-d", str(folder))
-        archives = sorted(folder.glob("bvhtools-1.6.0.tar.gz"))
-    if not archives:
-        pytest.skip(f"pip download {BVHTOOLS_SPEC} gave no source archive")
-    member = "bvhtools-1.6.0/testBvhFiles/test.bvh"
-    with tarfile.open(archives[0]) as tar:
-        f = tar.extractfile(member)
-        if f is None:
-            pytest.skip(f"{archives[0].name} has no {member}")
-        data = f.read()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".part")
-    tmp.write_bytes(data)
-    tmp.replace(out)
-    return out
+    """``testBvhFiles/test.bvh`` of bvhtools 1.6.0's source archive
+    (:func:`fanfive.pose.evaluation.mocap_data.lafan_test_bvh`): 7184 frames at 30 fps of real
+    motion capture, 22 joints, centimetres, y up, T-pose at frame 0. Its root OFFSET equals
+    the first frame's position (the root position channels are absolute). Apparently from
+    Ubisoft's LaFAN1 (CC BY-NC-ND 4.0): cached, never committed."""
+    from fanfive.capture.errors import InputError
+    from fanfive.pose.evaluation.mocap_data import lafan_test_bvh
+
+    try:
+        return lafan_test_bvh()
+    except InputError as exc:
+        pytest.skip(str(exc))

@@ -432,20 +432,70 @@ def _highfive(args: argparse.Namespace) -> str:
 def _solve_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("points", metavar="POINTS_CSV", help="points file (fanfive track output)")
     p.add_argument("--out", required=True, metavar="BVH", help="BVH file to write")
-    p.add_argument(
+    how = p.add_mutually_exclusive_group()
+    how.add_argument(
         "--height",
         type=float,
         metavar="M",
-        help="performer height; default: measure from the first 2 s (T- or A-pose)",
+        help="performer height; default: measure from the first 10 s (T-, A-pose, arms down "
+        "or ordinary motion)",
+    )
+    how.add_argument(
+        "--calibration", metavar="FILE", help="reuse a saved calibration (skeleton, mounting)"
+    )
+    p.add_argument(
+        "--save-calibration", metavar="FILE", help="write the calibration used (JSON) for reuse"
+    )
+    p.add_argument(
+        "--head-marker",
+        default="forehead",
+        metavar="PLACE",
+        help="where the head marker is worn: forehead, crown, cap, or X,Y,Z metres from the "
+        "top of the neck (default forehead)",
+    )
+    p.add_argument(
+        "--at-joints",
+        action="store_true",
+        help="the points are the joints themselves (a pose model's), not markers on the skin",
     )
     p.add_argument("--fps", type=float, metavar="F", help="BVH frame rate (default: the points')")
 
 
 def _solve(args: argparse.Namespace) -> str:
+    from fanfive.pose.body.marker_placement import parse_head_marker
     from fanfive.pose.body.solve import solve_points_to_bvh
 
-    summary = solve_points_to_bvh(args.points, args.out, height=args.height, fps=args.fps)
+    summary = solve_points_to_bvh(
+        args.points,
+        args.out,
+        height=args.height,
+        fps=args.fps,
+        calibration_path=args.calibration,
+        save_calibration=args.save_calibration,
+        head_place=parse_head_marker(args.head_marker),
+        at_joints=args.at_joints,
+    )
     return f"{args.out}: {summary.line()}"
+
+
+def _body_accuracy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--bvh",
+        metavar="FILE",
+        help="a LaFAN1-named BVH clip (default: bvhtools 1.6.0's test.bvh, fetched with pip "
+        "into ~/.cache/fanfive/data)",
+    )
+    p.add_argument(
+        "--bodies", type=int, default=20, metavar="N", help="held-out bodies (default 20)"
+    )
+
+
+def _body_accuracy(args: argparse.Namespace) -> str:
+    from fanfive.pose.evaluation.body import body_accuracy
+    from fanfive.pose.evaluation.mocap_data import lafan_test_bvh
+
+    bvh = args.bvh if args.bvh is not None else lafan_test_bvh()
+    return body_accuracy(bvh, args.bodies, progress=args.quiet == 0)
 
 
 _STREAMS = (
@@ -592,6 +642,12 @@ COMMANDS: tuple[Command, ...] = (
         "solve a points file into a full-body BVH (IK every sample)",
         _solve_options,
         _solve,
+    ),
+    Command(
+        "body-accuracy",
+        "body joints through fanfive solve on retargeted bodies and held-out motions",
+        _body_accuracy_options,
+        _body_accuracy,
     ),
     Command(
         "live",

@@ -182,11 +182,16 @@ def measure_mounting(track: PointsTrack, skeleton: Skeleton) -> np.ndarray:
         reach = quat.rotate(quat.conjugate(heading), p[point] - p[WAIST]) - shoulder
         rest_reach = rest[BONE[side + "Hand"]] - rest[BONE[side + "UpperArm"]]
         bones[point] = quat.multiply(heading, quat.between(rest_reach, reach))
-    offsets = quat.multiply(quat.conjugate(track.rotations), bones)
-    # Average each point's offsets on one hemisphere (a chordal mean: fine for small spreads).
+    return mean_rotation(quat.multiply(quat.conjugate(track.rotations), bones))
+
+
+def mean_rotation(offsets: np.ndarray) -> np.ndarray:
+    """(P, 4) the mean over samples of each column of rotations ``offsets`` (T, P, 4), NaN
+    where unknown: a chordal mean on one hemisphere (fine for small spreads); NaN rows for
+    columns never known."""
     known = np.all(np.isfinite(offsets), axis=-1, keepdims=True)
     offsets = np.where(known, offsets, 0.0)
-    reference = offsets[np.argmax(known[..., 0], axis=0), np.arange(6)]
+    reference = offsets[np.argmax(known[..., 0], axis=0), np.arange(offsets.shape[1])]
     offsets = np.where(np.sum(offsets * reference, axis=-1, keepdims=True) < 0, -offsets, offsets)
     total = np.sum(offsets, axis=0)
     length = np.linalg.norm(total, axis=-1, keepdims=True)

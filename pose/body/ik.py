@@ -48,8 +48,17 @@ from fanfive.capture.points import (
 
 from . import limb_swivel
 from . import quaternion as quat
+from .joint_hints import MID_HINTS, HintsTrack
 from .rig import FORWARD, Rig
-from .skeleton import BONE, N_BONES, PoseTrack, Skeleton, SkeletonPose, local_rotations
+from .skeleton import (
+    BONE,
+    N_BONES,
+    POINT_BONES,
+    PoseTrack,
+    Skeleton,
+    SkeletonPose,
+    local_rotations,
+)
 
 if TYPE_CHECKING:
     from .ik_frame import FrameSolver
@@ -196,28 +205,100 @@ def swivel_rest(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
 
 
 def solve_batch(
-    skeleton: Skeleton, positions: np.ndarray, rotations: np.ndarray, rig: Rig | None = None
+    skeleton: Skeleton,
+    positions: np.ndarray,
+    rotations: np.ndarray,
+    rig: Rig | None = None,
+    marker_offsets: np.ndarray | None = None,
+    hints: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Full pose for a batch of six-point samples.
 
     Args:
         positions: (N, 6, 3) metres, world frame, NaN where not seen.
         rotations: (N, 6, 4) quaternions (x, y, z, w), NaN where unknown.
+        marker_offsets: (6, 3) each joint relative to its marker in the bone's rest frame
+            (:mod:`fanfive.pose.body.marker_placement`); a point whose rotation is known moves
+            by its offset turned with it, one whose rotation is unknown by its offset turned
+            with its bone as a first solve places it (then the pose is solved again).
+        hints: (N, 4, 3) where each limb's middle joint (elbows, knees; the IK's limb order)
+            is seen, NaN where not: the swivel points there instead of the models' way.
 
     Returns:
         root positions (N, 3), world rotations (N, J, 4), joint positions (N, J, 3).
     """
     r = rig if rig is not None else Rig(skeleton)
-    o = r.offsets
+    seen, known, qn, pz = _points(positions, rotations)
+    if marker_offsets is not None and np.any(marker_offsets):
+        pz = _marker_joints(r, seen, known, qn, pz, np.asarray(marker_offsets, float), hints)
+    return _solve_joints(r, seen, known, qn, pz, hints)
+
+
+def marker_joints(
+    skeleton: Skeleton,
+    positions: np.ndarray,
+    rotations: np.ndarray,
+    marker_offsets: np.ndarray,
+    rig: Rig | None = None,
+) -> np.ndarray:
+    """(N, 6, 3) the joints the markers at ``positions`` (N, 6, 3) with bone rotations
+    ``rotations`` (N, 6, 4) are worn on, as :func:`solve_batch` places them; NaN where a
+    point is not seen."""
+    r = rig if rig is not None else Rig(skeleton)
+    seen, known, qn, pz = _points(positions, rotations)
+    joints = _marker_joints(r, seen, known, qn, pz, np.asarray(marker_offsets, float), None)
+    return np.where(seen[..., None], joints, np.nan)
+
+
+def _points(
+    positions: np.ndarray, rotations: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Which points are seen (N, 6), which rotations known (N, 6), the rotations made unit
+    (identity where unknown) and the positions (zero where not seen)."""
     p = np.asarray(positions, dtype=float)
     q = np.asarray(rotations, dtype=float)
-    n = p.shape[0]
     seen = np.all(np.isfinite(p), axis=-1)
     qz = np.where(np.isfinite(q), q, 0.0)
     length = quat.norm(qz)
     known = np.all(np.isfinite(q), axis=-1) & (length[..., 0] > 1e-6)  # a zero quaternion: unknown
     qn = np.where(known[..., None], qz / np.maximum(length, 1e-6), quat.IDENTITY)
     pz = np.where(seen[..., None], p, 0.0)
+    return seen, known, qn, pz
+
+
+def _marker_joints(
+    r: Rig,
+    seen: np.ndarray,
+    known: np.ndarray,
+    qn: np.ndarray,
+    pz: np.ndarray,
+    off: np.ndarray,
+    hints: np.ndarray | None,
+) -> np.ndarray:
+    """Each point moved from its marker to its joint: by its offset ``off`` (6, 3) turned with
+    its bone; a bone whose rotation is unknown turned as a first solve places it."""
+    pz = np.where((seen & known)[..., None], pz + quat.rotate(qn, off), pz)
+    guessed = seen & ~known & np.any(off != 0.0, axis=-1)
+    if not guessed.any():
+        return pz
+    world = _solve_joints(r, seen, known, qn, pz, hints)[1]
+    return np.where(guessed[..., None], pz + quat.rotate(world[:, POINT_BONES], off), pz)
+
+
+def _solve_joints(
+    r: Rig,
+    seen: np.ndarray,
+    known: np.ndarray,
+    qn: np.ndarray,
+    pz: np.ndarray,
+    hints: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`solve_batch` for points that are their joints: ``seen`` (N, 6), ``known`` (N, 6)
+    rotations ``qn`` (N, 6, 4) made unit (identity where unknown), positions ``pz`` (N, 6, 3)
+    (zero where not seen)."""
+    o = r.offsets
+    skeleton = r.skeleton
+    n = pz.shape[0]
     world = np.empty((n, N_BONES, 4))
 
     # 1. Hips.
@@ -332,6 +413,9 @@ def solve_batch(
         f = f - r.rest_swivel_features
         swivel = r.rest_swivel + np.einsum("nlf,lfd->nld", f, r.swivel_weights)
         pole = np.where(end_known[..., None], quat.rotate(frames, swivel * r.mirror), pole)
+    if hints is not None:
+        hinted = np.all(np.isfinite(hints), axis=-1, keepdims=True)
+        pole = np.where(hinted, np.where(hinted, hints, 0.0) - roots, pole)
     mids, ends, side = _two_bone(roots, targets, pole, r.l1[None], r.l2[None])
     bones = quat.aligning(
         r.rest_limb_dirs,
@@ -370,10 +454,20 @@ class PoseSolver:
     ``mounting`` (6, 4), when given, turns each point's measured rotation (a marker's axes) into
     its bone's: ``bone = rotation * mounting[i]``; a NaN row ignores that point's rotation. See
     :func:`fanfive.pose.body.calibration.measure_mounting`. Without it the rotations are taken
-    as the bones' own (relative to the rest pose).
+    as the bones' own (relative to the rest pose). ``marker_offsets`` (6, 3), when given, is
+    where each joint sits relative to its marker (:mod:`fanfive.pose.body.marker_placement`);
+    without it the points are the joints.
+
+    Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given to a solve, point the elbows
+    and knees at the hinted ones where those are seen with enough confidence.
     """
 
-    def __init__(self, skeleton: Skeleton, mounting: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        mounting: np.ndarray | None = None,
+        marker_offsets: np.ndarray | None = None,
+    ) -> None:
         self.skeleton = skeleton
         self._rig = Rig(skeleton)
         self._frame: FrameSolver | None = None
@@ -381,26 +475,43 @@ class PoseSolver:
             mounting = np.asarray(mounting, dtype=float)
             if mounting.shape != (N_POINTS, 4):
                 raise InputError(f"PoseSolver mounting must have shape ({N_POINTS}, 4)")
+        if marker_offsets is not None:
+            marker_offsets = np.asarray(marker_offsets, dtype=float)
+            if marker_offsets.shape != (N_POINTS, 3) or not np.all(np.isfinite(marker_offsets)):
+                raise InputError(f"PoseSolver marker_offsets must be finite ({N_POINTS}, 3)")
         self.mounting = mounting
+        self.marker_offsets = marker_offsets
 
     def _bone_rotations(self, rotations: np.ndarray) -> np.ndarray:
         if self.mounting is None:
             return rotations
         return quat.multiply(rotations, self.mounting)
 
-    def solve(self, points: SixPoints) -> SkeletonPose:
+    def solve(self, points: SixPoints, hints: np.ndarray | None = None) -> SkeletonPose:
         """The pose for one sample: :func:`solve_batch`'s for a batch of one, computed by the
         numba-compiled kernel of :mod:`fanfive.pose.body.ik_frame`, many times faster for a single
         sample. The first call imports that module (numba, and the kernel: compiled, or loaded
-        from numba's cache), so solvers used only for tracks never load numba."""
+        from numba's cache), so solvers used only for tracks never load numba. ``hints``:
+        (8, 4) joint hints, x, y, z and confidence per row (:data:`~.joint_hints.HINT_BONES`)."""
         frame = self._frame
         if frame is None:
-            frame = self._frame = load_frame_kernel()(self._rig, self.mounting)
-        return frame.solve(points)
+            frame = self._frame = load_frame_kernel()(self._rig, self.mounting, self.marker_offsets)
+        return frame.solve(points, hints)
 
-    def solve_track(self, track: PointsTrack) -> PoseTrack:
+    def solve_track(self, track: PointsTrack, hints: HintsTrack | None = None) -> PoseTrack:
         """Poses for every sample of a track (one vectorised solve)."""
         root, world, joints = solve_batch(
-            self.skeleton, track.positions, self._bone_rotations(track.rotations), self._rig
+            self.skeleton,
+            track.positions,
+            self._bone_rotations(track.rotations),
+            self._rig,
+            self.marker_offsets,
+            None if hints is None else mid_joint_hints(hints),
         )
         return PoseTrack(track.t, root, local_rotations(world), joints)
+
+
+def mid_joint_hints(hints: HintsTrack) -> np.ndarray:
+    """(T, 4, 3) the elbows' and knees' hints in the IK's limb order, NaN where not usable."""
+    mid = hints.positions[:, MID_HINTS]
+    return np.where(hints.usable()[:, MID_HINTS, None], mid, np.nan)

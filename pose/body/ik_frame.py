@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 
 from fanfive.capture.points import HEAD, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND, WAIST
 
+from .joint_hints import MID_HINTS, MIN_CONFIDENCE
 from .limb_swivel import SOFT_UNIT
 from .rig import Rig
 from .skeleton import BONE, N_BONES, PARENTS, POINT_BONES, SkeletonPose
@@ -322,49 +323,15 @@ _IN = types.Array(types.float64, 2, "A", readonly=True)
 _TABLE = types.Array(types.float64, 2, "C", readonly=True)
 
 
-@njit(
-    types.boolean(
-        _IN,
-        _IN,
-        _IN,
-        _TABLE,
-        _TABLE,
-        types.Array(types.float64, 1, "C", readonly=True),
-        types.Array(types.int64, 1, "C", readonly=True),
-        types.Array(types.float64, 1, "C"),
-        types.Array(types.float64, 2, "C"),
-        types.Array(types.float64, 2, "C"),
-    ),
-    cache=True,
-    error_model="numpy",
-)
-def _solve(
-    positions, rotations, mounting, o, vectors, scalars, bones, root_out, local_out, joints_out
-):
-    """One sample's pose into ``root_out`` (3), ``local_out`` (J, 4) and ``joints_out`` (J, 3);
-    True when all of it is finite. ``positions`` (6, 3) metres, world frame, NaN where not
-    seen; ``rotations`` (6, 4) and ``mounting`` (6, 4) quaternions (x, y, z, w), each point's
-    bone rotation being ``rotation * mounting`` (unknown where not finite or zero); ``o`` the
-    skeleton's offsets (J, 3) and the other tables as :class:`FrameSolver` builds them."""
+@_jit
+def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, joints_out):
+    """Steps 1-3 for points that are their joints: every bone's WORLD rotation into ``world``
+    (J, 4) and every joint into ``joints_out`` (J, 3); returns the hips."""
     n_bones = o.shape[0]
     zero = (0.0, 0.0, 0.0)
     forward = (0.0, 0.0, 1.0)
     back = (0.0, 0.0, -1.0)
-    s0, s1, s2, s3, s4, s5 = (
-        _point(positions, rotations, mounting, 0),
-        _point(positions, rotations, mounting, 1),
-        _point(positions, rotations, mounting, 2),
-        _point(positions, rotations, mounting, 3),
-        _point(positions, rotations, mounting, 4),
-        _point(positions, rotations, mounting, 5),
-    )
-    seen = (s0[0], s1[0], s2[0], s3[0], s4[0], s5[0])
-    pz = (s0[1], s1[1], s2[1], s3[1], s4[1], s5[1])
-    known = (s0[2], s1[2], s2[2], s3[2], s4[2], s5[2])
-    qn = (s0[3], s1[3], s2[3], s3[3], s4[3], s5[3])
-    # World rotations are written into local_out, which step 4 turns into local ones; a joint
-    # is NaN until placed (the solve places some, forward kinematics the others).
-    world = local_out
+    # A joint is NaN until placed (the solve places some, forward kinematics the others).
     joints_out[:] = math.nan
 
     # 1. Hips.
@@ -467,6 +434,9 @@ def _solve(
             # solve_batch's pole is this made unit and perpendicular to the reach, which
             # _two_bone does to any pole.
             pole = _rot(frame, _v(vectors, _POSTURE + k))
+        hint = _v(hints, k)
+        if math.isfinite(hint[0]) and math.isfinite(hint[1]) and math.isfinite(hint[2]):
+            pole = _sub(hint, root)
         mid, end, side = _two_bone(root, target, pole, l1, l2)
         lower_dir, lower_side = _v(vectors, _LIMB_DIRS + 4 + k), _v(vectors, _LIMB_SIDES + 4 + k)
         upper_q = _aligning(
@@ -493,24 +463,114 @@ def _solve(
         if k >= 2:
             _put(world, bones[_LEG + 4 * (k - 2) + 3], end_q)
 
-    # 4. Out: the joints not yet placed by forward kinematics (a parent comes before its
-    # child), then each bone's local rotation (w >= 0; the root's is its world) as
-    # skeleton.local_rotations gives them, without its normalising (products of unit
-    # quaternions are unit within rounding), children first so that their parents' world
-    # rotations are still there to read.
+    # The joints not yet placed, by forward kinematics (a parent comes before its child).
     for j in range(1, n_bones):
         if math.isnan(joints_out[j, 0]):
             p = bones[_PARENTS + j]
             a = _q(world, p)
             _put(joints_out, j, _add(_v(joints_out, p), _rot(a, _v(o, j))))
+    return hips
+
+
+@_jit
+def _moved(p, q, offsets, i):
+    """Point ``i`` at ``p`` moved to its joint: by its marker offset turned with ``q``."""
+    return _add(p, _rot(q, _v(offsets, i)))
+
+
+@njit(
+    types.boolean(
+        _IN,
+        _IN,
+        _IN,
+        _TABLE,
+        _IN,
+        _TABLE,
+        _TABLE,
+        types.Array(types.float64, 1, "C", readonly=True),
+        types.Array(types.int64, 1, "C", readonly=True),
+        types.Array(types.float64, 1, "C"),
+        types.Array(types.float64, 2, "C"),
+        types.Array(types.float64, 2, "C"),
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def _solve(
+    positions,
+    rotations,
+    mounting,
+    marker_offsets,
+    hints,
+    o,
+    vectors,
+    scalars,
+    bones,
+    root_out,
+    local_out,
+    joints_out,
+):
+    """One sample's pose into ``root_out`` (3), ``local_out`` (J, 4) and ``joints_out`` (J, 3);
+    True when all of it is finite. ``positions`` (6, 3) metres, world frame, NaN where not
+    seen; ``rotations`` (6, 4) and ``mounting`` (6, 4) quaternions (x, y, z, w), each point's
+    bone rotation being ``rotation * mounting`` (unknown where not finite or zero);
+    ``marker_offsets`` (6, 3) each joint from its marker in its bone's rest frame; ``hints``
+    (4, 3) the elbows and knees where seen (NaN where not); ``o`` the skeleton's offsets (J, 3)
+    and the other tables as :class:`FrameSolver` builds them. As ``solve_batch``, a point with
+    an unknown rotation and an offset moves with its bone as a first solve places it, and the
+    pose is solved again."""
+    s0, s1, s2, s3, s4, s5 = (
+        _point(positions, rotations, mounting, 0),
+        _point(positions, rotations, mounting, 1),
+        _point(positions, rotations, mounting, 2),
+        _point(positions, rotations, mounting, 3),
+        _point(positions, rotations, mounting, 4),
+        _point(positions, rotations, mounting, 5),
+    )
+    seen = (s0[0], s1[0], s2[0], s3[0], s4[0], s5[0])
+    known = (s0[2], s1[2], s2[2], s3[2], s4[2], s5[2])
+    qn = (s0[3], s1[3], s2[3], s3[3], s4[3], s5[3])
+    p = [s0[1], s1[1], s2[1], s3[1], s4[1], s5[1]]
+    again = False
+    for i in range(6):
+        if seen[i]:
+            if known[i]:
+                p[i] = _moved(p[i], qn[i], marker_offsets, i)
+            elif _dot(_v(marker_offsets, i), _v(marker_offsets, i)) > 0.0:
+                again = True
+    pz = (p[0], p[1], p[2], p[3], p[4], p[5])
+    hips = _solve_world(
+        seen, pz, known, qn, hints, o, vectors, scalars, bones, local_out, joints_out
+    )
+    if again:
+        # The bone of each point, as solved: Head, Hands, Hips, Feet.
+        point_bones = (
+            bones[_HEAD],
+            bones[_LIMB_END],
+            bones[_LIMB_END + 1],
+            0,
+            bones[_LIMB_END + 2],
+            bones[_LIMB_END + 3],
+        )
+        for i in range(6):
+            if seen[i] and not known[i]:
+                p[i] = _moved(p[i], _q(local_out, point_bones[i]), marker_offsets, i)
+        pz = (p[0], p[1], p[2], p[3], p[4], p[5])
+        hips = _solve_world(
+            seen, pz, known, qn, hints, o, vectors, scalars, bones, local_out, joints_out
+        )
+    # 4. Out: each bone's local rotation (w >= 0; the root's is its world) as
+    # skeleton.local_rotations gives them, without its normalising (products of unit
+    # quaternions are unit within rounding), children first so that their parents' world
+    # rotations are still there to read.
+    n_bones = o.shape[0]
     for j in range(n_bones - 1, -1, -1):
-        b = _q(world, j)
+        b = _q(local_out, j)
         if j > 0:
-            p = bones[_PARENTS + j]
-            b = _mul(_conj(_q(world, p)), b)
+            b = _mul(_conj(_q(local_out, bones[_PARENTS + j])), b)
         if b[3] < 0.0:
             b = (-b[0], -b[1], -b[2], -b[3])
-        _put(world, j, b)
+        _put(local_out, j, b)
     for i in range(3):
         root_out[i] = hips[i]
     finite = True
@@ -522,6 +582,10 @@ def _solve(
         for i in range(3):
             finite = finite and math.isfinite(joints_out[j, i])
     return finite
+
+
+_NO_HINTS = np.full((4, 3), np.nan)
+_NO_HINTS.flags.writeable = False
 
 
 def _table(blocks: list[ArrayLike], dtype: type = float) -> np.ndarray:
@@ -537,7 +601,9 @@ class FrameSolver:
     single-sample solve. ``mounting`` (6, 4) as :class:`fanfive.pose.body.ik.PoseSolver` takes it;
     without it the identity (a product with it is exact)."""
 
-    def __init__(self, rig: Rig, mounting: np.ndarray | None = None) -> None:
+    def __init__(
+        self, rig: Rig, mounting: np.ndarray | None = None, marker_offsets: np.ndarray | None = None
+    ) -> None:
         rest = rig.rest
         unit_dirs = rig.rest_limb_dirs / np.linalg.norm(rig.rest_limb_dirs, axis=-1, keepdims=True)
         # The swivel model as one affine map per limb, rest_swivel + (f - rest_f) @ W =
@@ -595,17 +661,27 @@ class FrameSolver:
         )
         identity = np.broadcast_to([0.0, 0.0, 0.0, 1.0], (len(POINT_BONES), 4))  # one per point
         self.mounting = _table([identity if mounting is None else mounting])
+        self.marker_offsets = _table(
+            [np.zeros((len(POINT_BONES), 3)) if marker_offsets is None else marker_offsets]
+        )
 
-    def solve(self, points: SixPoints) -> SkeletonPose:
+    def solve(self, points: SixPoints, hints: np.ndarray | None = None) -> SkeletonPose:
         """The pose of one sample: what ``solve_batch`` gives for a batch of one, with its world
-        rotations made local (:func:`fanfive.pose.body.skeleton.local_rotations`)."""
+        rotations made local (:func:`fanfive.pose.body.skeleton.local_rotations`). ``hints``
+        (8, 4): joint hints, x, y, z, confidence (:mod:`fanfive.pose.body.joint_hints`)."""
         root = np.empty(3)
         local = np.empty((N_BONES, 4))
         joints = np.empty((N_BONES, 3))
+        if hints is None:
+            mid = _NO_HINTS
+        else:
+            mid = np.where(hints[MID_HINTS, 3:] >= MIN_CONFIDENCE, hints[MID_HINTS, :3], np.nan)
         finite = _solve(
             points.positions,
             points.rotations,
             self.mounting,
+            self.marker_offsets,
+            mid,
             self.offsets,
             self.vectors,
             self.scalars,

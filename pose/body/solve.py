@@ -11,43 +11,47 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.output_file import writable_output, written_whole
 from fanfive.capture.points import PointsTrack, read_points_csv
 
+from . import quaternion as quat
+from .body_calibration import BodyCalibration, calibrate_body, height_calibration
 from .bvh import write_bvh
-from .calibration import calibrate_skeleton, measure_mounting
-from .ik import PoseSolver
-from .skeleton import POINT_BONES, Skeleton
+from .calibration_file import read_calibration, write_calibration
+from .ik import marker_joints
+from .joint_hints import HintsTrack
+from .skeleton import POINT_BONES, PoseTrack
 
 CALIBRATION_SECONDS = 2.0
-"""The recording's first seconds are its calibration pose (T or A)."""
-
-
-def calibration_samples(track: PointsTrack) -> PointsTrack:
-    """The samples of ``track``'s first :data:`CALIBRATION_SECONDS` (its calibration pose)."""
-    first = track.t <= track.t[0] + CALIBRATION_SECONDS
-    return PointsTrack(
-        track.t[first], track.positions[first], track.rotations[first], track.confidence[first]
-    )
+"""A live show waits this long for a calibration pose before it first solves."""
 
 
 @dataclass(frozen=True)
 class SolveSummary:
-    """What :func:`solve_points_to_bvh` did: ``frames`` written at ``fps``, the skeleton's
-    ``height`` (metres) and how it was obtained (``"height"`` or ``"calibration pose"``), and
-    how closely the solved joints met the points that were seen (median and largest distance,
+    """What :func:`solve_points_to_bvh` did: ``frames`` written at ``fps``, the calibration it
+    used (its :meth:`~fanfive.pose.body.body_calibration.BodyCalibration.line`), and how closely
+    the solved joints met the joints the seen points were worn on (median and largest distance,
     metres, before resampling; large where a point was out of the limbs' reach)."""
 
     frames: int
     fps: float
-    height: float
-    skeleton_from: str
+    calibration: str
     reach_median: float
     reach_max: float
 
     def line(self) -> str:
         return (
-            f"{self.frames} frames at {self.fps:g} fps, skeleton {self.height:.2f} m "
-            f"(from {self.skeleton_from}), points reached within "
+            f"{self.frames} frames at {self.fps:g} fps; {self.calibration}; points reached within "
             f"{self.reach_median * 1e3:.1f} mm median, {self.reach_max * 1e3:.1f} mm max"
         )
+
+
+@dataclass(frozen=True)
+class SolvedTrack:
+    """What :func:`solve_points` gives: the calibration used, every sample's pose, and per
+    sample and point the distance (metres) from the solved joint to the joint its point was
+    worn on (NaN where not seen)."""
+
+    calibration: BodyCalibration
+    poses: PoseTrack
+    gap: np.ndarray
 
 
 def sample_rate(track: PointsTrack) -> float:
@@ -59,47 +63,80 @@ def sample_rate(track: PointsTrack) -> float:
     return float(max(1, round(1.0 / float(np.median(dt)))))
 
 
+def solve_points(
+    track: PointsTrack,
+    height: float | None = None,
+    calibration: BodyCalibration | None = None,
+    head_place: np.ndarray | None = None,
+    hints: HintsTrack | None = None,
+    at_joints: bool = False,
+) -> SolvedTrack:
+    """Calibrate (unless ``calibration`` is given) and solve every sample of ``track``.
+
+    The calibration is measured from the track's first seconds, whatever the performer did
+    there (:func:`~fanfive.pose.body.body_calibration.calibrate_body`: a T-pose, an A-pose,
+    arms down, or ordinary motion), unless ``height`` (metres) asks for the average adult of
+    that height. ``head_place``: where the head marker is worn; ``hints``: joint hints for
+    the same samples (segment lengths, and where the elbows and knees point); ``at_joints``:
+    the points are the joints themselves (a pose model's), not markers worn on the skin.
+    """
+    if calibration is None:
+        if height is not None:
+            calibration = height_calibration(height, head_place, at_joints)
+        else:
+            calibration = calibrate_body(track, head_place, hints, at_joints)
+    solver = calibration.solver()
+    solved = solver.solve_track(track, hints)
+    targets = marker_joints(
+        calibration.skeleton,
+        track.positions,
+        quat.multiply(track.rotations, calibration.mounting),
+        calibration.marker_offsets,
+    )
+    gap = np.linalg.norm(solved.joint_positions[:, POINT_BONES] - targets, axis=-1)
+    return SolvedTrack(calibration, solved, gap)
+
+
 def solve_points_to_bvh(
     points_path: str | Path,
     out_path: str | Path,
     height: float | None = None,
     fps: float | None = None,
+    calibration_path: str | Path | None = None,
+    save_calibration: str | Path | None = None,
+    head_place: np.ndarray | None = None,
+    at_joints: bool = False,
 ) -> SolveSummary:
     """Solve every sample of a points file and write the motion as BVH.
 
-    The recording is expected to start with :data:`CALIBRATION_SECONDS` of T- or A-pose: the
-    markers' mounting (marker axes to bone axes) is measured there, and so is the skeleton
-    unless ``height`` (metres) asks for the average adult of that height instead. The poses
-    are resampled to ``fps`` (default: the points' own median rate): BVH needs a fixed frame
-    time.
+    The calibration (skeleton, how each marker is worn) is read from ``calibration_path``, or
+    measured from the recording's first seconds (:func:`solve_points`); ``save_calibration``
+    writes it for reuse. The poses are resampled to ``fps`` (default: the points' own median
+    rate): BVH needs a fixed frame time.
     """
     writable_output(out_path, "--out")
+    if save_calibration is not None:
+        writable_output(save_calibration, "--save-calibration")
+    calibration = None if calibration_path is None else read_calibration(calibration_path)
     track = read_points_csv(points_path)
     if len(track) == 0:
         raise InputError(f"{points_path}: no samples")
-    calibration = calibration_samples(track)
-    if height is not None:
-        skeleton = Skeleton.from_height(height)
-        source = "height"
-    else:
-        try:
-            skeleton = calibrate_skeleton(calibration)
-        except InputError as exc:
-            raise InputError(f"{points_path}: {exc}; give --height instead") from None
-        source = "calibration pose"
-    mounting = measure_mounting(calibration, skeleton)
+    try:
+        solved = solve_points(track, height, calibration, head_place, at_joints=at_joints)
+    except InputError as exc:
+        raise InputError(f"{points_path}: {exc}; give --height instead") from None
     rate = sample_rate(track) if fps is None else fps
-    solved = PoseSolver(skeleton, mounting).solve_track(track)
-    gap = np.linalg.norm(solved.joint_positions[:, POINT_BONES] - track.positions, axis=-1)
-    gap = gap[np.isfinite(gap)]
-    poses = solved.resampled(skeleton, rate)
+    skeleton = solved.calibration.skeleton
+    poses = solved.poses.resampled(skeleton, rate)
+    if save_calibration is not None:
+        write_calibration(save_calibration, solved.calibration, "--save-calibration")
     with written_whole(out_path, "--out") as partial:
         write_bvh(partial, skeleton, poses)
+    gap = solved.gap[np.isfinite(solved.gap)]
     return SolveSummary(
         len(poses),
         rate,
-        skeleton.height,
-        source,
+        solved.calibration.line(),
         float(np.median(gap)) if gap.size else float("nan"),
         float(gap.max()) if gap.size else float("nan"),
     )

@@ -199,7 +199,7 @@ def test_solve_command_writes_a_bvh(tmp_path: Path, capsys) -> None:
     csv = tmp_path / "points.csv"
     write_points_csv(csv, points)
     out = tmp_path / "pose.bvh"
-    assert main(["solve", str(csv), "--out", str(out)]) == 0
+    assert main(["solve", str(csv), "--out", str(out), "--at-joints"]) == 0
     assert "120 frames at 30 fps" in capsys.readouterr().out
     clip = read_bvh(out)
     got, _ = clip.world_pose()

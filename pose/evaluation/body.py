@@ -1,0 +1,226 @@
+"""How right the avatar's body is on bodies and motions fanfive has never seen (``fanfive
+body-accuracy``), through the user's own path.
+
+Every figure comes from :func:`fanfive.pose.body.solve.solve_points` — what ``fanfive solve``
+calls — given the six points alone (:mod:`.body_motion` makes them: markers on the skin of
+retargeted bodies, each starting with a calibration kind), never a true skeleton. Scored over
+the clip's own motion (not the calibration pose), against the body's true joints:
+
+* elbows, knees (the LowerArm / LowerLeg joints): median and 95th percentile;
+* shoulders, hips (UpperArm / UpperLeg joints): median;
+* end effectors (Head, Hands, Feet joints): the share within 1 cm, over the samples where the
+  joint the point is worn on lies within the calibrated limb's reach, and how often it does not;
+* height: the calibrated skeleton's against the body's own.
+
+Sets: ``test.bvh`` (the clip's own body) per calibration kind with rotations and positions
+only; :data:`HELD_OUT_BODIES` retargeted bodies never used for any fit (per kind, their
+median over bodies and the worst body); the kinds of motion held out from every fit
+(:data:`~.body_motion.HELD_OUT_KINDS`); and with joint hints simulated from the true joints
+(:func:`simulated_hints`). Metres inside, centimetres in the report.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fanfive.capture.points import HEAD, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND
+from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, N_HINTS, HintsTrack
+from fanfive.pose.body.marker_placement import parse_head_marker
+from fanfive.pose.body.skeleton import BONE, POINT_BONES
+from fanfive.pose.body.solve import solve_points
+
+from .body_motion import (
+    CALIBRATION_KINDS,
+    HELD_OUT_KINDS,
+    MOTION_KINDS,
+    BodyShape,
+    Clip,
+    Performance,
+    make_bodies,
+    motion_kinds,
+    perform,
+    read_clip,
+)
+
+HELD_OUT_BODIES = 20
+STRIDE = 2
+"""The clip is used at every second frame (15 fps): the calibration and the IK see motion as a
+camera at 15 fps would; scoring every frame would only repeat neighbours."""
+REACH_TOLERANCE_M = 0.01
+GROUPS: dict[str, tuple[str, ...]] = {
+    "elbows": ("LeftLowerArm", "RightLowerArm"),
+    "knees": ("LeftLowerLeg", "RightLowerLeg"),
+    "shoulders": ("LeftUpperArm", "RightUpperArm"),
+    "hips": ("LeftUpperLeg", "RightUpperLeg"),
+}
+# Per point: the root joint of the limb that must reach it (head and waist: none).
+_REACH_ROOT = {1: "LeftUpperArm", 2: "RightUpperArm", 4: "LeftUpperLeg", 5: "RightUpperLeg"}
+_REACH_LIMB = {
+    1: ("LeftLowerArm", "LeftHand"),
+    2: ("RightLowerArm", "RightHand"),
+    4: ("LeftLowerLeg", "LeftFoot"),
+    5: ("RightLowerLeg", "RightFoot"),
+}
+# BlazePose (full) visibility of shoulders, elbows, hips, knees: how often each is reported
+# above 0.5 in a front view of a whole standing body; elbows and knees turned away from the
+# camera drop out more (measured shares are the pose-model engineer's; these are round values).
+_HINT_SEEN = np.array([0.98, 0.98, 0.9, 0.9, 0.97, 0.97, 0.92, 0.92])
+
+
+@dataclass(frozen=True)
+class Score:
+    """One performance's errors, metres, over its scored samples."""
+
+    name: str
+    errors: dict[str, np.ndarray]
+    end_within: float  # share of reachable end-effector samples within REACH_TOLERANCE_M
+    out_of_reach: float  # share of end-effector samples out of the calibrated limbs' reach
+    height_error: float
+    calibration: str
+
+    def median(self, group: str) -> float:
+        return float(np.median(self.errors[group]))
+
+    def p95(self, group: str) -> float:
+        return float(np.percentile(self.errors[group], 95))
+
+
+def simulated_hints(p: Performance, seed: int) -> HintsTrack:
+    """Joint hints as a pose model would give them, from the true joints: 2 px of image noise
+    at 1080p across the view (a 70 degree lens at 3 m: 2 px = 4 mm) and 3 cm along the depth
+    (world z, the camera looking along +z), seen in the full BlazePose model's pattern (each
+    joint missing in runs of about half a second, more often for elbows and knees)."""
+    rng = np.random.default_rng(seed)
+    true = p.joints[:, HINT_BONE_INDEX]
+    n = true.shape[0]
+    pixel_m = 2.0 * (2 * 3.0 * np.tan(np.radians(35.0)) / 1920)
+    noise = rng.normal(size=true.shape) * np.array([pixel_m, pixel_m, 0.03])
+    run = 8  # samples (about half a second at 15 fps)
+    blocks = -(-n // run)
+    seen = rng.random((blocks, N_HINTS)) < _HINT_SEEN
+    seen = np.repeat(seen, run, axis=0)[:n]
+    conf = np.where(seen, rng.uniform(0.6, 1.0, size=seen.shape), 0.0)
+    return HintsTrack(np.where(seen[..., None], true + noise, np.nan), conf)
+
+
+def score(
+    p: Performance,
+    body: BodyShape,
+    frames: np.ndarray | None = None,
+    hints: HintsTrack | None = None,
+) -> Score:
+    """``p`` (of ``body``) solved through the user's path, told where the head marker is worn
+    (``--head-marker``), scored on its motion's samples (all of them, or those of ``frames``:
+    a (T,) mask)."""
+    solved = solve_points(p.points, hints=hints, head_place=parse_head_marker(body.head_marker))
+    mask = p.clip_frame >= 0
+    if frames is not None:
+        mask &= frames
+    joints = solved.poses.joint_positions
+    err = np.linalg.norm(joints - p.joints, axis=-1)[mask]
+    errors = {g: err[:, [BONE[b] for b in bones]].ravel() for g, bones in GROUPS.items()}
+    skeleton = solved.calibration.skeleton
+    ends = [HEAD, LEFT_HAND, RIGHT_HAND, LEFT_FOOT, RIGHT_FOOT]
+    end_err = err[:, [POINT_BONES[i] for i in ends]]
+    reachable = np.ones_like(end_err, bool)
+    for k, i in enumerate(ends[1:], 1):
+        reach = sum(skeleton.length(b) for b in _REACH_LIMB[i])
+        root = BONE[_REACH_ROOT[i]]
+        d = np.linalg.norm(p.joints[mask, POINT_BONES[i]] - joints[mask, root], axis=-1)
+        reachable[:, k] = d <= reach
+    within = float(np.mean(end_err[reachable] <= REACH_TOLERANCE_M))
+    return Score(
+        body.name,
+        errors,
+        within,
+        float(1.0 - reachable.mean()),
+        skeleton.height - p.skeleton.height,
+        solved.calibration.line(),
+    )
+
+
+def _row(label: str, s: list[Score]) -> str:
+    """A table row: medians over the scores of each figure (one score: its own figures)."""
+
+    def over(f: Iterable[float]) -> float:
+        return float(np.median(list(f))) * 100
+
+    return (
+        f"{label:<34} {over(x.median('elbows') for x in s):5.1f}"
+        f" {over(x.p95('elbows') for x in s):5.1f}"
+        f" {over(x.median('knees') for x in s):5.1f} {over(x.p95('knees') for x in s):5.1f}"
+        f" {over(x.median('shoulders') for x in s):5.1f} {over(x.median('hips') for x in s):5.1f}"
+        f" {over(x.end_within for x in s):5.0f}% {over(x.out_of_reach for x in s):4.1f}%"
+        f" {over(x.height_error for x in s):+5.1f}"
+    )
+
+
+HEADER = (
+    f"{'set':<34} {'elbow':>5} {'p95':>5} {'knee':>5} {'p95':>5} {'shld':>5} {'hip':>5}"
+    f" {'<1cm':>6} {'far':>5} {'dH':>5}\n"
+    f"{'':<34} {'cm':>5} {'cm':>5} {'cm':>5} {'cm':>5} {'cm':>5} {'cm':>5}"
+    f" {'ends':>6} {'':>5} {'cm':>5}"
+)
+"""elbow/knee: median and p95; shld/hip: median; <1cm: end effectors within 1 cm where
+reachable; far: end-effector samples out of the calibrated reach; dH: calibrated height error."""
+
+
+def _worst(scores: list[Score]) -> str:
+    by_median = max(scores, key=lambda s: max(s.median("elbows"), s.median("knees")))
+    by_p95 = max(scores, key=lambda s: max(s.p95("elbows"), s.p95("knees")))
+    return (
+        f"  worst body by median: {by_median.name} elbows {by_median.median('elbows') * 100:.1f} / "
+        f"knees {by_median.median('knees') * 100:.1f} cm; by p95: {by_p95.name} elbows "
+        f"{by_p95.p95('elbows') * 100:.1f} / knees {by_p95.p95('knees') * 100:.1f} cm"
+    )
+
+
+def body_accuracy(
+    bvh: str | Path,
+    bodies: int = HELD_OUT_BODIES,
+    kinds: tuple[str, ...] = CALIBRATION_KINDS,
+    progress: bool = False,
+) -> str:
+    """The whole report (see the module docstring) for the clip at ``bvh``, with ``bodies``
+    held-out bodies per calibration kind."""
+    start = time.perf_counter()
+    clip = read_clip(bvh, STRIDE)
+    own = BodyShape("test.bvh", clip.skeleton.height, 1.0, 1.0, 1.0, 1.0, "forehead", 7)
+    lines = [HEADER]
+
+    def say(line: str) -> None:
+        lines.append(line)
+        if progress:
+            print(line, file=sys.stderr, flush=True)
+
+    if progress:
+        print(HEADER, file=sys.stderr, flush=True)
+    for rotations in (True, False):
+        for kind in kinds:
+            p = perform(clip, own, kind, rotations)
+            s = score(p, own)
+            say(_row(f"test.bvh {kind}{'' if rotations else ' positions'}", [s]))
+    for kind in kinds:
+        p = perform(clip, own, kind)
+        say(_row(f"test.bvh {kind} + hints", [score(p, own, hints=simulated_hints(p, 3))]))
+    say(_held_out_motions(clip, own))
+    for kind in kinds:
+        scores = [score(perform(clip, b, kind), b) for b in make_bodies(bodies, True)]
+        say(_row(f"{bodies} held-out bodies, {kind}", scores))
+        say(_worst(scores))
+    lines.append(f"({time.perf_counter() - start:.0f} s)")
+    return "\n".join(lines)
+
+
+def _held_out_motions(clip: Clip, body: BodyShape) -> str:
+    kinds = motion_kinds(clip)
+    p = perform(clip, body, "A-pose")
+    frame_kind = np.where(p.clip_frame >= 0, kinds[np.maximum(p.clip_frame, 0)], -1)
+    held = np.isin(frame_kind, [MOTION_KINDS.index(k) for k in HELD_OUT_KINDS])
+    return _row(f"held-out motions ({', '.join(HELD_OUT_KINDS)})", [score(p, body, held)])
