@@ -526,6 +526,12 @@ def _live_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, help="stop after this many seconds (default: never)")
     p.add_argument("--height", type=float, metavar="M", help="performer height (default: measure)")
     p.add_argument(
+        "--calibration", metavar="FILE", help="reuse a saved calibration: no calibration pose"
+    )
+    p.add_argument(
+        "--head-marker", metavar="PLACE", help="head marker on the forehead, crown, cap or X,Y,Z"
+    )
+    p.add_argument(
         "--placement",
         choices=("booths", "in_front"),
         help=f"where copies stand (default: {d.placement})",

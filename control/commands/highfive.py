@@ -29,10 +29,8 @@ from fanfive.control.controller.placement import (
 from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.outputs.avatars_file import AvatarsWriter
 from fanfive.control.participants.file import read_participants_csv
-from fanfive.pose.body.calibration import measure_mounting
-from fanfive.pose.body.ik import PoseSolver
 from fanfive.pose.body.skeleton import BONE, Skeleton
-from fanfive.pose.body.solve import calibration_samples
+from fanfive.pose.body.solve import solve_points
 
 DEFAULT_HEIGHT_M = 1.7
 """Performer height when the points file never shows the head."""
@@ -130,11 +128,13 @@ def run_highfive(
             f"(ids: {', '.join(known[:3])}{' ...' if len(known) > 3 else ''})"
         )
     gap = spacing if spacing is not None else (CROWD_SPACING_M if sim else DEFAULT_BOOTH_SPACING_M)
-    skeleton = Skeleton.from_height(height or _height(track.positions[:, HEAD, 1]))
-    # As `fanfive solve`: the markers' mounting (marker axes to bone axes) from the first
-    # seconds, where the performer stands still; it decides which way the performer faces.
-    mounting = measure_mounting(calibration_samples(track), skeleton)
-    poses = PoseSolver(skeleton, mounting).solve_track(track)
+    # As `fanfive solve`: the skeleton and the markers' mounting from the first seconds (a
+    # pose held or ordinary motion), unless a height is given or nothing can be measured.
+    try:
+        solved = solve_points(track, height)
+    except InputError:
+        solved = solve_points(track, _height(track.positions[:, HEAD, 1]))
+    skeleton, poses = solved.calibration.skeleton, solved.poses
     reach = DEFAULT_IN_FRONT_DISTANCE_M if distance is None else distance
     booths = sim.booth_slots(gap, reach) if sim else ring_slots(max(len(ids), 1), gap)
     controller = CopiesController(

@@ -1,9 +1,14 @@
 """One performer frame through the whole pipeline: six points -> filter -> IK -> controller.
 
-The live loop and ``fanfive replay`` run this per frame. The session starts with
-:data:`~fanfive.pose.body.solve.CALIBRATION_SECONDS` of T- or A-pose: the first seconds of filtered
-points measure the performer's skeleton (unless a height is given) and how each marker is worn;
-until then there is no skeleton pose and no avatar copy, only points.
+The live loop and ``fanfive replay`` run this per frame. Unless a saved calibration is given,
+the first seconds of filtered points measure the performer's skeleton (unless a height is
+given) and how each marker is worn
+(:func:`~fanfive.pose.body.body_calibration.calibrate_body`): after
+:data:`~fanfive.pose.body.solve.CALIBRATION_SECONDS` a pose held that long (T, A, arms down) is
+the calibration; otherwise a first one from those seconds is refined from the ordinary motion
+until :data:`~fanfive.pose.body.body_calibration.WINDOW_S`, then frozen. Until the first there is
+no skeleton pose and no avatar copy, only points. ``on_calibrated`` hears of the frozen one (the
+show writes it into its recording).
 """
 
 from __future__ import annotations
@@ -24,7 +29,13 @@ from fanfive.control.controller.copies_controller import CopiesController, Perfo
 from fanfive.control.controller.copy_poses import CopyPoses
 from fanfive.control.controller.placement import Placement
 from fanfive.control.participants.table import ParticipantsSample
-from fanfive.pose.body.calibration import calibrate_skeleton, measure_mounting
+from fanfive.pose.body.body_calibration import (
+    HELD_POSES,
+    WINDOW_S,
+    BodyCalibration,
+    calibrate_body,
+    height_calibration,
+)
 from fanfive.pose.body.ik import PoseSolver, load_frame_kernel
 from fanfive.pose.body.skeleton import Skeleton, SkeletonPose
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
@@ -73,6 +84,9 @@ class LivePipeline:
         height: the performer's height in metres; None measures it from the calibration pose.
         calibration_seconds: length of the calibration pose at the start, seconds.
         reset_measure: forgets the tracker's own state (ambiguity, ROI) on :meth:`reset`.
+        calibration: a saved calibration, used from the first frame (no calibration pose).
+        head_place: where the head marker is worn (3,), metres (default: the forehead).
+        on_calibrated: called once with the calibration when it is frozen.
     """
 
     def __init__(
@@ -83,10 +97,14 @@ class LivePipeline:
         height: float | None = None,
         calibration_seconds: float = CALIBRATION_SECONDS,
         reset_measure: Callable[[], None] | None = None,
+        calibration: BodyCalibration | None = None,
+        head_place: np.ndarray | None = None,
+        on_calibrated: Callable[[BodyCalibration], None] | None = None,
     ) -> None:
         self.measure, self.filter, self.placement = measure, point_filter, placement
         self.height, self.calibration_seconds = height, calibration_seconds
         self._reset_measure = reset_measure
+        self._given, self.head_place, self.on_calibrated = calibration, head_place, on_calibrated
         load_frame_kernel()  # compiled or loaded now, not on the first solved live frame
         self.reset()
 
@@ -100,26 +118,42 @@ class LivePipeline:
         self.skeleton: Skeleton | None = None
         self.solver: PoseSolver | None = None
         self.controller: CopiesController | None = None
+        self.calibration: BodyCalibration | None = None
+        self.frozen = False
+        if self._given is not None:
+            self._use(self._given, frozen=True)
+
+    def _use(self, calibration: BodyCalibration, frozen: bool) -> None:
+        self.calibration, self.skeleton = calibration, calibration.skeleton
+        self.solver = calibration.solver()
+        self.controller = CopiesController(self.placement, calibration.skeleton)
+        self.frozen = frozen
+        log.info("%s%s", calibration.line(), "" if frozen else f" (refining until {WINDOW_S:g} s)")
+        if frozen and self.on_calibrated is not None:
+            self.on_calibrated(calibration)
 
     def _calibrate(self, points: SixPoints) -> None:
+        """Collect the calibration's samples; calibrate after :attr:`calibration_seconds`, and
+        again (frozen) after :data:`WINDOW_S` when no pose was held."""
         self._calibration.append(points)
-        if points.t - self._calibration[0].t < self.calibration_seconds:
+        elapsed = points.t - self._calibration[0].t
+        if self.solver is not None and elapsed < WINDOW_S:
+            return
+        if self.solver is None and elapsed < self.calibration_seconds:
             return
         track = PointsTrack.from_samples(self._calibration)
         if self.height is not None:
-            skeleton = Skeleton.from_height(self.height)
-        else:
-            try:
-                skeleton = calibrate_skeleton(track)
-            except InputError as exc:
-                log.warning(
-                    "calibration pose not measurable (%s); assuming %.2f m", exc, DEFAULT_HEIGHT_M
-                )
-                skeleton = Skeleton.from_height(DEFAULT_HEIGHT_M)
-        self.skeleton = skeleton
-        self.solver = PoseSolver(skeleton, measure_mounting(track, skeleton))
-        self.controller = CopiesController(self.placement, skeleton)
-        log.info("calibrated: skeleton %.2f m from %d samples", skeleton.height, len(track))
+            self._use(height_calibration(self.height, self.head_place), frozen=True)
+            return
+        try:
+            calibration = calibrate_body(track, self.head_place)
+        except InputError as exc:
+            log.warning("calibration not measurable (%s); assuming %.2f m", exc, DEFAULT_HEIGHT_M)
+            calibration = height_calibration(DEFAULT_HEIGHT_M, self.head_place)
+        held = calibration.kind in HELD_POSES
+        self._use(calibration, frozen=held or elapsed >= WINDOW_S)
+        if self.frozen:
+            self._calibration = []
 
     def process(self, frame: Frame, participants: ParticipantsSample | None) -> LiveResult:
         """Run every stage on ``frame`` with the participants present now."""
@@ -130,8 +164,9 @@ class LivePipeline:
         points = self.filter.update(raw)
         t2 = clock()
         stages = {"track": t1 - t0, "filter": t2 - t1}
-        if self.solver is None:
+        if not self.frozen:
             self._calibrate(points)
+        if self.solver is None:
             return LiveResult(frame.t, raw, points, stage_seconds=stages)
         if not np.any(points.confidence > 0):  # nobody in view: no body to send, not a guess
             return LiveResult(frame.t, raw, points, stage_seconds=stages)

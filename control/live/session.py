@@ -12,6 +12,9 @@ except ``source``)::
     seconds = 0                    # stop after this long; 0 runs until stopped
     record = "sessions/today"      # record the session into this directory
     height = 0                     # performer height, metres; 0 measures the calibration pose
+    calibration = "me.json"        # reuse a saved calibration (fanfive solve --save-calibration,
+                                   # or a recording's calibration.json): no calibration pose
+    head_marker = "forehead"       # where the head marker is worn: forehead, crown, cap, X,Y,Z
     placement = "booths"           # or "in_front"
     spacing = 2.0                  # metres between booths
     distance = 0.8                 # metres in front of each participant ("in_front")
@@ -85,6 +88,8 @@ class SessionSettings:
     seconds: float = 0.0
     record: str = ""
     height: float = 0.0
+    calibration: str = ""
+    head_marker: str = "forehead"
     placement: str = "booths"
     spacing: float = 2.0
     distance: float = 0.8
@@ -131,7 +136,7 @@ def _toml_string(value: str) -> str:
     return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-_PATH_KEYS = ("camera", "markers", "record")
+_PATH_KEYS = ("camera", "markers", "record", "calibration")
 
 
 def load_settings(path: str | Path) -> SessionSettings:

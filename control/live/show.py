@@ -32,8 +32,12 @@ from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
 from fanfive.control.participants.osc import HEAD, LiveParticipants, ParticipantsListener
 from fanfive.control.participants.table import ParticipantsSample
+from fanfive.pose.body.body_calibration import WINDOW_S, BodyCalibration
+from fanfive.pose.body.calibration_file import read_calibration
+from fanfive.pose.body.marker_placement import parse_head_marker
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
 
+from .calibration_record import calibration_writer, check_replayed, replay_calibration
 from .loop import LiveLoop, LiveSummary, Output
 from .outputs import AvatarsCsvOutput, network_outputs
 from .pipeline import LivePipeline, LiveResult
@@ -82,11 +86,15 @@ def placement_for_show(settings: SessionSettings, crowd: SimulatedCrowd | None) 
 
 
 def build_pipeline(
-    settings: SessionSettings, camera: CameraModel, crowd: SimulatedCrowd | None = None
+    settings: SessionSettings,
+    camera: CameraModel,
+    crowd: SimulatedCrowd | None = None,
+    calibration: BodyCalibration | None = None,
 ) -> LivePipeline:
-    """The per-frame pipeline of a show seen by ``camera`` (with a simulated ``crowd``). Its
-    numba kernels are compiled here on the first run after installing (seconds), else loaded
-    from numba's cache."""
+    """The per-frame pipeline of a show seen by ``camera`` (with a simulated ``crowd``),
+    starting from ``calibration`` if given, else from the settings' calibration file if any.
+    Its numba kernels are compiled here on the first run after installing (seconds), else
+    loaded from numba's cache."""
     from fanfive.pose.filter.point_filter import PointFilter  # compiles the filter kernel
 
     measure, reset = _measure(settings)
@@ -97,6 +105,10 @@ def build_pipeline(
         placement_for_show(settings, crowd),
         height=settings.height or None,
         reset_measure=reset,
+        calibration=calibration
+        if calibration is not None or not settings.calibration
+        else read_calibration(settings.calibration),
+        head_place=parse_head_marker(settings.head_marker),
     )
 
 
@@ -209,6 +221,9 @@ def run_show(settings: SessionSettings) -> LiveSummary:
         outputs: list[Output] = list(network_outputs(settings))
         if recorder is not None:
             outputs.append(recorder.attach(AvatarsCsvOutput(recorder.dir)))
+            pipeline.on_calibrated = calibration_writer(recorder.dir)
+            if pipeline.frozen and pipeline.calibration is not None:
+                pipeline.on_calibrated(pipeline.calibration)
         feed: CrowdFeed | ParticipantsListener | None = None
         if crowd is not None:
             feed = CrowdFeed(crowd)
@@ -226,7 +241,13 @@ def run_show(settings: SessionSettings) -> LiveSummary:
                 recorder=recorder,
                 seconds=settings.seconds or None,
             )
-            log.info("hold an A- or T-pose for %g s to calibrate", CALIBRATION_SECONDS)
+            if not pipeline.frozen:
+                log.info(
+                    "hold a T-pose, an A-pose or arms down for %g s to calibrate (or move: "
+                    "calibrated from the motion in %g s)",
+                    CALIBRATION_SECONDS,
+                    WINDOW_S,
+                )
             log.info(
                 "Ctrl-C to stop"
                 + (
@@ -285,7 +306,7 @@ def replay_recording(recording_dir: str | Path, out_dir: str | Path) -> ReplaySu
     crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
     camera = CameraModel.load(rec.dir / "camera.yaml")
     video = RecordedVideo(rec, camera)
-    pipeline = build_pipeline(settings, camera, crowd)
+    pipeline = build_pipeline(settings, camera, crowd, replay_calibration(rec.dir, settings))
     files = AvatarsCsvOutput(out)
     wanted = rec.processed_frames[rec.processed_frames >= 0]
     done = 0
@@ -297,6 +318,7 @@ def replay_recording(recording_dir: str | Path, out_dir: str | Path) -> ReplaySu
             files.send(result)
             done += 1
     files.close()
+    check_replayed(rec.dir, pipeline.calibration)
     summary = ReplaySummary(
         done, len(rec.processed_frames), out, video.check, len(rec.processed_frames) - len(wanted)
     )

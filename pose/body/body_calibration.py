@@ -66,6 +66,8 @@ about a third; a 45 degree A-pose about 0.72, see :data:`T_POSE_SPAN_RATIO`)."""
 ARM_PERCENTILE = 95
 """From ordinary motion, an arm's length is this percentile of its shoulder-to-wrist distance
 (a leg's the 90th: legs straighten at every step, arms only now and then)."""
+HELD_POSES = ("T-pose", "A-pose", "arms down")
+"""The calibration kinds measured from a pose held still."""
 KINDS = ("T-pose", "A-pose", "arms down", "motion", "height", "file")
 _HEAD_FRACTION = _TEMPLATE_FRACTIONS["Head"][1]
 _SIDES = ("Left", "Right")

@@ -123,6 +123,8 @@ def test_sigkill_loses_at_most_a_second_and_replay_reconciles_the_rest(tmp_path,
 def test_a_show_says_what_it_opened_and_what_to_do_before_the_kernels_load(
     tmp_path, caplog, monkeypatch
 ):
+    from types import SimpleNamespace
+
     from fanfive.control.live import show
     from fanfive.control.live.loop import LiveSummary
     from fanfive.control.live.session import SessionSettings
@@ -131,6 +133,7 @@ def test_a_show_says_what_it_opened_and_what_to_do_before_the_kernels_load(
 
     def build_pipeline(*args, **kwargs):
         before_pipeline.extend(r.getMessage() for r in caplog.records)
+        return SimpleNamespace(on_calibrated=None, frozen=False, calibration=None)
 
     class Loop:
         def __init__(self, *args, recorder=None, **kwargs) -> None:
@@ -161,7 +164,8 @@ def test_a_show_says_what_it_opened_and_what_to_do_before_the_kernels_load(
     ]
     said = [r.getMessage() for r in caplog.records if r.name == "fanfive.control.live.show"]
     assert said[len(before_pipeline) :] == [
-        "hold an A- or T-pose for 2 s to calibrate",
+        "hold a T-pose, an A-pose or arms down for 2 s to calibrate (or move: calibrated "
+        "from the motion in 10 s)",
         "Ctrl-C to stop",
     ]
 
