@@ -423,21 +423,28 @@ def bench_ik(quick: bool) -> list[BenchRow]:
     """Six-point IK for one performer: one live frame (``PoseSolver.solve``, SixPoints ->
     SkeletonPose, the numba kernel, compiled or loaded by the warm-up calls) and, for
     comparison, the same frames through the numpy batch path as tracks of one sample
-    (``solve_track``) and a recorded track solved in one batch (per frame).
+    (``solve_track``) and a recorded track solved in one batch (per frame); and the body
+    calibration a live show runs (``calibrate_body``: once after 2 s, and from ordinary motion
+    once more after 10 s, then frozen; between those a frame only keeps its sample).
 
     Inputs: a 1.7 m skeleton's own walk-like motion (every limb swinging), six points with
     rotations and, for the second live case, without (the pose model's output), prepared
-    beforehand; each call solves the next sample.
+    beforehand; each call solves the next sample. The solver is the user's: markers worn at
+    their nominal places (each point moved to its joint; without rotations a second solve),
+    and with joint hints for the elbows and knees in the last live case.
     """
     import numpy as np
     from scipy.spatial.transform import Rotation
 
     from fanfive.capture.points import PointsTrack
+    from fanfive.pose.body.body_calibration import calibrate_body
     from fanfive.pose.body.ik import PoseSolver
+    from fanfive.pose.body.joint_hints import HINT_BONE_INDEX
+    from fanfive.pose.body.marker_placement import marker_offsets
     from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton
 
     repeat = 200 if quick else 2000
-    n = repeat + 10
+    n = max(repeat + 10, 601)
     skeleton = Skeleton.from_height(1.7)
     t = np.arange(n) / 60.0
     phase = np.random.default_rng(0).uniform(0, 2 * np.pi, size=(N_BONES, 3))
@@ -450,15 +457,27 @@ def bench_ik(quick: bool) -> list[BenchRow]:
     idx = [BONE[b] for b in ("Head", "LeftHand", "RightHand", "Hips", "LeftFoot", "RightFoot")]
     with_rot = PointsTrack(t, joints[:, idx], world[:, idx], np.ones((n, 6)))
     no_rot = PointsTrack(t, joints[:, idx], np.full((n, 6, 4), np.nan), np.ones((n, 6)))
-    solver = PoseSolver(skeleton)
+    hints = np.concatenate((joints[:, HINT_BONE_INDEX], np.ones((n, len(HINT_BONE_INDEX), 1))), 2)
+    solver = PoseSolver(skeleton, None, marker_offsets(1.7))
 
-    def live(track: PointsTrack) -> Callable[[], object]:
-        samples = iter([track[k] for k in range(n)])
-        return lambda: solver.solve(next(samples))
+    def live(track: PointsTrack, hinted: bool = False) -> Callable[[], object]:
+        samples = iter([(track[k], hints[k] if hinted else None) for k in range(n)])
+
+        def solve() -> object:
+            points, hint = next(samples)
+            return solver.solve(points, hint)
+
+        return solve
 
     def batch_of_one(track: PointsTrack) -> Callable[[], object]:
         tracks = iter([PointsTrack.from_samples([track[k]]) for k in range(n)])
         return lambda: solver.solve_track(next(tracks))
+
+    def first_seconds(seconds: float) -> PointsTrack:
+        keep = t <= seconds
+        return PointsTrack(
+            t[keep], with_rot.positions[keep], with_rot.rotations[keep], np.ones((keep.sum(), 6))
+        )
 
     batch_rows = row(
         "ik", f"solve_track {n} frames, batch", lambda: solver.solve_track(with_rot), 5
@@ -470,11 +489,40 @@ def bench_ik(quick: bool) -> list[BenchRow]:
         batch_rows.p95_ms / n,
         batch_rows.calls,
     )
+    calibrations = 3 if quick else 10
+    short = row(
+        "ik",
+        "calibrate_body, 2 s at 60 fps (once)",
+        lambda: calibrate_body(first_seconds(2.0)),
+        calibrations,
+    )
+    long = row(
+        "ik",
+        "calibrate_body, 10 s at 60 fps (once)",
+        lambda: calibrate_body(first_seconds(10.0)),
+        calibrations,
+    )
+    amortised = BenchRow(
+        "ik",
+        "online calibration per frame, amortised over its 10 s at 60 fps",
+        (short.ms + long.ms) / 600,
+        (short.p95_ms + long.p95_ms) / 600,
+        calibrations,
+    )
     return [
         row("ik", "solve one frame, six points + rotations", live(with_rot), repeat),
         row("ik", "solve one frame, positions only", live(no_rot), repeat),
+        row(
+            "ik",
+            "solve one frame, six points + rotations + joint hints",
+            live(with_rot, True),
+            repeat,
+        ),
         row("ik", "solve_track of one frame (numpy path)", batch_of_one(with_rot), repeat),
         per_frame,
+        short,
+        long,
+        amortised,
     ]
 
 
