@@ -27,8 +27,11 @@ differs from one performer to the next; the forearm axis does not.
 
 :data:`ARM_WEIGHTS` and :data:`LEG_WEIGHTS` are the ridge least-squares fits
 (:func:`fit_weights`) to the real elbows and knees of the FIRST half of LaFAN1's ``test.bvh``
-(bvhtools 1.6.0, frames 1-3591, both sides), with the roots and the limbs' frames as fanfive's
-IK places them; tests/test_ik.py refits them and checks the held-out second half.
+(bvhtools 1.6.0, frames 1-3591, both sides) without any window of the kinds of motion held out
+from every fit (crouching and turning:
+:func:`fanfive.pose.evaluation.body_motion.swivel_fit_frames`, 1679 frames), with the roots and
+the limbs' frames as fanfive's IK places them; tests/pose/body/test_ik.py refits them and
+checks the held-out second half, and ``fanfive body-accuracy`` the held-out kinds.
 """
 
 from __future__ import annotations
@@ -41,43 +44,46 @@ linearly instead of being made unit."""
 N_FEATURES = 12
 N_ARM_FEATURES = 9
 """Arms use the first nine features (not the hand's forward axis)."""
-RIDGE = 1e-3
-"""Ridge weight of :func:`fit_weights` (features are of order 1; it only keeps the fit tame)."""
+ARM_RIDGE = 10.0
+LEG_RIDGE = 1e-3
+"""Ridge weights of :func:`fit_weights` (features are of order 1), chosen by five-fold blocked
+cross-validation within the fitted frames only: held-out median swivel error 10.1 degrees for
+arms at 10 (10.5 at 1e-3), 7.5 for legs at 1e-3 (8.6 at 10)."""
 
 ARM_WEIGHTS = np.array(
     [
-        [0.7238, -0.3954, 0.2869],
-        [-0.1395, 0.0994, 1.5196],
-        [-0.3311, -0.6485, -0.2265],
-        [-0.9306, 0.0033, -0.6087],
-        [-0.1033, -0.2327, -0.3573],
-        [0.3359, 0.4134, -0.5614],
-        [-0.1396, -0.0475, -0.0314],
-        [0.4204, -0.6406, 0.4938],
-        [-0.2605, -0.4570, 0.2327],
+        [0.2156, -0.1896, 0.2658],
+        [0.1654, -0.0758, 0.8383],
+        [0.0522, -0.1799, -0.2020],
+        [-0.4799, -0.1371, -0.3249],
+        [-0.2249, -0.1314, -0.0121],
+        [0.2050, 0.1207, -0.5992],
+        [-0.3899, -0.0421, -0.2448],
+        [0.2178, -0.5667, 0.2419],
+        [-0.1025, -0.2954, 0.0121],
         [0.0000, 0.0000, 0.0000],
         [0.0000, 0.0000, 0.0000],
         [0.0000, 0.0000, 0.0000],
     ]
 )
-"""(N_FEATURES, 3) fitted on the first half of LaFAN1's test.bvh (see the module docstring)."""
+"""(N_FEATURES, 3) fitted on LaFAN1's test.bvh (see the module docstring)."""
 LEG_WEIGHTS = np.array(
     [
-        [0.8473, 0.3509, -0.1959],
-        [0.2252, 0.0776, -0.1854],
-        [0.0860, 1.1085, 0.0448],
-        [-1.2580, -0.0838, 0.2496],
-        [-0.3029, -0.2579, -0.1320],
-        [-0.3474, -0.4990, -0.1269],
-        [0.3505, 0.0231, -0.0625],
-        [-0.1341, 0.0338, 0.0662],
-        [0.0881, 0.0282, -0.0188],
-        [0.4379, 0.0210, -0.0935],
-        [0.2953, 0.4081, -0.0480],
-        [-0.4800, -0.0031, 0.2247],
+        [0.8659, 0.2176, -0.1272],
+        [0.0729, -0.0507, -0.2774],
+        [-0.1186, 1.0617, 0.1337],
+        [-1.3838, -0.0522, 0.2386],
+        [-0.0944, -0.2454, -0.1026],
+        [0.0520, -0.3994, -0.1979],
+        [0.2944, 0.0035, -0.0364],
+        [-0.5062, -0.0296, 0.1385],
+        [0.0575, 0.0152, -0.0026],
+        [0.3968, 0.0145, -0.0810],
+        [-0.0864, 0.2642, 0.0191],
+        [-0.4284, -0.0222, 0.2195],
     ]
 )
-"""(N_FEATURES, 3) fitted on the first half of LaFAN1's test.bvh (see the module docstring)."""
+"""(N_FEATURES, 3) fitted on LaFAN1's test.bvh (see the module docstring)."""
 
 
 def features(
@@ -98,11 +104,13 @@ def fit_weights(
     rest_f: np.ndarray,
     rest_swivel: np.ndarray,
     n_used: int = N_FEATURES,
+    ridge: float = LEG_RIDGE,
 ) -> np.ndarray:
-    """(N_FEATURES, 3) ridge least squares ``(f - rest_f) @ W ~ swivel - rest_swivel`` over
-    the first ``n_used`` features (the other rows zero): features (N, N_FEATURES) and unit
-    swivel directions (N, 3), each row with its limb's rest values."""
+    """(N_FEATURES, 3) ridge least squares (weight ``ridge``)
+    ``(f - rest_f) @ W ~ swivel - rest_swivel`` over the first ``n_used`` features (the other
+    rows zero): features (N, N_FEATURES) and unit swivel directions (N, 3), each row with its
+    limb's rest values."""
     x = (f - rest_f)[:, :n_used]
     w = np.zeros((N_FEATURES, 3))
-    w[:n_used] = np.linalg.solve(x.T @ x + RIDGE * np.eye(n_used), x.T @ (swivel - rest_swivel))
+    w[:n_used] = np.linalg.solve(x.T @ x + ridge * np.eye(n_used), x.T @ (swivel - rest_swivel))
     return w

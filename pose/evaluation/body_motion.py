@@ -362,3 +362,13 @@ def motion_kinds(clip: Clip) -> np.ndarray:
         else:
             kinds[seg] = 3
     return kinds
+
+
+def swivel_fit_frames(kinds: np.ndarray) -> np.ndarray:
+    """(T,) the frames of a clip (all of them, ``kinds`` from :func:`motion_kinds`) that the
+    limb swivel model (:mod:`fanfive.pose.body.limb_swivel`) is fitted on: the first half,
+    after the T-pose frame, except every window of a kind in :data:`HELD_OUT_KINDS`."""
+    n = len(kinds)
+    frames = np.zeros(n, bool)
+    frames[1 : n // 2] = True
+    return frames & ~np.isin(kinds, [MOTION_KINDS.index(k) for k in HELD_OUT_KINDS])

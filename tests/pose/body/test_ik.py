@@ -16,42 +16,23 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.points import N_POINTS, RIGHT_FOOT, PointsTrack, SixPoints
 from fanfive.pose.body import limb_swivel
 from fanfive.pose.body import quaternion as quat
-from fanfive.pose.body.bvh import read_bvh
 from fanfive.pose.body.calibration import (
     calibrate_skeleton,
     measure_body,
     measure_mounting,
-    skeleton_from_tpose,
 )
 from fanfive.pose.body.ik import PoseSolver, solve_two_bone, swivel_rest
 from fanfive.pose.body.skeleton import BONE, BONE_NAMES, N_BONES, Skeleton
+from fanfive.pose.evaluation.body_motion import (
+    LAFAN_BONES,
+    motion_kinds,
+    read_clip,
+    swivel_fit_frames,
+)
 
 from data_cache import bvhtools_test_bvh
 
 POINT_BONES = [BONE[b] for b in ("Head", "LeftHand", "RightHand", "Hips", "LeftFoot", "RightFoot")]
-# LaFAN1 joint names -> Unity HumanBodyBones.
-LAFAN = {
-    "Hips": "Hips",
-    "Spine": "Spine",
-    "Spine1": "Chest",
-    "Spine2": "UpperChest",
-    "Neck": "Neck",
-    "Head": "Head",
-    **{
-        f"{s}{a}": f"{s}{b}"
-        for s in ("Left", "Right")
-        for a, b in (
-            ("Shoulder", "Shoulder"),
-            ("Arm", "UpperArm"),
-            ("ForeArm", "LowerArm"),
-            ("Hand", "Hand"),
-            ("UpLeg", "UpperLeg"),
-            ("Leg", "LowerLeg"),
-            ("Foot", "Foot"),
-            ("Toe", "Toes"),
-        )
-    },
-}
 GROUPS = {
     "head": ["Head"],
     "hands": ["LeftHand", "RightHand"],
@@ -220,14 +201,8 @@ def test_calibration_recovers_proportions_of_a_t_pose_and_an_a_pose() -> None:
 def _lafan_truth(frames: slice) -> tuple[Skeleton, np.ndarray, np.ndarray]:
     """Calibrated skeleton and the real joint positions / bone rotations (fanfive's rest
     convention) of LaFAN1's test.bvh over ``frames``; frame 0 is the calibration T-pose."""
-    clip = read_bvh(bvhtools_test_bvh())
-    order = [clip.names.index(k) for k in sorted(LAFAN, key=lambda k: BONE[LAFAN[k]])]
-    p, g = clip.world_pose()
-    p, g = p[:, order], g[:, order]
-    skeleton, heading = skeleton_from_tpose(p[0])
-    # A bone's rotation relative to fanfive's rest: the clip's, relative to its T-pose frame.
-    to_rest = quat.multiply(quat.conjugate(g[0]), heading)
-    return skeleton, p[frames], quat.multiply(g[frames], to_rest)
+    clip = read_clip(bvhtools_test_bvh())
+    return clip.skeleton, clip.joints()[frames], clip.world[frames]
 
 
 def joint_errors(skeleton: Skeleton, true_p: np.ndarray, true_q: np.ndarray | None) -> dict:
@@ -293,9 +268,13 @@ def _swivel_data(skeleton: Skeleton, p: np.ndarray, q: np.ndarray, limbs: list[i
 def test_swivel_weights_are_the_fit_to_the_first_half_and_hold_on_the_second() -> None:
     skeleton, p, q = _lafan_truth(slice(0, None))
     half = len(p) // 2
-    arms = _swivel_data(skeleton, p[1:half], q[1:half], [0, 1])
-    legs = _swivel_data(skeleton, p[1:half], q[1:half], [2, 3])
-    refit = limb_swivel.fit_weights(*arms, n_used=limb_swivel.N_ARM_FEATURES)
+    fit = swivel_fit_frames(motion_kinds(read_clip(bvhtools_test_bvh())))
+    assert fit[1:half].sum() < 0.8 * (half - 1)  # whole kinds of motion are left out
+    arms = _swivel_data(skeleton, p[fit], q[fit], [0, 1])
+    legs = _swivel_data(skeleton, p[fit], q[fit], [2, 3])
+    refit = limb_swivel.fit_weights(
+        *arms, n_used=limb_swivel.N_ARM_FEATURES, ridge=limb_swivel.ARM_RIDGE
+    )
     np.testing.assert_allclose(refit, limb_swivel.ARM_WEIGHTS, atol=1e-4)
     np.testing.assert_allclose(limb_swivel.fit_weights(*legs), limb_swivel.LEG_WEIGHTS, atol=1e-4)
     # Held out (never seen by the fit): the second half.
@@ -353,7 +332,7 @@ def test_single_frame_solve_equals_the_batch_solve_on_real_frames() -> None:
 
 def test_names_are_unity_humanbodybones() -> None:
     assert BONE_NAMES[0] == "Hips" and len(set(BONE_NAMES)) == N_BONES
-    assert set(LAFAN.values()) == set(BONE_NAMES)
+    assert set(LAFAN_BONES.values()) == set(BONE_NAMES)
 
 
 def test_aligning_equals_the_frame_construction() -> None:
