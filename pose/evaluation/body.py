@@ -206,14 +206,24 @@ def body_accuracy(
             p = perform(clip, own, kind, rotations)
             s = score(p, own)
             say(_row(f"test.bvh {kind}{'' if rotations else ' positions'}", [s]))
-    for kind in kinds:
-        p = perform(clip, own, kind)
-        say(_row(f"test.bvh {kind} + hints", [score(p, own, hints=simulated_hints(p, 3))]))
+    for rotations in (True, False):
+        for kind in kinds:
+            p = perform(clip, own, kind, rotations)
+            hinted = score(p, own, hints=simulated_hints(p, 3))
+            say(_row(f"test.bvh {kind}{'' if rotations else ' positions'} + hints", [hinted]))
     say(_held_out_motions(clip, own))
+    heights: dict[str, list[float]] = {}
+    held_out = make_bodies(bodies, True)
     for kind in kinds:
-        scores = [score(perform(clip, b, kind), b) for b in make_bodies(bodies, True)]
+        scores = [score(perform(clip, b, kind), b) for b in held_out]
         say(_row(f"{bodies} held-out bodies, {kind}", scores))
         say(_worst(scores))
+        for b, s in zip(held_out, scores, strict=True):
+            heights.setdefault(b.head_marker, []).append(abs(s.height_error))
+    say(
+        "  height, worst |error| over the held-out bodies and kinds by head-marker place: "
+        + ", ".join(f"{k} {max(v) * 100:.1f} cm" for k, v in heights.items())
+    )
     lines.append(f"({time.perf_counter() - start:.0f} s)")
     return "\n".join(lines)
 
