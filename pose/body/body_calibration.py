@@ -364,11 +364,11 @@ def calibrate_body(
         at = PoseSolver(_skeleton(body), mounting, offsets).solve_track(track).joint_positions
         reach = np.linalg.norm(at[:, roots] - joints[:, hands + feet], axis=-1)[all_seen]
         arms, legs = reach[:, :2].ravel(), reach[:, 2:].ravel()
+        arm, leg = float(np.percentile(arms, ARM_PERCENTILE)), float(np.percentile(legs, 90))
         if n_still:
+            # A pose held: its straight limbs, unless the motion after it reaches farther.
             arms, legs = reach[still[all_seen], :2].ravel(), reach[still[all_seen], 2:].ravel()
-            arm, leg = float(np.median(arms)), float(np.median(legs))
-        else:
-            arm, leg = float(np.percentile(arms, ARM_PERCENTILE)), float(np.percentile(legs, 90))
+            arm, leg = max(float(np.median(arms)), arm), float(np.median(legs))
         scatter = [_mad(arms[arms > 0.97 * arm]), _mad(legs[legs > 0.97 * leg])]
         body = _with(body, arm=_split(body.arm, arm), leg=_split(body.leg, leg))
     if hints is not None:
