@@ -268,8 +268,9 @@ taken to be in line with it (how :func:`_motion_mounting` finds a hand marker's 
 def _motion_mounting(track: PointsTrack, skeleton: Skeleton, offsets: np.ndarray) -> np.ndarray:
     """:func:`~fanfive.pose.body.calibration.measure_mounting` from ordinary motion: in every
     sample the head, pelvis and feet are taken to be upright and facing the way the body faces
-    (the heading a positions-only solve finds), and a hand in line with its arm whenever that
-    arm is straight; each marker's mounting is the mean over those samples."""
+    (the heading a positions-only solve finds) in the slowest third of the samples, and a hand
+    in line with its arm whenever that arm is straight; each marker's mounting is the mean over
+    those samples."""
     positions_only = PointsTrack(
         track.t, track.positions, np.full_like(track.rotations, np.nan), track.confidence
     )
@@ -277,6 +278,12 @@ def _motion_mounting(track: PointsTrack, skeleton: Skeleton, offsets: np.ndarray
     world = skeleton.world_rotations(solved.local_rotations)
     heading = world[:, 0]
     bones = np.repeat(heading[:, None], N_POINTS, axis=1)
+    # Standing moments: the slowest third of the samples (walking tilts pelvis and feet).
+    speed = np.full(len(track), np.inf)
+    speed[1:] = np.linalg.norm(np.diff(solved.root_positions, axis=0), axis=-1) / np.maximum(
+        np.diff(track.t), 1e-9
+    )
+    bones[speed > np.percentile(speed[np.isfinite(speed)], 33)] = np.nan
     rest = skeleton.rest_positions()
     at = solved.joint_positions
     for point, side in ((LEFT_HAND, "Left"), (RIGHT_HAND, "Right")):
