@@ -45,12 +45,13 @@ class SolveSummary:
 
 @dataclass(frozen=True)
 class SolvedTrack:
-    """What :func:`solve_points` gives: the calibration used, every sample's pose, and per
-    sample and point the distance (metres) from the solved joint to the joint its point was
-    worn on (NaN where not seen)."""
+    """What :func:`solve_points` gives: the calibration used, every sample's pose, per sample
+    and point the joint its point was worn on as the calibration places it (the IK's target,
+    metres, world frame, NaN where not seen) and the distance from the solved joint to it."""
 
     calibration: BodyCalibration
     poses: PoseTrack
+    targets: np.ndarray
     gap: np.ndarray
 
 
@@ -94,7 +95,7 @@ def solve_points(
         calibration.marker_offsets,
     )
     gap = np.linalg.norm(solved.joint_positions[:, POINT_BONES] - targets, axis=-1)
-    return SolvedTrack(calibration, solved, gap)
+    return SolvedTrack(calibration, solved, targets, gap)
 
 
 def solve_points_to_bvh(

@@ -79,6 +79,7 @@ class Score:
 
     name: str
     errors: dict[str, np.ndarray]
+    end_hit: float  # share of end-effector targets in reach that the solve meets within 1 cm
     end_within: float  # share of reachable end-effector samples within REACH_TOLERANCE_M
     out_of_reach: float  # share of end-effector samples out of the calibrated limbs' reach
     height_error: float
@@ -135,9 +136,17 @@ def score(
         d = np.linalg.norm(p.joints[mask, POINT_BONES[i]] - joints[mask, root], axis=-1)
         reachable[:, k] = d <= reach
     within = float(np.mean(end_err[reachable] <= REACH_TOLERANCE_M))
+    # The IK's own aim: the solved end joints against their targets, where those are in reach.
+    aims = np.ones_like(end_err, bool)
+    for k, i in enumerate(ends[1:], 1):
+        reach = sum(skeleton.length(b) for b in _REACH_LIMB[i])
+        root = joints[mask, BONE[_REACH_ROOT[i]]]
+        aims[:, k] = np.linalg.norm(solved.targets[mask, i] - root, axis=-1) <= reach
+    gap = solved.gap[mask][:, ends]
     return Score(
         body.name,
         errors,
+        float(np.mean(gap[aims] <= REACH_TOLERANCE_M)),
         within,
         float(1.0 - reachable.mean()),
         skeleton.height - p.skeleton.height,
@@ -156,19 +165,22 @@ def _row(label: str, s: list[Score]) -> str:
         f" {over(x.p95('elbows') for x in s):5.1f}"
         f" {over(x.median('knees') for x in s):5.1f} {over(x.p95('knees') for x in s):5.1f}"
         f" {over(x.median('shoulders') for x in s):5.1f} {over(x.median('hips') for x in s):5.1f}"
-        f" {over(x.end_within for x in s):5.0f}% {over(x.out_of_reach for x in s):4.1f}%"
+        f" {over(x.end_hit for x in s):5.0f}% {over(x.end_within for x in s):5.0f}%"
+        f" {over(x.out_of_reach for x in s):4.1f}%"
         f" {over(x.height_error for x in s):+5.1f}"
     )
 
 
 HEADER = (
     f"{'set':<34} {'elbow':>5} {'p95':>5} {'knee':>5} {'p95':>5} {'shld':>5} {'hip':>5}"
-    f" {'<1cm':>6} {'far':>5} {'dH':>5}\n"
+    f" {'aim':>6} {'<1cm':>6} {'far':>5} {'dH':>5}\n"
     f"{'':<34} {'cm':>5} {'cm':>5} {'cm':>5} {'cm':>5} {'cm':>5} {'cm':>5}"
-    f" {'ends':>6} {'':>5} {'cm':>5}"
+    f" {'<1cm':>6} {'true':>6} {'':>5} {'cm':>5}"
 )
-"""elbow/knee: median and p95; shld/hip: median; <1cm: end effectors within 1 cm where
-reachable; far: end-effector samples out of the calibrated reach; dH: calibrated height error."""
+"""elbow/knee: median and p95; shld/hip: median; aim <1cm: head, hands and feet within 1 cm of
+the IK's targets (the joints the markers are worn on, as calibrated) where those are within the
+calibrated limbs' reach; true <1cm: within 1 cm of the TRUE joints where those are in reach;
+far: true end joints out of the calibrated reach; dH: calibrated height error."""
 
 
 def _worst(scores: list[Score]) -> str:
