@@ -240,13 +240,14 @@ def marker_joints(
     rotations: np.ndarray,
     marker_offsets: np.ndarray,
     rig: Rig | None = None,
+    hints: np.ndarray | None = None,
 ) -> np.ndarray:
     """(N, 6, 3) the joints the markers at ``positions`` (N, 6, 3) with bone rotations
-    ``rotations`` (N, 6, 4) are worn on, as :func:`solve_batch` places them; NaN where a
-    point is not seen."""
+    ``rotations`` (N, 6, 4) are worn on, as :func:`solve_batch` places them (with the same
+    ``hints``); NaN where a point is not seen."""
     r = rig if rig is not None else Rig(skeleton)
     seen, known, qn, pz = _points(positions, rotations)
-    joints = _marker_joints(r, seen, known, qn, pz, np.asarray(marker_offsets, float), None)
+    joints = _marker_joints(r, seen, known, qn, pz, np.asarray(marker_offsets, float), hints)
     return np.where(seen[..., None], joints, np.nan)
 
 
