@@ -56,6 +56,8 @@ from .skeleton import _TEMPLATE_FRACTIONS, BONE, Skeleton
 
 WINDOW_S = 10.0
 """The calibration uses the points' first seconds, then is frozen."""
+MAX_RATE = 30.0
+"""Samples per second the calibration uses at most."""
 STILL_S = 1.0
 """A pose held at least this long at the start counts as a calibration pose."""
 STILL_RADIUS_M = 0.04
@@ -319,11 +321,15 @@ def calibrate_body(
     the joints themselves (a pose model's, a ground truth), not markers on the skin."""
     if len(track) == 0:
         raise InputError("calibration: no samples")
+    if hints is not None and len(hints) != len(track):
+        raise InputError("calibration: joint hints and points differ in length")
     window = track.t <= track.t[0] + WINDOW_S
+    # At most MAX_RATE samples a second (the first of each 1/MAX_RATE s): medians and
+    # percentiles of a body's proportions need no more, and a live frame waits for this.
+    slot = np.floor((track.t - track.t[0]) * MAX_RATE)
+    window &= np.concatenate(([True], slot[1:] != slot[:-1]))
     track = _frames(track, window)
     if hints is not None:
-        if len(hints) != window.size:
-            raise InputError("calibration: joint hints and points differ in length")
         hints = hints.frames(window)
     all_seen = np.all(np.isfinite(track.positions), axis=(1, 2))
     if all_seen.sum() < 10:
@@ -363,11 +369,12 @@ def calibrate_body(
         raise InputError("calibration: the waist is not between the floor and the head (standing?)")
     body = _with(_template_body(head_height / _HEAD_FRACTION), waist_height=waist_height)
     # 3. Limb lengths: how far the wrists and ankles get from the shoulders and hip joints
-    # where a solve places them; twice, as the solve's shoulders follow the arms' length.
+    # where a solve places them; from motion twice, as the solve's shoulders follow the arms'
+    # length (a held pose's straight arms move them by under a millimetre).
     hands, feet = [LEFT_HAND, RIGHT_HAND], [LEFT_FOOT, RIGHT_FOOT]
     roots = [BONE[b] for b in ("LeftUpperArm", "RightUpperArm", "LeftUpperLeg", "RightUpperLeg")]
     scatter = [float("nan")] * 2
-    for _ in range(2):
+    for _ in range(1 if n_still else 2):
         at = PoseSolver(_skeleton(body), mounting, offsets).solve_track(track).joint_positions
         reach = np.linalg.norm(at[:, roots] - joints[:, hands + feet], axis=-1)[all_seen]
         arms, legs = reach[:, :2].ravel(), reach[:, 2:].ravel()
