@@ -368,6 +368,14 @@ def calibrate_body(
     if not 0.3 * head_height < waist_height < 0.8 * head_height:
         raise InputError("calibration: the waist is not between the floor and the head (standing?)")
     body = _with(_template_body(head_height / _HEAD_FRACTION), waist_height=waist_height)
+    held = np.median(joints[still], axis=0) if n_still else None
+    kind = _kind(held, _skeleton(body)) if held is not None else "motion"
+    if kind == "T-pose" and held is not None:
+        # Arms out level: the shoulders are as high as the wrists.
+        chest_y = _skeleton(body).rest_positions()[BONE["UpperChest"], 1]
+        shoulder = body.shoulder.copy()
+        shoulder[1] = 0.5 * (held[LEFT_HAND, 1] + held[RIGHT_HAND, 1]) - chest_y
+        body = _with(body, shoulder=shoulder)
     # 3. Limb lengths: how far the wrists and ankles get from the shoulders and hip joints
     # where a solve places them; from motion twice, as the solve's shoulders follow the arms'
     # length (a held pose's straight arms move them by under a millimetre).
@@ -388,7 +396,6 @@ def calibrate_body(
     if hints is not None:
         body = _hinted(body, joints, hints, _skeleton(body), mounting, offsets, track)
     skeleton = _skeleton(body)
-    kind = _kind(np.median(joints[still], axis=0), skeleton) if n_still else "motion"
     seconds = float(track.t[still][-1] - track.t[0]) if n_still else float(track.t[-1] - track.t[0])
     return BodyCalibration(
         skeleton,

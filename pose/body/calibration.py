@@ -1,38 +1,20 @@
-"""Body proportions from a calibration pose: a few seconds of T-pose or A-pose.
-
-From the six points alone (:func:`measure_body`, :func:`calibrate_skeleton`): the performer
-stands still, feet on the floor, arms out (T) or down at about 45° (A). Measured, as medians
-over the frames where all six points are seen:
-
-* head height (Head joint above the floor) -> overall scale of the average-proportion template;
-* waist height -> Hips height; leg length (hip joint to ankle) = waist - ankle height - the
-  template's hip-joint drop;
-* shoulder height: the hands' height in a T-pose (wrists level with the shoulders; a span
-  over :data:`T_POSE_SPAN_RATIO` of the head height), otherwise the template's shoulder height
-  for that head height;
-* arm length (shoulder joint to wrist) from each hand to its estimated shoulder joint; arm span
-  (wrist to wrist) is reported as measured.
+"""Pieces of a body calibration: marker mounting from a held pose, a skeleton from a T-pose.
 
 Markers' rotations are the markers' axes, not the bones': :func:`measure_mounting` finds, per
 point, the fixed turn from one to the other, taking the bones in the calibration pose to be in
-their rest orientation (hands swung with their arms).
-
+their rest orientation (hands swung with their arms); :func:`mean_rotation` averages such turns.
 From a whole-body T-pose with every joint known (a motion-capture clip's first frame),
-:func:`skeleton_from_tpose` takes every offset as it is.
+:func:`skeleton_from_tpose` takes every offset as it is. The calibration a user's path runs,
+from whatever the performer does, is :func:`fanfive.pose.body.body_calibration.calibrate_body`.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import (
-    HEAD,
-    LEFT_FOOT,
     LEFT_HAND,
-    RIGHT_FOOT,
     RIGHT_HAND,
     WAIST,
     PointsTrack,
@@ -44,116 +26,6 @@ from .skeleton import BONE, Skeleton
 T_POSE_SPAN_RATIO = 0.85
 """A wrist-to-wrist span above this fraction of the head height counts as a T-pose (the
 average adult's T-pose span is 0.96 of it, a 45° A-pose's about 0.72)."""
-
-_ARM_BONES = ("LowerArm", "Hand")
-_LEG_BONES = ("LowerLeg", "Foot")
-_TORSO_BONES = ("Spine", "Chest", "UpperChest", "Neck", "Head")
-
-
-@dataclass(frozen=True)
-class BodyMeasurements:
-    """Proportions measured from a calibration pose, metres.
-
-    Attributes:
-        head_height: Head joint above the floor.
-        waist_height: Hips joint above the floor.
-        shoulder_height: shoulder (UpperArm) joints above the floor.
-        leg_length: hip joint to ankle, straight leg (thigh plus shin).
-        arm_length: shoulder joint to wrist, straight arm (upper arm plus forearm).
-        arm_span: wrist to wrist as measured (equals the T-pose span; shorter in an A-pose).
-        t_pose: whether the hands were level with the shoulders.
-    """
-
-    head_height: float
-    waist_height: float
-    shoulder_height: float
-    leg_length: float
-    arm_length: float
-    arm_span: float
-    t_pose: bool
-
-    def __post_init__(self) -> None:
-        for name in ("head_height", "waist_height", "shoulder_height", "leg_length", "arm_length"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise InputError(f"calibration pose: {name} {value:.3f} m is not a body length")
-        if not self.waist_height < self.shoulder_height < self.head_height:
-            raise InputError("calibration pose: expected waist < shoulders < head (standing?)")
-
-
-def measure_body(track: PointsTrack, template: Skeleton | None = None) -> BodyMeasurements:
-    """Measure a T- or A-pose from six points (world frame, metres, floor at y = 0).
-
-    ``template`` gives the proportions not measured (default: the average adult at the
-    measured head height). Frames with any point missing are ignored.
-    """
-    all_seen = np.all(np.isfinite(track.positions), axis=(1, 2))
-    if not np.any(all_seen):
-        raise InputError("calibration pose: no frame where all six points are seen")
-    p = np.median(track.positions[all_seen], axis=0)
-    head_height = float(p[HEAD, 1])
-    if template is None:
-        template = Skeleton.from_height(float(np.clip(head_height / 0.875, 0.5, 2.5)))
-    rest = template.rest_positions()
-    scale = head_height / rest[BONE["Head"], 1]
-    ankle = 0.5 * (p[LEFT_FOOT, 1] + p[RIGHT_FOOT, 1])
-    hip_drop = (rest[BONE["Hips"], 1] - rest[BONE["LeftUpperLeg"], 1]) * scale
-    leg_length = float(p[WAIST, 1] - ankle - hip_drop)
-    template_shoulder = float(rest[BONE["LeftUpperArm"], 1] * scale)
-    hands_height = 0.5 * float(p[LEFT_HAND, 1] + p[RIGHT_HAND, 1])
-    arm_span = float(np.linalg.norm(p[LEFT_HAND] - p[RIGHT_HAND]))
-    t_pose = arm_span > T_POSE_SPAN_RATIO * head_height
-    shoulder_height = hands_height if t_pose else template_shoulder
-    left = p[LEFT_HAND] - p[RIGHT_HAND]
-    left[1] = 0.0
-    left /= max(float(np.linalg.norm(left)), 1e-9)
-    half_width = abs(float(rest[BONE["LeftUpperArm"], 0])) * scale
-    centre = 0.5 * (p[HEAD] + p[WAIST])
-    centre[1] = shoulder_height
-    arms = [
-        np.linalg.norm(p[LEFT_HAND] - (centre + half_width * left)),
-        np.linalg.norm(p[RIGHT_HAND] - (centre - half_width * left)),
-    ]
-    return BodyMeasurements(
-        head_height=head_height,
-        waist_height=float(p[WAIST, 1]),
-        shoulder_height=float(shoulder_height),
-        leg_length=leg_length,
-        arm_length=float(np.mean(arms)),
-        arm_span=arm_span,
-        t_pose=bool(t_pose),
-    )
-
-
-def skeleton_from_measurements(m: BodyMeasurements, template: Skeleton | None = None) -> Skeleton:
-    """The template skeleton stretched to the measurements: legs to ``leg_length``, torso so
-    the Head joint and shoulders sit at their heights, arms to ``arm_length``."""
-    if template is None:
-        template = Skeleton.from_height(float(np.clip(m.head_height / 0.875, 0.5, 2.5)))
-    o = np.array(template.offsets)
-    rest = template.rest_positions()
-    scale = m.head_height / rest[BONE["Head"], 1]
-    o *= scale
-    rest = rest * scale
-    for side in ("Left", "Right"):
-        legs = [BONE[side + b] for b in _LEG_BONES]
-        o[legs] *= m.leg_length / np.sum(np.linalg.norm(o[legs], axis=1))
-        arms = [BONE[side + b] for b in _ARM_BONES]
-        o[arms] *= m.arm_length / np.sum(np.linalg.norm(o[arms], axis=1))
-    o[0, 1] = m.waist_height
-    torso = [BONE[b] for b in _TORSO_BONES]
-    o[torso, 1] *= (m.head_height - m.waist_height) / np.sum(o[torso, 1])
-    # Shoulders: move the clavicles' vertical offset so the shoulder joints sit at their height.
-    skeleton = Skeleton(o)
-    rise = m.shoulder_height - skeleton.rest_positions()[BONE["LeftUpperArm"], 1]
-    for side in ("Left", "Right"):
-        o[BONE[side + "Shoulder"], 1] += rise
-    return Skeleton(o)
-
-
-def calibrate_skeleton(track: PointsTrack) -> Skeleton:
-    """A performer's skeleton from a T- or A-pose recording of the six points."""
-    return skeleton_from_measurements(measure_body(track))
 
 
 def measure_mounting(track: PointsTrack, skeleton: Skeleton) -> np.ndarray:

@@ -16,11 +16,8 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.points import N_POINTS, RIGHT_FOOT, PointsTrack, SixPoints
 from fanfive.pose.body import limb_swivel
 from fanfive.pose.body import quaternion as quat
-from fanfive.pose.body.calibration import (
-    calibrate_skeleton,
-    measure_body,
-    measure_mounting,
-)
+from fanfive.pose.body.body_calibration import calibrate_body
+from fanfive.pose.body.calibration import measure_mounting
 from fanfive.pose.body.ik import PoseSolver, solve_two_bone, swivel_rest
 from fanfive.pose.body.skeleton import BONE, BONE_NAMES, N_BONES, Skeleton
 from fanfive.pose.evaluation.body_motion import (
@@ -185,15 +182,18 @@ def test_calibration_recovers_proportions_of_a_t_pose_and_an_a_pose() -> None:
         turn = Rotation.from_rotvec([0, 0, sign * np.pi / 4])
         for b in ("LowerArm", "Hand"):
             a_pose[BONE[side + b]] = shoulder + turn.apply(rest[BONE[side + b]] - shoulder)
-    for pose, is_t in ((rest, True), (a_pose, False)):
-        frames = np.broadcast_to(pose, (20, N_BONES, 3)).copy()
+    for pose, kind in ((rest, "T-pose"), (a_pose, "A-pose")):
+        frames = np.broadcast_to(pose, (45, N_BONES, 3)).copy()  # 1.5 s held at 30 fps
         frames += np.random.default_rng(6).normal(scale=0.002, size=frames.shape)
         track = _points_track(frames, None)
-        m = measure_body(track)
-        assert m.t_pose == is_t
-        assert abs(m.leg_length - leg) < 0.01 and abs(m.arm_length - arm) < 0.01
-        skeleton = calibrate_skeleton(track)
-        solved = PoseSolver(skeleton).solve_track(track)
+        c = calibrate_body(track, at_joints=True)
+        assert c.kind == kind
+        s = c.skeleton
+        assert abs(s.length("LeftLowerLeg") + s.length("LeftFoot") - leg) < 0.01
+        # The arm is measured from the shoulder where the IK puts it; in an A-pose its clavicle
+        # turns a quarter of the way down with the arm (this skeleton's does not): 1.4 cm.
+        assert abs(s.length("LeftLowerArm") + s.length("LeftHand") - arm) < 0.015
+        solved = PoseSolver(s).solve_track(track)
         err = np.linalg.norm(solved.joint_positions - frames, axis=-1)[:, POINT_BONES]
         assert np.median(err) < 0.005
 
