@@ -487,6 +487,12 @@ def _solve_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the points are the joints themselves (a pose model's), not markers on the skin",
     )
+    p.add_argument(
+        "--joints",
+        metavar="CSV",
+        help="joint hints of the same samples (track --method model writes POINTS.joints.csv): "
+        "shoulders, elbows, hips and knees guide the IK (default: none)",
+    )
     p.add_argument("--fps", type=float, metavar="F", help="BVH frame rate (default: the points')")
 
 
@@ -494,6 +500,18 @@ def _solve(args: argparse.Namespace) -> str:
     from fanfive.pose.body.marker_placement import parse_head_marker
     from fanfive.pose.body.solve import solve_points_to_bvh
 
+    hints = None
+    if args.joints is not None:
+        import numpy as np
+
+        from fanfive.capture.points import read_points_csv
+        from fanfive.pose.model.joint_hints import read_joint_hints_csv
+
+        joints = read_joint_hints_csv(args.joints)
+        points_t = read_points_csv(args.points).t
+        if len(joints) != len(points_t) or not np.array_equal(joints.t, points_t):
+            raise InputError(f"--joints {args.joints}: its rows are not {args.points}'s samples")
+        hints = joints.for_ik()
     summary = solve_points_to_bvh(
         args.points,
         args.out,
@@ -503,8 +521,10 @@ def _solve(args: argparse.Namespace) -> str:
         save_calibration=args.save_calibration,
         head_place=parse_head_marker(args.head_marker),
         at_joints=args.at_joints,
+        hints=hints,
     )
-    return f"{args.out}: {summary.line()}"
+    used = f" (joint hints from {args.joints})" if hints is not None else ""
+    return f"{args.out}: {summary.line()}{used}"
 
 
 def _body_accuracy_options(p: argparse.ArgumentParser) -> None:

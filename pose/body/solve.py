@@ -108,12 +108,14 @@ def solve_points_to_bvh(
     save_calibration: str | Path | None = None,
     head_place: np.ndarray | None = None,
     at_joints: bool = False,
+    hints: HintsTrack | None = None,
 ) -> SolveSummary:
     """Solve every sample of a points file and write the motion as BVH.
 
     The calibration (skeleton, how each marker is worn) is read from ``calibration_path``, or
     measured from the recording's first seconds (:func:`solve_points`); ``save_calibration``
-    writes it for reuse. The poses are resampled to ``fps`` (default: the points' own median
+    writes it for reuse; ``hints`` (one row per sample) guide the elbows and knees. The poses
+    are resampled to ``fps`` (default: the points' own median
     rate): BVH needs a fixed frame time.
     """
     writable_output(out_path, "--out")
@@ -124,7 +126,11 @@ def solve_points_to_bvh(
     if len(track) == 0:
         raise InputError(f"{points_path}: no samples")
     try:
-        solved = solve_points(track, height, calibration, head_place, at_joints=at_joints)
+        if hints is not None and len(hints) != len(track):
+            raise InputError(f"the joint hints have {len(hints)} rows for {len(track)} samples")
+        solved = solve_points(
+            track, height, calibration, head_place, hints=hints, at_joints=at_joints
+        )
     except InputError as exc:
         raise InputError(f"{points_path}: {exc}; give --height instead") from None
     rate = sample_rate(track) if fps is None else fps

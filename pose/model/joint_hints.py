@@ -43,21 +43,10 @@ import numpy as np
 
 from fanfive.capture.csv_columns import rows_by_column
 from fanfive.capture.errors import InputError
+from fanfive.pose.body.joint_hints import HINT_BONES, N_HINTS, HintsTrack
 
-HINT_BONES: tuple[str, ...] = (
-    "LeftUpperArm",
-    "RightUpperArm",
-    "LeftLowerArm",
-    "RightLowerArm",
-    "LeftUpperLeg",
-    "RightUpperLeg",
-    "LeftLowerLeg",
-    "RightLowerLeg",
-)
-"""The bones whose start joint each hint places, in the hints' order."""
 HINT_LANDMARKS: tuple[int, ...] = (11, 12, 13, 14, 23, 24, 25, 26)
 """The BlazePose landmark of each hint, in :data:`HINT_BONES` order."""
-N_HINTS = len(HINT_BONES)
 _FIELDS = ("x", "y", "z", "confidence")
 HINT_COLUMNS: tuple[str, ...] = ("t", *(f"{b}_{f}" for b in HINT_BONES for f in _FIELDS))
 JOINTS_SUFFIX = ".joints.csv"
@@ -138,6 +127,10 @@ class JointHintsTrack:
 
     def __len__(self) -> int:
         return int(self.t.size)
+
+    def for_ik(self) -> HintsTrack:
+        """The hints as the body solver takes them (rows in this track's order)."""
+        return HintsTrack(self.positions, self.confidence)
 
     def __getitem__(self, i: int) -> JointHints:
         return JointHints(self.t[i], self.positions[i], self.confidence[i])
