@@ -87,6 +87,9 @@ class LivePipeline:
         calibration: a saved calibration, used from the first frame (no calibration pose).
         head_place: where the head marker is worn (3,), metres (default: the forehead).
         on_calibrated: called once with the calibration when it is frozen.
+        joint_hints: the measure's joint hints of the frame it measured last, (8, 4) x, y, z
+            and confidence per :data:`~fanfive.pose.body.joint_hints.HINT_BONES` row (the pose
+            model's shoulders, elbows, hips and knees), for the IK; None: no hints.
     """
 
     def __init__(
@@ -100,8 +103,10 @@ class LivePipeline:
         calibration: BodyCalibration | None = None,
         head_place: np.ndarray | None = None,
         on_calibrated: Callable[[BodyCalibration], None] | None = None,
+        joint_hints: Callable[[], np.ndarray] | None = None,
     ) -> None:
         self.measure, self.filter, self.placement = measure, point_filter, placement
+        self.joint_hints = joint_hints
         self.height, self.calibration_seconds = height, calibration_seconds
         self._reset_measure = reset_measure
         self._given, self.head_place, self.on_calibrated = calibration, head_place, on_calibrated
@@ -170,7 +175,7 @@ class LivePipeline:
             return LiveResult(frame.t, raw, points, stage_seconds=stages)
         if not np.any(points.confidence > 0):  # nobody in view: no body to send, not a guess
             return LiveResult(frame.t, raw, points, stage_seconds=stages)
-        pose = self.solver.solve(points)
+        pose = self.solver.solve(points, None if self.joint_hints is None else self.joint_hints())
         t3 = clock()
         stages["ik"] = t3 - t2
         copies = events = hands = None

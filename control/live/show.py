@@ -22,6 +22,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
@@ -54,19 +56,24 @@ BOOTHS = 64
 
 def _measure(
     settings: SessionSettings,
-) -> tuple[Callable[[Frame], SixPoints], Callable[[], None]]:
-    """The per-frame six-point estimator the settings ask for, and its reset."""
+) -> tuple[Callable[[Frame], SixPoints], Callable[[], None], Callable[[], np.ndarray] | None]:
+    """The per-frame six-point estimator the settings ask for, its reset, and (for the pose
+    model) the joint hints of the frame it measured last as the IK takes them, (8, 4)."""
     if settings.method == "model":
         from fanfive.pose.model.six_points import ModelPointsTracker
 
         model = ModelPointsTracker()
-        return model.measure, model.reset
+
+        def hints() -> np.ndarray:
+            return np.column_stack([model.hints.positions, model.hints.confidence])
+
+        return model.measure, model.reset, hints
     from fanfive.pose.markers.detection import MarkerTracker
     from fanfive.pose.markers.marker_set import MarkerSet
 
     markers = MarkerSet.load(settings.markers) if settings.markers else MarkerSet.default()
     tracker = MarkerTracker(markers)
-    return tracker, tracker.reset
+    return tracker, tracker.reset, None
 
 
 def placement_for_show(settings: SessionSettings, crowd: SimulatedCrowd | None) -> Placement:
@@ -92,7 +99,7 @@ def build_pipeline(
     loaded from numba's cache."""
     from fanfive.pose.filter.point_filter import PointFilter  # compiles the filter kernel
 
-    measure, reset = _measure(settings)
+    measure, reset, hints = _measure(settings)
     preset = settings.filter or settings.method
     return LivePipeline(
         measure,
@@ -104,6 +111,7 @@ def build_pipeline(
         if calibration is not None or not settings.calibration
         else read_calibration(settings.calibration),
         head_place=parse_head_marker(settings.head_marker),
+        joint_hints=hints,
     )
 
 

@@ -1,0 +1,44 @@
+"""The live pipeline hands the measure's joint hints to the IK: hints saying "not seen" leave
+the pose as without them, seen elbow hints move the elbows toward them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fanfive.capture.camera_model import CameraModel
+from fanfive.capture.frame import Frame
+from fanfive.capture.synthetic.performer import Performer
+from fanfive.control.controller.placement import placement_for, ring_slots
+from fanfive.control.live.pipeline import LivePipeline
+from fanfive.pose.body.skeleton import BONE
+from fanfive.pose.filter.point_filter import PointFilter
+
+CAMERA = CameraModel.from_fov(64, 48, 1.2)
+
+
+def _elbows(hints) -> np.ndarray:
+    truth = Performer("show").truth(np.arange(0.0, 3.0, 1 / 30))
+    pipeline = LivePipeline(
+        lambda frame: truth[frame.index],
+        PointFilter("markers"),
+        placement_for("booths", 0.8, ring_slots(4)),
+        height=1.65,
+        joint_hints=hints,
+    )
+    image = np.zeros((48, 64, 3), np.uint8)
+    poses = [pipeline.process(Frame(image, t, i, CAMERA), None).pose for i, t in enumerate(truth.t)]
+    last = poses[-1]
+    assert last is not None
+    return last.joint_positions[[BONE["LeftLowerArm"], BONE["RightLowerArm"]]]
+
+
+def test_unseen_hints_change_nothing_and_seen_ones_pull_the_elbows():
+    unseen = np.column_stack([np.full((8, 3), np.nan), np.zeros(8)])
+    plain = _elbows(None)
+    np.testing.assert_array_equal(_elbows(lambda: unseen), plain)
+    pulled = unseen.copy()
+    target = plain + np.array([[-0.25, 0.0, 0.1], [0.25, 0.0, 0.1]])  # each out to its side
+    pulled[2, :3], pulled[3, :3] = target
+    pulled[2:4, 3] = 1.0
+    moved = _elbows(lambda: pulled)
+    assert np.all(np.linalg.norm(moved - target, axis=1) < np.linalg.norm(plain - target, axis=1))
