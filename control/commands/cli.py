@@ -407,6 +407,24 @@ def _highfive_options(p: argparse.ArgumentParser) -> None:
         default="feedback",
         help="minimum-jerk tracker mode (default feedback: Yeo et al. re-planning)",
     )
+    p.add_argument(
+        "--interaction",
+        default="high_five",
+        metavar="KIND",
+        help="what a participant who chose none does: high_five (default), handshake, "
+        "shoulder_tap or head_pat",
+    )
+    p.add_argument(
+        "--mix",
+        metavar="KIND=W,...",
+        help="the crowd's choices, e.g. high_five=0.5,handshake=0.3,shoulder_tap=0.1,head_pat=0.1",
+    )
+    p.add_argument(
+        "--max-speed",
+        type=float,
+        metavar="M_S",
+        help="fastest a copy's hand moves unless the performer's does (default 2 m/s)",
+    )
 
 
 def _highfive(args: argparse.Namespace) -> str:
@@ -425,6 +443,9 @@ def _highfive(args: argparse.Namespace) -> str:
         height=args.height,
         plot_participant=args.plot_participant,
         mode=args.mode,
+        interaction=args.interaction,
+        mix=args.mix,
+        **({} if args.max_speed is None else {"max_speed": args.max_speed}),
         progress=args.quiet == 0,
     ).line()
 

@@ -1,9 +1,12 @@
-"""``fanfive highfive``: run the high-five controller over a recorded performer and a participants
-file or a simulated crowd, and write what every copy did.
+"""``fanfive highfive``: run the copies' controller over a recorded performer and a participants
+file or a simulated crowd, and write what every copy did. Each participant's copy does the
+interaction they chose (the file's ``interaction`` column, the crowd's ``--mix``), else
+``--interaction`` (default high-five).
 
 Outputs in the output directory: ``avatars.csv`` and ``events.csv``
 (:mod:`fanfive.control.outputs.avatars_file`), and ``highfive.png``: one participant's hand against
-their copy's hand, in the copy's frame, with both speed profiles and the events.
+their copy's hand, in the copy's frame, with both speed profiles and the events; the legend names
+the copy's interaction.
 """
 
 from __future__ import annotations
@@ -15,20 +18,22 @@ import numpy as np
 
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import HEAD, read_points_csv
+from fanfive.control.controller.chosen import ChosenInteractions
 from fanfive.control.controller.contact import ContactEvents
 from fanfive.control.controller.copies_controller import CopiesController, PerformerUnseen
 from fanfive.control.controller.copy_poses import CopyPoses
-from fanfive.control.controller.high_five import HighFive
 from fanfive.control.controller.interaction import CopyFrames
+from fanfive.control.controller.minimum_jerk import HUMAN_PEAK_SPEED_M_S
 from fanfive.control.controller.placement import (
     DEFAULT_BOOTH_SPACING_M,
     DEFAULT_IN_FRONT_DISTANCE_M,
     placement_for,
     ring_slots,
 )
-from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
+from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd, parse_mix
 from fanfive.control.outputs.avatars_file import AvatarsWriter
 from fanfive.control.participants.file import read_participants_csv
+from fanfive.control.participants.table import INTERACTION_KINDS, interaction_code
 from fanfive.pose.body.calibration import measure_mounting
 from fanfive.pose.body.ik import PoseSolver
 from fanfive.pose.body.skeleton import BONE, Skeleton
@@ -63,13 +68,38 @@ class HighFiveSummary:
 
     def line(self) -> str:
         """One line for the terminal."""
-        speeds = self.events.speed
-        mean = f"{speeds.mean():.2f} m/s" if len(speeds) else "-"
         return (
             f"{self.frames} frames ({self.skipped} skipped), {self.participants} participants "
-            f"(at most {self.most_present} at once), {len(self.events)} high-fives "
-            f"(mean hand speed at contact {mean}); wrote {self.avatars_csv.parent}"
+            f"(at most {self.most_present} at once), {event_counts(self.events)}; "
+            f"wrote {self.avatars_csv.parent}"
         )
+
+
+def event_counts(events: ContactEvents) -> str:
+    """``"12 high-fives (mean hand speed at contact 1.10 m/s), 3 handshakes (mean grip 1.4 s),
+    2 shoulder taps (5 taps), 1 head pat (4 strokes)"``: every kind, high-fives always."""
+    kinds = np.array(events.kind, dtype=object)
+    parts = []
+    for kind, name, detail in (
+        ("highfive", "high-five", ""),
+        ("handshake", "handshake", "grip"),
+        ("shoulder_tap", "shoulder tap", "taps"),
+        ("head_pat", "head pat", "strokes"),
+    ):
+        mine = kinds == kind
+        k = int(mine.sum())
+        if kind != "highfive" and not k:
+            continue
+        plural = "" if k == 1 else ("es" if name.endswith("h") else "s")
+        if kind == "highfive":
+            mean = f"{events.speed[mine].mean():.2f} m/s" if k else "-"
+            parts.append(f"{k} {name}{plural} (mean hand speed at contact {mean})")
+        elif detail == "grip":
+            grip = (events.end - events.t)[mine].mean()
+            parts.append(f"{k} {name}{plural} (mean grip {grip:.1f} s)")
+        else:
+            parts.append(f"{k} {name}{plural} ({int(events.count[mine].sum())} {detail})")
+    return ", ".join(parts)
 
 
 def _height(head_y: np.ndarray) -> float:
@@ -93,6 +123,9 @@ def run_highfive(
     height: float | None = None,
     plot_participant: str | None = None,
     mode: str = "feedback",
+    interaction: str = "high_five",
+    mix: str | None = None,
+    max_speed: float | None = HUMAN_PEAK_SPEED_M_S,
     progress: bool = True,
 ) -> HighFiveSummary:
     """Run the controller at every performer frame of the points file ``performer`` with the
@@ -102,13 +135,23 @@ def run_highfive(
     :data:`~fanfive.control.controller.placement.DEFAULT_IN_FRONT_DISTANCE_M`) or ``"booths"``
     (``spacing`` m apart: a ring for a file, a grid in front of the crowd). ``height``: the
     performer's, in metres (default from the head point). ``mode``: the minimum-jerk tracker's
-    (:data:`fanfive.control.controller.minimum_jerk.MODES`). The performer's pose is solved as
+    (:data:`fanfive.control.controller.minimum_jerk.MODES`). ``interaction``: what a participant
+    who chose nothing does (:data:`~fanfive.control.participants.table.INTERACTION_KINDS`);
+    ``mix``: the crowd's choices (``"high_five=0.5,handshake=0.3,..."``); ``max_speed``: the
+    copies' hand speed limit, m/s (``None``: none; only the "feedback" mode has one). The
+    performer's pose is solved as
     ``fanfive solve`` does, the markers' mounting measured over the first
     :data:`~fanfive.pose.body.solve.CALIBRATION_SECONDS` (the performer standing, hands apart)."""
     from tqdm import tqdm
 
     if (participants is None) == (crowd is None):
         raise InputError("give exactly one of --participants FILE and --crowd N")
+    interaction_code(interaction, "--interaction")
+    if mix is not None and crowd is None:
+        raise InputError("--mix is the simulated crowd's: give it with --crowd N")
+    if max_speed is not None and not (max_speed > 0 and np.isfinite(max_speed)):
+        raise InputError(f"--max-speed must be a positive speed in m/s, got {max_speed}")
+    crowd_mix = parse_mix(mix) if mix is not None else None
     track = read_points_csv(performer)
     if len(track) == 0:
         raise InputError(f"{performer}: no performer samples")
@@ -121,7 +164,7 @@ def run_highfive(
                 f"performer's ({track.t[0]:.3f} to {track.t[-1]:.3f} s in {performer}); "
                 "both files must share one time base"
             )
-    sim = SimulatedCrowd(crowd, seed, churn=churn) if crowd is not None else None
+    sim = SimulatedCrowd(crowd, seed, churn=churn, mix=crowd_mix) if crowd is not None else None
     ids = recording.ids if recording is not None else ()
     known = ids if recording is not None else sim.ids  # type: ignore[union-attr]
     if plot_participant is not None and plot_participant not in known:
@@ -137,9 +180,10 @@ def run_highfive(
     poses = PoseSolver(skeleton, mounting).solve_track(track)
     reach = DEFAULT_IN_FRONT_DISTANCE_M if distance is None else distance
     booths = sim.booth_slots(gap, reach) if sim else ring_slots(max(len(ids), 1), gap)
-    controller = CopiesController(
-        placement_for(placement, reach, booths), skeleton, [HighFive(mode=mode)]
+    chosen = ChosenInteractions(
+        default=interaction, max_speed=max_speed if mode == "feedback" else None, mode=mode
     )
+    controller = CopiesController(placement_for(placement, reach, booths), skeleton, [chosen])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     events: list[ContactEvents] = []
@@ -163,6 +207,10 @@ def run_highfive(
             files.write(copies, hands, result.events)
             events.append(result.events)
             plot.add(copies, hands, controller, result.events)
+        closed = controller.finish()
+        files.write_events(closed)
+        events.append(closed)
+        plot.add_events(closed)
     if frames == 0:
         raise InputError(f"{performer}: the performer's waist and right hand are never seen")
     if not seen:
@@ -182,7 +230,7 @@ def run_highfive(
     )
 
 
-_TRACE_KEYS = ("t", "copy", "theirs", "target", "ev")
+_TRACE_KEYS = ("t", "copy", "theirs", "target", "ev", "end", "kind")
 PLOT_CANDIDATES = 64
 """Participants traced for the plot when none is named: the first this many to join; the plot
 shows the one of them with the most high-fives."""
@@ -223,15 +271,24 @@ class _PlotTrace:
         mine = frame.to_local(copies.right_hand[rows])
         theirs = frame.to_local(hands[rows])
         aim = frame.to_local(copies.right_hand_target[rows])
+        codes = None if copies.interaction is None else copies.interaction[rows]
         for k, pid in enumerate(pids):
             trace = self.traces[pid]
             trace["t"].append(copies.t)
             trace["copy"].append(mine[k])
             trace["theirs"].append(theirs[k])
             trace["target"].append(aim[k])
-        for te, p in zip(events.t.tolist(), events.participant, strict=True):
+            trace["kind"].append(INTERACTION_KINDS[codes[k]] if codes is not None else "high_five")
+        self.add_events(events)
+
+    def add_events(self, events: ContactEvents) -> None:
+        """Events of traced participants (start and end)."""
+        for te, end, p in zip(
+            events.t.tolist(), events.end.tolist(), events.participant, strict=True
+        ):
             if p in self.traces:
                 self.traces[p]["ev"].append(te)
+                self.traces[p]["end"].append(end)
 
     @property
     def pid(self) -> str | None:
@@ -255,10 +312,12 @@ class _PlotTrace:
         mine = np.array(trace["copy"]).reshape(-1, 3)
         theirs = np.array(trace["theirs"]).reshape(-1, 3)
         target = np.array(trace["target"]).reshape(-1, 3)
+        kinds = list(dict.fromkeys(trace["kind"])) or ["high_five"]
+        doing = " then ".join(k.replace("_", " ") for k in kinds)
         for k, name in enumerate(("x (right)", "y (up)", "z (toward participant)")):
             axes[k].plot(t, theirs[:, k], label="participant's hand")
-            axes[k].plot(t, mine[:, k], label="avatar copy's hand (after IK)")
-            axes[k].plot(t, target[:, k], ":", label="avatar hand target")
+            axes[k].plot(t, mine[:, k], label=f"avatar copy's hand (after IK), {doing}")
+            axes[k].plot(t, target[:, k], ":", label=f"avatar hand target, {doing}")
             axes[k].set_ylabel(f"{name} [m]")
         axes[0].legend(loc="upper right")
         for series, label in ((theirs, "participant's hand"), (mine, "avatar copy's hand")):
@@ -268,9 +327,14 @@ class _PlotTrace:
         axes[3].set_ylabel("speed [m/s]")
         axes[3].set_xlabel("t [s]")
         for ax in axes:
-            for te in events:
+            for te, end in zip(events, trace["end"], strict=True):
                 ax.axvline(te, color="k", lw=0.8, ls="--")
-        fig.suptitle(f"high-five, participant {self.pid} (copy frame; dashed: events)")
+                if end > te:
+                    ax.axvspan(te, end, color="k", alpha=0.08)
+        fig.suptitle(
+            f"{doing}, participant {self.pid}: {len(events)} events "
+            "(copy frame; dashed: event start, shaded: until its end)"
+        )
         fig.tight_layout()
         fig.savefig(path, dpi=100)
         plt.close(fig)

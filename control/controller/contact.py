@@ -26,24 +26,37 @@ class ContactEvents:
     """Events of one kind or many.
 
     Attributes:
-        t: (K,) seconds.
+        t: (K,) seconds: the contact, or the start of an episode (a grip, a series of taps).
         participant: participant ids, one per event.
-        kind: event kinds ("highfive", ...), one per event.
-        speed: (K,) relative speed of the effectors at contact, metres per second.
+        kind: event kinds ("highfive", "handshake", "shoulder_tap", "head_pat"), one per event.
+        speed: (K,) relative speed of the effectors at (first) contact, metres per second.
+        end: (K,) seconds: when the episode ended (``t`` for a high-five; ``end - t`` is a
+            handshake's grip duration); default ``t``.
+        count: (K,) what the episode counted: taps of a shoulder tap, strokes of a head pat,
+            1 for a high-five and a handshake; default 1.
     """
 
     t: np.ndarray
     participant: tuple[str, ...]
     kind: tuple[str, ...]
     speed: np.ndarray
+    end: np.ndarray = None  # type: ignore[assignment]
+    count: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float).ravel()
         s = np.asarray(self.speed, dtype=float).ravel()
-        if not (len(t) == len(s) == len(self.participant) == len(self.kind)):
-            raise InputError("ContactEvents: t, participant, kind and speed differ in length")
+        end = t if self.end is None else np.asarray(self.end, dtype=float).ravel()
+        count = np.ones(len(t), np.int64) if self.count is None else np.asarray(self.count)
+        count = count.astype(np.int64).ravel()
+        if not (
+            len(t) == len(s) == len(self.participant) == len(self.kind) == len(end) == len(count)
+        ):
+            raise InputError("ContactEvents: t, participant, kind, speed, end, count differ")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "speed", s)
+        object.__setattr__(self, "end", end)
+        object.__setattr__(self, "count", count)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -54,13 +67,16 @@ class ContactEvents:
 
     @classmethod
     def concat(cls, parts: list[ContactEvents]) -> ContactEvents:
-        if not parts:
-            return cls.none()
+        parts = [p for p in parts if len(p)]
+        if len(parts) < 2:
+            return parts[0] if parts else cls.none()
         return cls(
             np.concatenate([p.t for p in parts]),
             tuple(x for p in parts for x in p.participant),
             tuple(x for p in parts for x in p.kind),
             np.concatenate([p.speed for p in parts]),
+            np.concatenate([p.end for p in parts]),
+            np.concatenate([p.count for p in parts]),
         )
 
 
@@ -102,15 +118,33 @@ class ContactDetector:
         self.armed = np.concatenate([self.armed[change.keep], np.ones(k, dtype=bool)])
         self.last_t = np.concatenate([self.last_t[change.keep], np.full(k, -np.inf)])
 
-    def update(self, t: float, a: np.ndarray, b: np.ndarray, ids: tuple[str, ...]) -> ContactEvents:
+    def forget(self, rows: np.ndarray) -> None:
+        """Rows start fresh: armed, no previous position."""
+        self.relative[rows] = np.nan
+        self.armed[rows] = True
+        self.last_t[rows] = -np.inf
+
+    def update(
+        self,
+        t: float,
+        a: np.ndarray,
+        b: np.ndarray,
+        ids: tuple[str, ...],
+        rows: np.ndarray | None = None,
+    ) -> ContactEvents:
         """Events of this frame from effector positions ``a``, ``b`` (N, 3), metres (in one
-        frame per row, the same frame over time; distances do not depend on which)."""
+        frame per row, the same frame over time; distances do not depend on which); with
+        ``rows`` (k indices), ``a`` and ``b`` are (k, 3), those rows' only."""
         dt = t - self._t
         self._t = t
         if not dt > 0:
-            self.relative = a - b
+            self.relative[slice(None) if rows is None else rows] = a - b
             return ContactEvents.none()
-        parts = [self._rows(rows, t, dt, a[rows], b[rows]) for rows in row_blocks(len(a))]
+        if rows is None:
+            blocks: list[slice | np.ndarray] = list(row_blocks(len(a)))
+            parts = [self._rows(r, t, dt, a[r], b[r]) for r in blocks]
+        else:
+            parts = [self._rows(rows, t, dt, a, b)]
         hits = [p for p in parts if p is not None]
         if not hits:
             return ContactEvents.none()
@@ -123,9 +157,10 @@ class ContactDetector:
         )
 
     def _rows(
-        self, rows: slice, t: float, dt: float, a: np.ndarray, b: np.ndarray
+        self, rows: slice | np.ndarray, t: float, dt: float, a: np.ndarray, b: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """Update ``rows``; their hits as (row indices, times, speeds), or None."""
+        """Update ``rows`` (a block or indices); their hits as (row indices, times, speeds),
+        or None."""
         th = self.thresholds
         rel = a - b
         prev = self.relative[rows].copy()
@@ -140,6 +175,7 @@ class ContactDetector:
         far = prev2 + 2 * along + step2 > th.rearm_distance**2
         armed, last_t = self.armed[rows], self.last_t[rows]
         armed |= far & (t - last_t >= th.refractory)
+        self.armed[rows] = armed  # (a no-op for a block: armed is a view)
         k = np.flatnonzero(armed & near)
         if not k.size:
             return None
@@ -156,6 +192,7 @@ class ContactDetector:
             return None
         k, s = k[fire], s[fire]
         when = t - dt + s * dt
-        armed[k] = False
-        last_t[k] = when
-        return k + (rows.start or 0), when, np.sqrt(step2[k]) / dt
+        hit = k + (rows.start or 0) if isinstance(rows, slice) else rows[k]
+        self.armed[hit] = False
+        self.last_t[hit] = when
+        return hit, when, np.sqrt(step2[k]) / dt

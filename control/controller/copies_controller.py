@@ -2,7 +2,8 @@
 
 :class:`CopiesController` per frame: who is present (joins and leaves), where each copy stands
 (:mod:`.placement`), which way it faces (:mod:`.orientation`), every interaction's limb targets
-(:mod:`.interaction`; default one :class:`~.high_five.HighFive`), the limbs re-solved with
+(:mod:`.interaction`; default :class:`~.chosen.ChosenInteractions`: the right hand does what
+each participant chose, high-five by default), the limbs re-solved with
 two-bone IK for all copies at once (:mod:`.limbs`), contact events. The rest of each copy's body
 is the performer's pose re-rooted at the copy's spot and turned to its yaw. No Python loop per
 participant anywhere in :meth:`CopiesController.update`.
@@ -21,10 +22,10 @@ from fanfive.control.participants.table import (
 )
 from fanfive.pose.body.skeleton import BONE, Skeleton, SkeletonPose
 
+from .chosen import ChosenInteractions
 from .contact import ContactEvents
 from .copy_poses import CopyPoses, FrameOutput
-from .high_five import HighFive
-from .interaction import LIMBS, FrameContext, Interaction, PerformerFrame
+from .interaction import LIMBS, FrameContext, Interaction, ParticipantRows, PerformerFrame
 from .limbs import ARM_BONES, ArmRig, LimbPose, within_reach
 from .orientation import OrientationController
 from .placement import Placement
@@ -44,7 +45,7 @@ class CopiesController:
         skeleton: the performer's skeleton (bone lengths for the re-solved limbs, and the body
             when no solved pose is given).
         interactions: the interactions, each driving its own limb (default: one
-            :class:`HighFive`).
+            :class:`~fanfive.control.controller.chosen.ChosenInteractions`).
         orientation: body and head turning (default limits).
         capacity: most participants present at once.
     """
@@ -59,7 +60,9 @@ class CopiesController:
     ) -> None:
         self.placement = placement
         self.skeleton = skeleton
-        self.interactions = tuple(interactions) if interactions is not None else (HighFive(),)
+        self.interactions = (
+            tuple(interactions) if interactions is not None else (ChosenInteractions(),)
+        )
         limbs = [i.limb for i in self.interactions]
         for limb in limbs:
             if limb not in LIMBS:
@@ -116,8 +119,9 @@ class CopiesController:
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         change = self.table.sync(participants.ids)
-        head = self.table.in_row_order(participants.head)
-        hand = self.table.in_row_order(participants.right_hand)
+        table = self.table
+        head = table.in_row_order(participants.head)
+        hand = table.in_row_order(participants.right_hand)
         head_offset = perf.joints[BONE["Head"]]
         if change is not None:
             k = change.n_joined
@@ -126,8 +130,23 @@ class CopiesController:
             self.orientation.apply(
                 change, self.placement.roots[len(head) - k :], new_heads, head_offset
             )
-        copies = self.orientation.update(dt, self.placement.roots, head, head_offset)
-        ctx = FrameContext(t, dt, self.table.ids, perf, copies, head, hand)
+        rows = ParticipantRows(
+            head,
+            hand,
+            self.placement.roots,
+            table.optional_in_row_order(participants.head_rotation),
+            table.optional_in_row_order(participants.left_shoulder),
+            table.optional_in_row_order(participants.right_shoulder),
+            table.optional_in_row_order(participants.interaction),
+        )
+        look = head
+        for interaction in self.interactions:
+            seen = interaction.look_at(rows)
+            if seen is not None:
+                look = seen
+                break
+        copies = self.orientation.update(dt, self.placement.roots, look, head_offset)
+        ctx = FrameContext(t, dt, table.ids, perf, copies, head, hand, rows)
         limbs: dict[str, LimbPose] = {}
         events = []
         for interaction in self.interactions:
@@ -140,6 +159,9 @@ class CopiesController:
             limbs[interaction.limb] = LimbPose(rig, copies, shoulder, target, reached)
             events.append(interaction.events(ctx, reached))
         o = self.orientation
+        chosen = next(
+            (c for i in self.interactions if (c := i.row_interactions()) is not None), None
+        )
         out = CopyPoses(
             t,
             self.table.ids,
@@ -150,5 +172,13 @@ class CopiesController:
             limbs,
             perf,
             stale,
+            chosen,
         )
         return FrameOutput(out, ContactEvents.concat(events))
+
+    def finish(self) -> ContactEvents:
+        """Close every episode still open (a grip, a series of taps) at the last update's time:
+        the end of a run. The controller can go on afterwards; those episodes are gone."""
+        if self._t is None:
+            return ContactEvents.none()
+        return ContactEvents.concat([i.finish(self._t, self.table.ids) for i in self.interactions])

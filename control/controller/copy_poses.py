@@ -36,6 +36,9 @@ class CopyPoses:
         performer: the performer this frame, body frame.
         performer_stale: True when this frame's performer sample lacked the waist/head or the
             right hand, so the last complete one was used.
+        interaction: (N,) int8 indices into
+            :data:`~fanfive.control.participants.table.INTERACTION_KINDS`, what each copy's right
+            hand is doing; ``None`` when the right arm has no choice of interaction.
     """
 
     t: float
@@ -47,6 +50,7 @@ class CopyPoses:
     limbs: dict[str, LimbPose]
     performer: PerformerFrame
     performer_stale: bool = False
+    interaction: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.ids)

@@ -1,5 +1,7 @@
-"""The plug-in interface of per-participant interactions (high-five first; shoulder tap and head
-pat, the seed paper's future work, plug in beside it without touching it).
+"""The plug-in interfaces of interactions: :class:`Interaction` drives one limb of every copy;
+:class:`HandInteraction` is one kind of interaction of the right hand (high-five, handshake,
+shoulder tap, head pat) for the participants who chose it
+(:class:`~.chosen.ChosenInteractions` runs them side by side).
 
 An :class:`Interaction` drives one limb of every copy of the avatar. Each frame the controller
 gives it a :class:`FrameContext` (the performer in their body frame, each copy's facing frame,
@@ -143,6 +145,12 @@ class CopyFrames:
             np.add(s * dx, c * dz, out=out[2, b])
         return out.T
 
+    def subset(self, rows: Rows) -> CopyFrames:
+        """The frames of ``rows`` only."""
+        if isinstance(rows, slice) and rows == slice(None):
+            return self
+        return CopyFrames(self.roots[rows], self.yaw[rows], self.cos[rows], self.sin[rows])
+
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
         out = np.empty((3, len(self.yaw)))
@@ -157,6 +165,34 @@ class CopyFrames:
         return out.T
 
 
+Rows = slice | np.ndarray
+"""Which rows a :class:`HandInteraction` serves this frame: ``slice(None)`` (every row) or an
+index array; per-row arrays are indexed with it."""
+
+
+@dataclass(frozen=True)
+class ParticipantRows:
+    """What the participants sent, in the controller's row order (world frame, metres).
+
+    Attributes:
+        head, right_hand: (N, 3).
+        roots: (N, 3) where each one's copy stands (floor).
+        head_rotation: (N, 4) (x, y, z, w), NaN rows where not sent; ``None`` if nobody did.
+        left_shoulder, right_shoulder: (N, 3), NaN rows where not sent; ``None`` if nobody did.
+        interaction: (N,) int8 indices into
+            :data:`~fanfive.control.participants.table.INTERACTION_KINDS` (``-1``: default);
+            ``None`` when nobody chose.
+    """
+
+    head: np.ndarray
+    right_hand: np.ndarray
+    roots: np.ndarray
+    head_rotation: np.ndarray | None = None
+    left_shoulder: np.ndarray | None = None
+    right_shoulder: np.ndarray | None = None
+    interaction: np.ndarray | None = None
+
+
 @dataclass(frozen=True)
 class FrameContext:
     """What every interaction sees in one frame (row-aligned arrays, world frame unless said).
@@ -167,6 +203,7 @@ class FrameContext:
         performer: the performer in their body frame.
         copies: each copy's facing frame (after this frame's turn).
         participant_head, participant_right_hand: (N, 3) metres.
+        participants: everything the participants sent (``None``: only head and hand).
     """
 
     t: float
@@ -176,6 +213,7 @@ class FrameContext:
     copies: CopyFrames
     participant_head: np.ndarray
     participant_right_hand: np.ndarray
+    participants: ParticipantRows | None = None
 
     @cached_property
     def participant_right_hand_local(self) -> np.ndarray:
@@ -208,3 +246,77 @@ class Interaction(ABC):
     @abstractmethod
     def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
         """Events of this frame given where the effectors got to, (N, 3) copy frames."""
+
+    def look_at(self, participants: ParticipantRows) -> np.ndarray | None:
+        """(N, 3) world points each copy's body turns toward and head looks at this frame, or
+        ``None`` (the participant's head). Called before :meth:`apply`, after the rows of
+        this frame are known."""
+        return None
+
+    def row_interactions(self) -> np.ndarray | None:
+        """(N,) int8 indices into :data:`~fanfive.control.participants.table.INTERACTION_KINDS`:
+        what each row's limb does this frame; ``None`` if this interaction has no such choice."""
+        return None
+
+    def finish(self, t: float, ids: tuple[str, ...]) -> ContactEvents:
+        """Events still open at the end of a run at ``t`` (episodes cut short), closed now."""
+        return ContactEvents.none()
+
+
+class HandInteraction(ABC):
+    """One kind of interaction of a copy's right hand with its participant, for the rows
+    whose participant chose it (a plug-in of :class:`~.chosen.ChosenInteractions`).
+
+    Each frame, for its rows (:data:`Rows`): :meth:`look_at` (gaze and body turn), then
+    :meth:`goal` (what the shared, speed-limited minimum-jerk tracker follows, copy frames),
+    :meth:`compose` (the hand target: the tracked point plus what the performer's own hand
+    drives exactly, at the performer's speed), :meth:`events` (given where IK got the hand).
+    Per-row state is row-aligned with the whole table (:meth:`apply`), whichever rows use it;
+    :meth:`enter` and :meth:`leave` tell it which rows start and stop using it.
+
+    Subclasses set ``kind`` (the wire name, one of
+    :data:`~fanfive.control.participants.table.INTERACTION_KINDS`) and ``event_kind`` (the kind
+    in events.csv).
+    """
+
+    kind: str
+    event_kind: str
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget every row."""
+
+    @abstractmethod
+    def apply(self, change: Membership) -> None:
+        """Drop left rows (closing nothing: a participant who left has no event pending that
+        :meth:`leave` did not close), append ``change.n_joined`` fresh rows."""
+
+    def observe(self, ctx: FrameContext) -> None:
+        """Called every frame, whether or not any row uses this interaction (for state that
+        follows the performer alone)."""
+        return None
+
+    @abstractmethod
+    def enter(self, rows: np.ndarray) -> None:
+        """Rows (indices) that start using this interaction: their state starts fresh."""
+
+    def leave(self, rows: np.ndarray, t: float, ids: tuple[str, ...]) -> ContactEvents:
+        """Rows (indices) that stop using it at ``t`` (another choice, or leaving): their open
+        episodes, closed now."""
+        return ContactEvents.none()
+
+    @abstractmethod
+    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        """(k, 3) world points the copies of ``rows`` turn their body and head to."""
+
+    @abstractmethod
+    def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
+        """(k, 3) what the hand tracker of ``rows`` follows, copy frames, metres."""
+
+    @abstractmethod
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
+        """(k, 3) hand targets of ``rows`` from the tracked points (k, 3), copy frames."""
+
+    @abstractmethod
+    def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
+        """Events of ``rows`` this frame given where their hands got to (k, 3), copy frames."""

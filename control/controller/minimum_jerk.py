@@ -35,6 +35,16 @@ from fanfive.capture.errors import InputError
 SUBMOVEMENT_PERIOD_S = 0.2  # Yeo et al. 2012: a new sub-movement starts every 200 ms
 SUBMOVEMENT_DURATION_S = 0.4  # Yeo et al. 2012: each sub-movement reaches its goal in 400 ms
 PEAK_SPEED_FACTOR = 1.875  # Flash & Hogan 1985: peak speed = 1.875 * distance / duration
+HUMAN_PEAK_SPEED_M_S = 2.0
+"""The default limit on a copy's hand speed (``max_speed``): about the peak hand speed of a
+brisk human reach; faster looks like a whip in VR (issue 16 measured 3.3-4 m/s at joins)."""
+_VELOCITY_GAIN = 1.0  # max over s in [0, 1] of |V'(s)|, V = s - 6 s^3 + 8 s^4 - 3 s^5 (at s = 0)
+_ACCELERATION_GAIN = 0.06779  # max over s of |A'(s)|, A = s^2/2 - 1.5 s^3 + 1.5 s^4 - s^5/2
+_DURATION_RATIO = 1.15  # the ladder of plan durations tried when the quick bound fails
+_DURATION_STEPS = 24  # 0.4 s * 1.15^23: up to about 10 s
+_SPEED_SAMPLES = np.linspace(0.0, 1.0, 41)[1:]  # s where the checked plan's speed is sampled
+_SPEED_MARGIN = 0.99  # sampled peak kept this far under the limit (the peak between samples)
+_SEARCH_ROWS = 512  # rows per block of the duration search (temporaries of a few MB)
 
 Mode = Literal["feedback", "superposition", "constant_horizon"]
 Integrator = Literal["exact", "euler"]
@@ -182,6 +192,55 @@ def _matmul_blocks(matrix: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         np.matmul(matrix, x[:, cols], out=out[:, cols])
 
 
+def _plan_velocity(
+    e: np.ndarray, v: np.ndarray, a: np.ndarray, duration: np.ndarray, s: np.ndarray
+) -> np.ndarray:
+    """Velocity (m/s) of the minimum-jerk plan from (``e`` = position - goal, ``v``, ``a``) to
+    the goal at rest in ``duration`` seconds, at fractions ``s`` of it; all broadcast, the
+    axes of the vectors last. The plan is the sum of three overlapping parts: the rest-to-rest
+    move e E(s), the decay of the velocity v T V(s) and of the acceleration a T^2 A(s)."""
+    de = s * s * (-30.0 + s * (60.0 - 30.0 * s))
+    dv = 1.0 + s * s * (-18.0 + s * (32.0 - 15.0 * s))
+    da = s * (1.0 + s * (-4.5 + s * (6.0 - 2.5 * s)))
+    return e * (de / duration) + v * dv + a * (da * duration)
+
+
+def limited_durations(
+    e: np.ndarray, v: np.ndarray, a: np.ndarray, duration: float, max_speed: float
+) -> np.ndarray:
+    """Per-row plan durations (N,) seconds, at least ``duration``, so that the minimum-jerk
+    plan of each row from (``e`` = position - goal, ``v``, ``a``), (N, 3), to its goal at rest
+    never moves faster than ``max_speed`` m/s.
+
+    The check is on the whole plan, i.e. on the sum of its overlapping parts (the move and the
+    decay of the motion already under way), not on each alone. A quick bound first, for every
+    row: peak <= 1.875 |e| / T + |v| + 0.0678 |a| T (each part's own peak; a move of D metres
+    at rest peaks at 1.875 D / T, Flash & Hogan 1985); rows it does not clear try a ladder of
+    longer durations (x1.15 each), the plan's speed sampled at 40 points, and take the first
+    that stays under ``0.99 * max_speed`` (or, if none does, the one with the lowest peak).
+    """
+    en = np.sqrt(np.einsum("ij,ij->i", e, e))
+    vn = np.sqrt(np.einsum("ij,ij->i", v, v))
+    an = np.sqrt(np.einsum("ij,ij->i", a, a))
+    bound = PEAK_SPEED_FACTOR * en / duration + _VELOCITY_GAIN * vn
+    bound += _ACCELERATION_GAIN * duration * an
+    out = np.full(len(e), float(duration))
+    slow = np.flatnonzero(bound > max_speed)
+    ladder = duration * _DURATION_RATIO ** np.arange(_DURATION_STEPS)
+    s = _SPEED_SAMPLES[None, None, :, None]
+    t = ladder[None, :, None, None]
+    for start in range(0, slow.size, _SEARCH_ROWS):
+        rows = slow[start : start + _SEARCH_ROWS]
+        vel = _plan_velocity(
+            e[rows, None, None], v[rows, None, None], a[rows, None, None], t, s
+        )  # (rows, ladder, samples, 3)
+        peak = np.sqrt(np.einsum("rksi,rksi->rks", vel, vel)).max(axis=2)
+        ok = peak <= _SPEED_MARGIN * max_speed
+        pick = np.where(ok.any(axis=1), ok.argmax(axis=1), peak.argmin(axis=1))
+        out[rows] = ladder[pick]
+    return out
+
+
 def _step_matrix(integrator: str, h: float, time_left: float) -> np.ndarray:
     """3 x 3 matrix taking (p - goal, v, a) over ``h`` seconds with ``time_left`` to the goal."""
     if integrator == "exact":
@@ -249,6 +308,12 @@ class MinimumJerkTracker:
       target of every frame (moving linearly between frames); a linear system discretised exactly
       by a matrix exponential, cached per frame length.
 
+    ``max_speed`` (m/s, "feedback" with the exact integrator only; ``None``: no limit): each
+    plan lasts ``duration_s`` or, for a row whose plan would move faster, as much longer as
+    keeps the whole plan (the motion under way plus the new move) under the limit
+    (:func:`limited_durations`); such a row then runs the law with its own time left. A big
+    jump (a join, a participant far from the copy) is then a slower reach, never a whip.
+
     ``integrator="euler"`` replaces the exact step in "feedback" and "constant_horizon" by the
     seed's literal per-frame Euler update (:func:`euler_step`, with the target of the frame held),
     for comparison only; it is unstable at 10 fps with a 0.4 s horizon. Its D is never taken
@@ -286,6 +351,7 @@ class MinimumJerkTracker:
         duration_s: float = SUBMOVEMENT_DURATION_S,
         horizon_s: float = SUBMOVEMENT_DURATION_S,
         epoch_s: float = 0.0,
+        max_speed: float | None = None,
     ) -> None:
         if mode not in MODES:
             raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -301,6 +367,12 @@ class MinimumJerkTracker:
         if not math.isfinite(epoch_s):
             raise InputError(f"epoch_s must be a finite time in seconds, got {epoch_s}")
         self.epoch_s = float(epoch_s)
+        if max_speed is not None:
+            if not (max_speed > 0 and math.isfinite(max_speed)):
+                raise InputError(f"max_speed must be a positive speed in m/s, got {max_speed}")
+            if mode != "feedback" or integrator != "exact":
+                raise InputError("max_speed needs mode 'feedback' with the exact integrator")
+        self.max_speed = max_speed
         # Sub-movement k lives in slot k % slots; it has ended before slot k + slots starts.
         self._slots = max(1, math.ceil(self.duration_s / self.period_s - 1e-9))
         self._n = 0
@@ -325,6 +397,8 @@ class MinimumJerkTracker:
             # "superposition": the amplitude of the sub-movement in each slot, then the base
             # (start point plus ended sub-movements): one product (3 x slots+1) gives the state.
             "submovements": (self._slots + 1, capacity, 3),
+            # "feedback" with max_speed: each row's current plan duration, seconds.
+            "duration": (capacity, 1),
         }
         old, n = self._rows, self._n
         self._rows = {name: np.zeros(shape) for name, shape in shapes.items()}
@@ -344,6 +418,8 @@ class MinimumJerkTracker:
         self._t: float | None = None  # time of the last update
         self._k = 0  # index of the next schedule instant
         self._plan_end = -math.inf  # "feedback": when the current plan reaches its goal
+        self._plan_start = -math.inf  # "feedback": when the current plan started
+        self._slow = np.zeros(0, dtype=np.intp)  # rows whose plan lasts longer (max_speed)
         self._starts = np.full(self._slots, -math.inf)  # "superposition": slot start times
         self._unseen = False  # rows added since the last update have no previous target
 
@@ -364,6 +440,7 @@ class MinimumJerkTracker:
             r[name][-1 if name == "submovements" else GOAL, n0:n1] = pos
         r["state"][0, n0:n1] = pos
         r["last_target"][n0:n1] = np.nan
+        r["duration"][n0:n1] = self.duration_s
         self._unseen = True
         self._n = n1
         return np.arange(n0, n1)
@@ -389,6 +466,7 @@ class MinimumJerkTracker:
         for arr in self._rows.values():
             arr[..., : keep.size, :] = arr[..., keep, :]
         self._n = keep.size
+        self._slow = np.flatnonzero(self._view("duration")[:, 0] > self.duration_s)
 
     # --- state ------------------------------------------------------------------------------
 
@@ -494,7 +572,14 @@ class MinimumJerkTracker:
             sub[slot] = aim - sub.sum(axis=0)
             self._starts[slot] = instant
         else:
-            self._plan_end = instant + self.duration_s
+            self._plan_start, self._plan_end = instant, instant + self.duration_s
+            if self.max_speed is not None:
+                state = self._view("state")
+                durations = limited_durations(
+                    state[0] - aim, state[1], state[2], self.duration_s, self.max_speed
+                )
+                self._view("duration")[:, 0] = durations
+                self._slow = np.flatnonzero(durations > self.duration_s)
         self._set_goal(aim)
 
     def _apply(self, matrix: np.ndarray) -> None:
@@ -508,10 +593,19 @@ class MinimumJerkTracker:
         if h <= 0.0:
             return
         left = self._plan_end - now
+        slow = self._slow
+        if slow.size:  # rows with longer plans: the same exact step with their own time left
+            state = self._view("state")
+            time_left = self._plan_start + self._view("duration")[slow] - now
+            moved = feedback_step(
+                state[0, slow], state[1, slow], state[2, slow], state[GOAL, slow], time_left, h
+            )
         # No plan running (before the first, or after one ended): the hand stays at rest. The
         # exact step has arrived at (goal, 0, 0) already; the literal one stops where it is.
         matrix = _step_matrix(self.integrator, h, left) if left > 0.0 else _HOLD
         self._apply(_with_goal(matrix))
+        if slow.size:
+            self._view("state")[:3, slow] = moved
 
     def _evaluate_superposition(self, t: float) -> None:
         d = self.duration_s

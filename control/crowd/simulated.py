@@ -7,6 +7,12 @@ front of the right shoulder (a new point each cycle), a short hold, a minimum-je
 The head sways a few centimetres and leans in while reaching. Heights are 1.55-1.85 m. With
 ``churn`` participants join in the first seconds and leave after a random stay.
 
+With a ``mix`` (``--mix high_five=0.5,handshake=0.3,...``, :func:`parse_mix`) each member chooses
+one interaction for the whole show, drawn with those weights, and sends it with every sample:
+high-fivers reach high as above, handshakers offer their hand at waist-to-chest height (0.55-
+0.65 of their height, 0.35 m out), members waiting for a shoulder tap or a head pat keep their
+hand low at their side.
+
 Everything is a pure function of (seed, t): the same seed gives the same crowd at any frame
 rate, and sampling times may come in any order. Positions are metres, world frame.
 """
@@ -21,7 +27,11 @@ from fanfive.capture.errors import InputError
 from fanfive.control.controller.interaction import rotate_yaw
 from fanfive.control.controller.minimum_jerk import point_to_point
 from fanfive.control.controller.placement import grid_slots
-from fanfive.control.participants.table import ParticipantsSample
+from fanfive.control.participants.table import (
+    INTERACTION_KINDS,
+    ParticipantsSample,
+    interaction_code,
+)
 
 CROWD_SPACING_M = 2.0
 """Grid spacing between standing participants."""
@@ -29,6 +39,9 @@ CROWD_FRONT_M = 3.0
 """Distance from the stage point to the crowd's first row."""
 REACH_FORWARD_M = 0.45
 """How far in front of the body a reaching hand goes (about an arm's length, elbow bent)."""
+
+HANDSHAKE_FORWARD_M = 0.35
+"""How far in front of the body a handshaker offers their hand."""
 
 _M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
 
@@ -48,11 +61,36 @@ def _hash_uniform(seed: int, member: np.ndarray, cycle: np.ndarray, salt: int) -
     return (z >> np.uint64(11)).astype(float) / float(1 << 53)
 
 
+def parse_mix(text: str) -> dict[str, float]:
+    """``"high_five=0.5,handshake=0.3"`` -> {kind: weight}; weights >= 0, not all 0 (they are
+    normalised). An :class:`InputError` naming ``--mix`` otherwise."""
+    mix: dict[str, float] = {}
+    for part in text.split(","):
+        name, eq, weight = part.partition("=")
+        name = name.strip()
+        if not eq:
+            raise InputError(f"--mix {text!r}: expected KIND=WEIGHT[,KIND=WEIGHT...]")
+        interaction_code(name, "--mix: interaction")
+        try:
+            w = float(weight)
+        except ValueError:
+            raise InputError(f"--mix: weight of {name} is not a number: {weight!r}") from None
+        if not (w >= 0 and math.isfinite(w)):
+            raise InputError(f"--mix: weight of {name} must be >= 0, got {weight!r}")
+        if name in mix:
+            raise InputError(f"--mix: {name} given twice")
+        mix[name] = w
+    if not sum(mix.values()) > 0:
+        raise InputError(f"--mix {text!r}: the weights add up to 0")
+    return mix
+
+
 class SimulatedCrowd:
     """``n`` simulated participants (ids ``p000000``, ``p000001``, ...).
 
     Attributes (all (n, ...) arrays): ``stand`` floor points (n, 3), ``yaw`` facing (n,),
-    ``height`` (n,), ``join_t`` and ``leave_t`` (n,) seconds.
+    ``height`` (n,), ``join_t`` and ``leave_t`` (n,) seconds, ``interaction`` (n,) int8 indices
+    into :data:`~fanfive.control.participants.table.INTERACTION_KINDS` (``None`` without a mix).
     """
 
     def __init__(
@@ -63,6 +101,7 @@ class SimulatedCrowd:
         stage: tuple[float, float] = (0.0, 0.0),
         spacing: float = CROWD_SPACING_M,
         churn: bool = False,
+        mix: dict[str, float] | None = None,
     ) -> None:
         if n < 1:
             raise InputError(f"--crowd {n}: need at least one participant")
@@ -93,6 +132,13 @@ class SimulatedCrowd:
         else:
             self.join_t = np.zeros(self.n)
             self.leave_t = np.full(self.n, np.inf)
+        self.interaction: np.ndarray | None = None
+        if mix:
+            codes = np.array([interaction_code(k, "--mix: interaction") for k in mix])
+            weights = np.array(list(mix.values()), dtype=float)
+            edges = np.cumsum(weights / weights.sum())
+            pick = np.minimum(np.searchsorted(edges, u(12), side="right"), len(codes) - 1)
+            self.interaction = codes[pick].astype(np.int8)
         self.ids = tuple(f"p{i:06d}" for i in range(self.n))
         self._present: np.ndarray | None = None
         self._present_ids: tuple[str, ...] = ()
@@ -131,6 +177,13 @@ class SimulatedCrowd:
             ],
             axis=1,
         )
+        kinds = None if self.interaction is None else self.interaction[k]
+        if kinds is not None:
+            shake = kinds == INTERACTION_KINDS.index("handshake")
+            aim[shake, 1] = (0.55 + 0.1 * r(21)[shake]) * h[shake]
+            aim[shake, 2] = HANDSHAKE_FORWARD_M
+            still = ~shake & (kinds != INTERACTION_KINDS.index("high_five"))
+            aim[still] = rest[still]
         reach, hold, back = self.reach_s[k], self.hold_s[k], self.return_s[k]
         out = point_to_point(rest, aim, 1.0, (u / reach)[:, None])
         ret = point_to_point(aim, rest, 1.0, ((u - reach - hold) / back)[:, None])
@@ -145,5 +198,9 @@ class SimulatedCrowd:
         c, s = np.cos(self.yaw[k]), np.sin(self.yaw[k])
         base = self.stand[k]
         return ParticipantsSample(
-            t, self._ids_of(present), base + rotate_yaw(head, c, s), base + rotate_yaw(hand, c, s)
+            t,
+            self._ids_of(present),
+            base + rotate_yaw(head, c, s),
+            base + rotate_yaw(hand, c, s),
+            interaction=kinds,
         )

@@ -30,7 +30,7 @@ from fanfive.capture.sources.base import FrameSource, is_url, open_source
 from fanfive.control.controller.placement import Placement, placement_for, ring_slots
 from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
-from fanfive.control.participants.osc import HEAD, LiveParticipants, ParticipantsListener
+from fanfive.control.participants.osc import KIND_NAMES, LiveParticipants, ParticipantsListener
 from fanfive.control.participants.table import ParticipantsSample
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
 
@@ -123,7 +123,7 @@ class RecordedTable(LiveParticipants):
         super().__init__()
 
     def update(self, kind: int, pid: str, xyz: Sequence[float], now: float) -> str:
-        name = "head" if kind == HEAD else "right_hand"
+        name = KIND_NAMES[kind]
         self.recorder.message(now, name, [pid, *map(float, xyz)])
         return super().update(kind, pid, xyz, now)
 

@@ -3,7 +3,10 @@
 World frame, metres, one row per participant per sample; the participants in a sample are those
 present then, so one missing from a later sample has left::
 
-    t,participant,head_x,head_y,head_z,right_hand_x,right_hand_y,right_hand_z
+    t,participant,head_x,head_y,head_z,right_hand_x,right_hand_y,right_hand_z[,interaction]
+
+The optional ``interaction`` column names the participant's choice in that sample (one of
+:data:`~fanfive.control.participants.table.INTERACTION_KINDS`; empty: the default).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 from fanfive.capture.csv_columns import rows_by_column
 from fanfive.capture.errors import InputError
 
-from .table import ParticipantsSample
+from .table import INTERACTION_KINDS, ParticipantsSample, interaction_code
 
 PARTICIPANT_COLUMNS: tuple[str, ...] = (
     "t",
@@ -31,6 +34,8 @@ PARTICIPANT_COLUMNS: tuple[str, ...] = (
     "right_hand_y",
     "right_hand_z",
 )
+INTERACTION_COLUMN = "interaction"
+"""The optional column of the participant's chosen interaction."""
 
 
 @dataclass(frozen=True)
@@ -52,8 +57,7 @@ class ParticipantsRecording:
         k = int(np.searchsorted(self.times, t, side="right")) - 1
         if k < 0:
             return ParticipantsSample.empty(t)
-        s = self.samples[k]
-        return ParticipantsSample(t, s.ids, s.head, s.right_hand)
+        return self.samples[k].at(t)
 
     @property
     def ids(self) -> tuple[str, ...]:
@@ -72,10 +76,11 @@ def read_participants_csv(path: str | Path) -> ParticipantsRecording:
     or non-finite number, an empty id, or a participant twice at one time.
     """
     path = Path(path)
+    columns = PARTICIPANT_COLUMNS + ((INTERACTION_COLUMN,) if _has_interaction(path) else ())
     rows: list[tuple[float, int, str, list[float]]] = []
-    for line_no, fields in rows_by_column(path, PARTICIPANT_COLUMNS, "participants file"):
+    for line_no, fields in rows_by_column(path, columns, "participants file"):
         values = []
-        for name, text in zip(PARTICIPANT_COLUMNS, fields, strict=True):
+        for name, text in zip(PARTICIPANT_COLUMNS, fields[: len(PARTICIPANT_COLUMNS)], strict=True):
             if name == "participant":
                 continue
             try:
@@ -88,7 +93,9 @@ def read_participants_csv(path: str | Path) -> ParticipantsRecording:
         pid = fields[PARTICIPANT_COLUMNS.index("participant")].strip()
         if not pid:
             raise InputError(f"{path}:{line_no}: participant id is empty")
-        rows.append((values[0], line_no, pid, values[1:]))
+        kind = fields[-1].strip() if len(fields) > len(PARTICIPANT_COLUMNS) else ""
+        code = interaction_code(kind, f"{path}:{line_no}: interaction") if kind else -1
+        rows.append((values[0], line_no, pid, [*values[1:], code]))
     # Any row order is valid (grouped by participant, by time ...): samples are the rows of
     # each time, in file order within it.
     rows.sort(key=lambda row: (row[0], row[1]))
@@ -106,10 +113,23 @@ def read_participants_csv(path: str | Path) -> ParticipantsRecording:
         tids = tuple(ids)
         if tids == last_ids:
             tids = last_ids
-        a = np.array(vals, dtype=float).reshape(-1, 6)
-        samples.append(ParticipantsSample(t, tids, a[:, 0:3], a[:, 3:6]))
+        a = np.array(vals, dtype=float).reshape(-1, 7)
+        codes = a[:, 6].astype(np.int8)
+        chosen = codes if np.any(codes >= 0) else None
+        samples.append(ParticipantsSample(t, tids, a[:, 0:3], a[:, 3:6], interaction=chosen))
         last_ids = tids
     return ParticipantsRecording(tuple(samples))
+
+
+def _has_interaction(path: Path) -> bool:
+    """Whether the file's header has the optional ``interaction`` column (False when the file
+    cannot be read: :func:`rows_by_column` then names the problem)."""
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            header = next(csv.reader(f), [])
+    except (OSError, UnicodeDecodeError):
+        return False
+    return INTERACTION_COLUMN in (name.strip() for name in header)
 
 
 def participant_rows(t: float, sample: ParticipantsSample) -> Iterator[tuple[object, ...]]:
@@ -121,9 +141,17 @@ def participant_rows(t: float, sample: ParticipantsSample) -> Iterator[tuple[obj
 
 
 def write_participants_csv(path: str | Path, samples: Sequence[ParticipantsSample]) -> None:
-    """Write samples as a participants file (the format :func:`read_participants_csv` reads)."""
+    """Write samples as a participants file (the format :func:`read_participants_csv` reads),
+    with the ``interaction`` column when a sample has a choice."""
+    chosen = any(s.interaction is not None for s in samples)
     with Path(path).open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(PARTICIPANT_COLUMNS)
+        w.writerow(PARTICIPANT_COLUMNS + ((INTERACTION_COLUMN,) if chosen else ()))
         for s in samples:
-            w.writerows(participant_rows(s.t, s))
+            rows = participant_rows(s.t, s)
+            if not chosen:
+                w.writerows(rows)
+                continue
+            codes = s.interaction if s.interaction is not None else np.full(len(s.ids), -1)
+            kinds = [INTERACTION_KINDS[c] if c >= 0 else "" for c in codes.tolist()]
+            w.writerows((*r, k) for r, k in zip(rows, kinds, strict=True))

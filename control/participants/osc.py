@@ -5,9 +5,14 @@ Default listen address 127.0.0.1:39600 (``--listen HOST:PORT``); binds 127.0.0.1
 
 Addresses (a participant's id is its first argument; messages may also come in bundles):
 
-- ``/fanfive/participant/head        s:id f:x f:y f:z`` -- head position, metres, world frame
-  (Unity's: y up, left-handed, floor y = 0).
+- ``/fanfive/participant/head        s:id f:x f:y f:z [f:qx f:qy f:qz f:qw]`` -- head position,
+  metres, world frame (Unity's: y up, left-handed, floor y = 0), and optionally the head's
+  orientation as a quaternion in the same frame (normalised on arrival; rest faces +z).
 - ``/fanfive/participant/right_hand  s:id f:x f:y f:z`` -- right-hand position, same frame.
+- ``/fanfive/participant/left_shoulder`` and ``/right_shoulder  s:id f:x f:y f:z`` -- optional
+  shoulder positions, same frame (without them the controller estimates them from the head).
+- ``/fanfive/participant/interaction s:id s:kind`` -- the interaction this participant wants
+  (:data:`~fanfive.control.participants.table.INTERACTION_KINDS`), kept until the next one.
 - ``/fanfive/participant/leave       s:id`` -- the participant leaves now.
 
 Numbers may be OSC ``f``, ``d``, ``i`` or ``h`` (booleans are not numbers). An id is 1..64 ASCII
@@ -53,13 +58,16 @@ from pythonosc.parsing import osc_types
 
 from fanfive.capture.errors import InputError
 
-from .table import ParticipantsSample
+from .table import INTERACTION_KINDS, ParticipantsSample
 
 DEFAULT_LISTEN_HOST = "127.0.0.1"
 DEFAULT_LISTEN_PORT = 39600
 ADDRESS_HEAD = "/fanfive/participant/head"
 ADDRESS_RIGHT_HAND = "/fanfive/participant/right_hand"
 ADDRESS_LEAVE = "/fanfive/participant/leave"
+ADDRESS_LEFT_SHOULDER = "/fanfive/participant/left_shoulder"
+ADDRESS_RIGHT_SHOULDER = "/fanfive/participant/right_shoulder"
+ADDRESS_INTERACTION = "/fanfive/participant/interaction"
 PARTICIPANT_ID = re.compile(r"[A-Za-z0-9_.\-]{1,64}", re.ASCII)
 DEFAULT_MAX_PARTICIPANTS = 64
 DEFAULT_MAX_RATE_HZ = 240.0
@@ -68,8 +76,17 @@ DEFAULT_MAX_ABS_M = 100.0
 BURST_S = 0.25
 RECEIVE_BUFFER_BYTES = 1 << 20
 """Socket receive buffer asked for (the kernel may grant less), to ride out bursts."""
-HEAD, RIGHT_HAND = 0, 1
-_KINDS = {ADDRESS_HEAD: HEAD, ADDRESS_RIGHT_HAND: RIGHT_HAND}
+HEAD, RIGHT_HAND, LEFT_SHOULDER, RIGHT_SHOULDER, INTERACTION = 0, 1, 2, 3, 4
+KIND_NAMES = ("head", "right_hand", "left_shoulder", "right_shoulder", "interaction")
+"""What each kind of message carries, by kind index (as the recording names it)."""
+_KINDS = {
+    ADDRESS_HEAD: HEAD,
+    ADDRESS_RIGHT_HAND: RIGHT_HAND,
+    ADDRESS_LEFT_SHOULDER: LEFT_SHOULDER,
+    ADDRESS_RIGHT_SHOULDER: RIGHT_SHOULDER,
+}
+_POINTS = 4  # head, right hand, left and right shoulder
+_SHOULDERS = (LEFT_SHOULDER, RIGHT_SHOULDER)
 
 
 @dataclass
@@ -126,7 +143,9 @@ class LiveParticipants:
         with self._lock:
             self._ids: list[str | None] = [None] * m
             self._slot: dict[str, int] = {}
-            self._points = np.full((m, 2, 3), np.nan)
+            self._points = np.full((m, _POINTS, 3), np.nan)
+            self._head_rotation = np.full((m, 4), np.nan)
+            self._interaction = np.full(m, -1, dtype=np.int8)
             self._last = np.full(m, np.inf)
             self._tokens = np.zeros(m)
             self._refill_t = np.zeros(m)
@@ -136,8 +155,12 @@ class LiveParticipants:
             self.timed_out = 0
 
     def update(self, kind: int, pid: str, xyz: Sequence[float], now: float) -> str:
-        """Record ``kind`` (:data:`HEAD` or :data:`RIGHT_HAND`) of participant ``pid`` at time
-        ``now``. Returns ``"accepted"``, ``"joined"``, ``"rate_limited"`` or ``"table_full"``."""
+        """Record ``kind`` (:data:`HEAD`, :data:`RIGHT_HAND`, :data:`LEFT_SHOULDER`,
+        :data:`RIGHT_SHOULDER`: x, y, z metres, the head optionally followed by a unit
+        quaternion x, y, z, w; :data:`INTERACTION`: one index into
+        :data:`~fanfive.control.participants.table.INTERACTION_KINDS`) of participant ``pid``
+        at time ``now``. Returns ``"accepted"``, ``"joined"``, ``"rate_limited"`` or
+        ``"table_full"``."""
         with self._lock:
             self._expire(now)
             slot = self._slot.get(pid)
@@ -150,6 +173,8 @@ class LiveParticipants:
                 self._ids[slot] = pid
                 self._slot[pid] = slot
                 self._points[slot] = np.nan
+                self._head_rotation[slot] = np.nan
+                self._interaction[slot] = -1
                 self._tokens[slot] = self.burst
                 self._refill_t[slot] = now
                 self._seq += 1
@@ -163,7 +188,12 @@ class LiveParticipants:
                 self._tokens[slot] = tokens
                 return "rate_limited"
             self._tokens[slot] = tokens - 1.0
-            self._points[slot, kind] = xyz
+            if kind == INTERACTION:
+                self._interaction[slot] = int(xyz[0])
+            else:
+                self._points[slot, kind] = xyz[:3]
+                if kind == HEAD:
+                    self._head_rotation[slot] = xyz[3:] if len(xyz) == 7 else np.nan
             self._last[slot] = now
             return outcome
 
@@ -186,15 +216,26 @@ class LiveParticipants:
         the order they joined (after removing those timed out)."""
         with self._lock:
             self._expire(now)
-            complete = np.all(np.isfinite(self._points), axis=(1, 2))
+            complete = np.all(np.isfinite(self._points[:, [HEAD, RIGHT_HAND]]), axis=(1, 2))
             slots = np.flatnonzero(complete)
             slots = slots[np.argsort(self._join_seq[slots], kind="stable")]
             ids = tuple(str(self._ids[i]) for i in slots)
             if ids == self._last_ids:
                 ids = self._last_ids
             self._last_ids = ids
+            p = self._points[slots]
+            rotation = self._head_rotation[slots]
+            codes = self._interaction[slots]
+            shoulders = [p[:, k] if np.isfinite(p[:, k]).any() else None for k in _SHOULDERS]
             return ParticipantsSample(
-                now, ids, self._points[slots, HEAD].copy(), self._points[slots, RIGHT_HAND].copy()
+                now,
+                ids,
+                p[:, HEAD],
+                p[:, RIGHT_HAND],
+                head_rotation=rotation if np.isfinite(rotation).any() else None,
+                left_shoulder=shoulders[0],
+                right_shoulder=shoulders[1],
+                interaction=codes if np.any(codes >= 0) else None,
             )
 
     def present(self) -> int:
@@ -216,6 +257,8 @@ class LiveParticipants:
     def _free(self, slot: int) -> None:
         self._ids[slot] = None
         self._points[slot] = np.nan
+        self._head_rotation[slot] = np.nan
+        self._interaction[slot] = -1
         self._last[slot] = np.inf
 
 
@@ -351,20 +394,44 @@ class ParticipantsListener:
             if not _encodes_exactly(dgram, args):
                 return "parse_errors"
             return "leaves" if self.table.leave(args[0]) else "unknown_leave"
+        if address == ADDRESS_INTERACTION:
+            if len(args) != 2 or not all(isinstance(a, str) for a in args):
+                return "bad_arguments"
+            pid, kind_name = str(args[0]), str(args[1])
+            if not PARTICIPANT_ID.fullmatch(pid):
+                return "bad_id"
+            if kind_name not in INTERACTION_KINDS:
+                return "out_of_range"
+            if not _encodes_exactly(dgram, args):
+                return "parse_errors"
+            return self._apply(INTERACTION, pid, [INTERACTION_KINDS.index(kind_name)], now)
         kind = _KINDS.get(address)
         if kind is None:
             return "bad_address"
-        if len(args) != 4 or not isinstance(args[0], str) or not all(map(_is_number, args[1:])):
+        counts = (4, 8) if kind == HEAD else (4,)
+        if (
+            len(args) not in counts
+            or not isinstance(args[0], str)
+            or not all(map(_is_number, args[1:]))
+        ):
             return "bad_arguments"
         pid = args[0]
         if not PARTICIPANT_ID.fullmatch(pid):
             return "bad_id"
         xyz = [float(v) for v in args[1:]]  # type: ignore[arg-type]
-        if not all(math.isfinite(v) and abs(v) <= self.max_abs_m for v in xyz):
+        if not all(math.isfinite(v) for v in xyz) or max(map(abs, xyz[:3])) > self.max_abs_m:
             return "out_of_range"
+        if len(xyz) == 7:
+            norm = math.sqrt(sum(v * v for v in xyz[3:]))
+            if not 0.5 <= norm <= 2.0:  # not a rotation (a sender's unit quaternion is ~1)
+                return "out_of_range"
+            xyz[3:] = [v / norm for v in xyz[3:]]
         if not _encodes_exactly(dgram, args):
             return "parse_errors"
-        outcome = self.table.update(kind, pid, xyz, now)
+        return self._apply(kind, pid, xyz, now)
+
+    def _apply(self, kind: int, pid: str, values: list[float], now: float) -> str:
+        outcome = self.table.update(kind, pid, values, now)
         if outcome == "joined":
             self.stats.joins += 1
         return "accepted" if outcome in ("accepted", "joined") else outcome

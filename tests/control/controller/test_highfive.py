@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import SixPoints
 from fanfive.control.commands.cli import main
+from fanfive.control.controller.chosen import ChosenInteractions
 from fanfive.control.controller.contact import ContactEvents, ContactThresholds
 from fanfive.control.controller.copies_controller import CopiesController, PerformerUnseen
 from fanfive.control.controller.high_five import HighFive
@@ -203,7 +204,7 @@ def test_contact_events_match_a_scripted_approach() -> None:
     "fast" passes through the contact zone within one 30 fps frame; "slow" closes below the
     closing-speed threshold."""
     th = ContactThresholds(distance=0.10, closing_speed=0.3, rearm_distance=0.2, refractory=0.4)
-    ctl = controller(interactions=[HighFive(th)])
+    ctl = controller(interactions=[ChosenInteractions([HighFive(th)])])
     ids = ("a", "b", "c", "fast", "slow")
     starts = np.array([2.0, 2.3, 2.6, 2.1, 2.0])
     speeds = np.array([1.0, 0.6, 1.7, 7.0, 0.2])
@@ -287,7 +288,7 @@ class _Wave(Interaction):
 
 def test_a_second_interaction_plugs_in_beside_the_high_five() -> None:
     crowd = SimulatedCrowd(10, seed=2)
-    plain, both = controller(), controller(interactions=[HighFive(), _Wave()])
+    plain, both = controller(), controller(interactions=[ChosenInteractions(), _Wave()])
     for k in range(60):
         t = k / 30
         s, p = crowd.sample(t), performer(t, 0.3)
@@ -298,7 +299,7 @@ def test_a_second_interaction_plugs_in_beside_the_high_five() -> None:
     wave = b.copies.limbs["left_arm"]
     np.testing.assert_allclose(wave.target_local, np.tile([-0.3, 1.8, 0.1], (10, 1)))
     with pytest.raises(InputError, match="same limb"):
-        controller(interactions=[HighFive(), HighFive()])
+        controller(interactions=[ChosenInteractions(), ChosenInteractions()])
 
 
 # ---- the command -----------------------------------------------------------------------------
@@ -325,7 +326,7 @@ def test_highfive_command_writes_avatars_events_and_plot(tmp_path, capsys) -> No
     assert len(rows) == 12 * 120
     assert {"root_x", "body_yaw", "right_hand_z"} <= set(rows[0])
     with (out / "events.csv").open() as f:
-        assert next(csv.reader(f)) == ["t", "participant", "kind", "speed"]
+        assert next(csv.reader(f)) == ["t", "participant", "kind", "speed", "end", "count"]
     assert (out / "highfive.png").stat().st_size > 10_000
 
 

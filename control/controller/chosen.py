@@ -1,0 +1,186 @@
+"""Every copy's right hand doing the interaction its participant chose, side by side.
+
+:class:`ChosenInteractions` is the right arm's :class:`~.interaction.Interaction`: it holds one
+:class:`~.interaction.HandInteraction` plug-in per kind (default: :class:`~.high_five.HighFive`,
+:class:`~.handshake.Handshake`, :class:`~.shoulder_tap.ShoulderTap`,
+:class:`~.head_pat.HeadPat`) and one minimum-jerk tracker for every row, speed-limited
+(:data:`~.minimum_jerk.HUMAN_PEAK_SPEED_M_S` by default). Each frame the rows are grouped by
+their kind (index arrays; every row at once when all share one), each plug-in computes its
+rows' goals, the tracker advances all rows in one call, each plug-in composes its rows' hand
+targets and events. A participant who changes their choice has their open episode closed and
+starts fresh in the new one; their hand moves on from where it is, at human speed. No Python
+loop per participant.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from fanfive.capture.errors import InputError
+from fanfive.capture.points import RIGHT_HAND
+from fanfive.control.participants.table import INTERACTION_KINDS, Membership
+
+from .contact import ContactEvents
+from .handshake import Handshake
+from .head_pat import HeadPat
+from .high_five import HighFive
+from .interaction import FrameContext, HandInteraction, Interaction, ParticipantRows, Rows
+from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
+from .shoulder_tap import ShoulderTap
+
+_EVERY_ROW = slice(None)
+
+
+def default_plugins() -> list[HandInteraction]:
+    """One plug-in of each kind, with default settings."""
+    return [HighFive(), Handshake(), ShoulderTap(), HeadPat()]
+
+
+class ChosenInteractions(Interaction):
+    """Drives ``right_arm``: each row with the interaction its participant chose.
+
+    Args:
+        plugins: the interactions offered (default :func:`default_plugins`); kinds must be
+            distinct names from :data:`~fanfive.control.participants.table.INTERACTION_KINDS`.
+        default: the kind of a participant who chose none, or one not offered.
+        max_speed: the hand tracker's speed limit, m/s (``None``: none).
+        tracker_options: the rest of the tracker's settings
+            (:class:`~fanfive.control.controller.minimum_jerk.MinimumJerkTracker`).
+    """
+
+    kind = "chosen"
+    limb = "right_arm"
+
+    def __init__(
+        self,
+        plugins: Sequence[HandInteraction] | None = None,
+        default: str = "high_five",
+        max_speed: float | None = HUMAN_PEAK_SPEED_M_S,
+        **tracker_options: object,
+    ) -> None:
+        self.plugins = list(plugins) if plugins is not None else default_plugins()
+        kinds = [p.kind for p in self.plugins]
+        for k in kinds:
+            if k not in INTERACTION_KINDS:
+                raise InputError(
+                    f"interaction {k!r}: expected one of {', '.join(INTERACTION_KINDS)}"
+                )
+        if len(set(kinds)) != len(kinds):
+            raise InputError(f"two plug-ins of one interaction kind: {', '.join(kinds)}")
+        if default not in kinds:
+            raise InputError(f"default interaction {default!r}: offered {', '.join(kinds)}")
+        self.default = default
+        # Wire index (and -1, last) -> plug-in index.
+        to_plugin = [
+            kinds.index(k) if k in kinds else kinds.index(default) for k in INTERACTION_KINDS
+        ]
+        self._to_plugin = np.array([*to_plugin, kinds.index(default)], dtype=np.int8)
+        self._wire = np.array([INTERACTION_KINDS.index(k) for k in kinds], dtype=np.int8)
+        self._tracker_options = {"max_speed": max_speed, **tracker_options}
+        self.reset()
+
+    def reset(self) -> None:
+        self.tracker = MinimumJerkTracker(**self._tracker_options)  # type: ignore[arg-type]
+        for p in self.plugins:
+            p.reset()
+        self._kinds = np.zeros(0, dtype=np.int8)  # plug-in index of each row, last frame
+        self._now = np.zeros(0, dtype=np.int8)  # and this frame
+        self._groups: list[tuple[HandInteraction, Rows]] = []
+        self._ids: tuple[str, ...] = ()
+        self._pending: list[ContactEvents] = []
+
+    def row_interactions(self) -> np.ndarray:
+        return self._wire[self._now]
+
+    def _group(self, now: np.ndarray, uniform: bool) -> list[tuple[HandInteraction, Rows]]:
+        if uniform:
+            return [(self.plugins[int(now[0])], _EVERY_ROW)] if len(now) else []
+        groups: list[tuple[HandInteraction, Rows]] = []
+        for k, plugin in enumerate(self.plugins):
+            rows = np.flatnonzero(now == k)
+            if rows.size == len(now):
+                return [(plugin, _EVERY_ROW)]
+            if rows.size:
+                groups.append((plugin, rows))
+        return groups
+
+    def look_at(self, participants: ParticipantRows) -> np.ndarray | None:
+        n = len(participants.head)
+        codes = participants.interaction
+        if codes is None:
+            now = np.full(n, self._to_plugin[-1], dtype=np.int8)
+        else:
+            now = self._to_plugin[codes]  # -1 indexes the last entry: the default
+        self._now = now
+        self._groups = self._group(now, codes is None)
+        if len(self._groups) == 1:
+            plugin, rows = self._groups[0]
+            return plugin.look_at(participants, rows)
+        out = np.empty((n, 3))
+        for plugin, rows in self._groups:
+            out[rows] = plugin.look_at(participants, rows)
+        return out
+
+    def apply(self, change: Membership, ctx: FrameContext) -> None:
+        gone = np.flatnonzero(~change.keep)
+        if gone.size:
+            for k, plugin in enumerate(self.plugins):
+                rows = gone[self._kinds[gone] == k]
+                if rows.size:
+                    self._pending.append(plugin.leave(rows, ctx.t, self._ids))
+        self.tracker.remove(~change.keep)
+        k = change.n_joined
+        if k:
+            # A joining copy's hand starts where the performer's is, at rest.
+            self.tracker.add(np.broadcast_to(ctx.performer.points[RIGHT_HAND], (k, 3)))
+        for plugin in self.plugins:
+            plugin.apply(change)
+        self._kinds = np.concatenate([self._kinds[change.keep], self._now[len(self._now) - k :]])
+
+    def _switch(self, ctx: FrameContext) -> None:
+        """Rows whose participant changed their choice leave the old plug-in, enter the new."""
+        moved = np.flatnonzero(self._kinds != self._now)
+        if moved.size:
+            for k, plugin in enumerate(self.plugins):
+                out = moved[self._kinds[moved] == k]
+                if out.size:
+                    self._pending.append(plugin.leave(out, ctx.t, ctx.ids))
+                into = moved[self._now[moved] == k]
+                if into.size:
+                    plugin.enter(into)
+            self._kinds = self._now.copy()
+
+    def targets(self, ctx: FrameContext) -> np.ndarray:
+        self._switch(ctx)
+        self._ids = ctx.ids
+        for plugin in self.plugins:
+            plugin.observe(ctx)
+        n = len(ctx.ids)
+        if len(self._groups) == 1:
+            plugin, rows = self._groups[0]
+            tracked = self.tracker.update(ctx.t, plugin.goal(ctx, rows))
+            return plugin.compose(ctx, rows, tracked)
+        goal = np.empty((n, 3))
+        for plugin, rows in self._groups:
+            goal[rows] = plugin.goal(ctx, rows)
+        tracked = self.tracker.update(ctx.t, goal)
+        out = np.empty((n, 3))
+        for plugin, rows in self._groups:
+            out[rows] = plugin.compose(ctx, rows, tracked[rows])
+        return out
+
+    def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
+        parts, self._pending = self._pending, []
+        for plugin, rows in self._groups:
+            parts.append(plugin.events(ctx, rows, reached[rows]))
+        return ContactEvents.concat(parts)
+
+    def finish(self, t: float, ids: tuple[str, ...]) -> ContactEvents:
+        parts, self._pending = self._pending, []
+        for k, plugin in enumerate(self.plugins):
+            rows = np.flatnonzero(self._kinds == k)
+            if rows.size:
+                parts.append(plugin.leave(rows, t, ids))
+        return ContactEvents.concat(parts)

@@ -1,0 +1,75 @@
+"""The handshake (握手会, the VTuber meet-and-greet), a :class:`~.reaching.ReachingInteraction`.
+
+The copy's right hand goes to the participant's right hand, palm to palm, when the performer
+reaches forward (a handshake is offered at waist-to-chest height; the grip is wherever the
+participant holds their hand). Within :data:`GRIP_RADIUS_M` of it the hand locks on: it follows
+the participant's hand directly, with no tracker lag, weighted by closeness (continuous), and
+shakes up and down as the performer's hand does (the performer's hand height less its
+minimum-jerk-smoothed height, within +- :data:`SHAKE_MAX_M`). The copy looks at the
+participant's face. One ``"handshake"`` event per grip: start, end (end - start is the grip
+duration), count 1 (regrips within :data:`GRIP_GAP_S` are one handshake, counted).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fanfive.capture.points import RIGHT_HAND
+
+from .episodes import EpisodeDetector
+from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows
+from .minimum_jerk import MinimumJerkTracker
+from .reaching import ReachingInteraction
+
+GRIP_RADIUS_M = 0.06
+"""The copy's hand locks onto the participant's from this close (a palm is about 8 cm wide)."""
+GRIP_ON_M = 0.02
+"""Gripped: the hands within 2 cm ..."""
+GRIP_OFF_M = 0.05
+"""... released: more than 5 cm apart (above the shake's reach)."""
+GRIP_GAP_S = 0.3
+"""A release shorter than this is a regrip of the same handshake."""
+SHAKE_MAX_M = 0.03
+"""The shake's amplitude at most (a handshake moves the hands 2-4 cm)."""
+
+
+class Handshake(ReachingInteraction):
+    """Handshakes; events of kind ``"handshake"``."""
+
+    kind = "handshake"
+    event_kind = "handshake"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._smooth = MinimumJerkTracker()
+        self._shake = 0.0
+
+    def detector(self) -> EpisodeDetector:
+        return EpisodeDetector(self.event_kind, GRIP_ON_M, GRIP_OFF_M, GRIP_GAP_S)
+
+    def reset(self) -> None:
+        super().reset()
+        self._smooth.reset()
+        self._shake = 0.0
+
+    def observe(self, ctx: FrameContext) -> None:
+        own = ctx.performer.points[RIGHT_HAND][None]
+        if not len(self._smooth):
+            self._smooth.add(own)
+        height = own[0, 1] - self._smooth.update(ctx.t, own)[0, 1]
+        self._shake = float(np.clip(height, -SHAKE_MAX_M, SHAKE_MAX_M))
+
+    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        return participants.head[rows]
+
+    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        return participants.right_hand[rows]
+
+    def offset(self, performer: PerformerFrame) -> np.ndarray:
+        return np.array([0.0, self._shake, 0.0])
+
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
+        gap = self._target - tracked
+        grip = np.clip(1.0 - np.sqrt(np.einsum("ij,ij->i", gap, gap)) / GRIP_RADIUS_M, 0.0, 1.0)
+        shake = self._engaged * self.offset(ctx.performer)
+        return tracked + grip[:, None] * (gap + shake)

@@ -1,0 +1,55 @@
+"""The head pat (the seed paper's next interaction), a :class:`~.reaching.ReachingInteraction`.
+
+The copy's right hand goes just above the participant's head (:func:`~.participant_body.head_top`)
+when the performer reaches forward, strokes across it (the copy's x) as the performer's hand
+moves sideways (:func:`~.performer_motion.stroke`) and lifts off as the performer raises it
+above their own shoulder (:func:`~.performer_motion.lift`). The copy looks at the top of the
+head. One ``"head_pat"`` event per pat (touches less than :data:`PAT_GAP_S` apart): start,
+end, count = strokes (sideways movements of at least :data:`STROKE_MIN_M` while touching).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .episodes import EpisodeDetector
+from .interaction import ParticipantRows, PerformerFrame, Rows
+from .participant_body import head_top
+from .performer_motion import lift, stroke
+from .reaching import ReachingInteraction
+
+HEAD_RADIUS_M = 0.09
+"""Half a head's width: the hand touches the head within this of its top's centre line."""
+PAT_ON_M = 0.02
+"""Touching: the hand within 2 cm of the top of the head ..."""
+PAT_OFF_M = 0.04
+"""... and no longer, more than 4 cm off it."""
+PAT_GAP_S = 0.5
+"""Touches closer than this are one pat."""
+STROKE_MIN_M = 0.03
+"""A stroke: the hand moving at least this far one way across the head while touching it."""
+
+
+class HeadPat(ReachingInteraction):
+    """Pats on the participant's head; events of kind ``"head_pat"``."""
+
+    kind = "head_pat"
+    event_kind = "head_pat"
+
+    def detector(self) -> EpisodeDetector:
+        return EpisodeDetector(self.event_kind, PAT_ON_M, PAT_OFF_M, PAT_GAP_S, STROKE_MIN_M)
+
+    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        return head_top(participants, rows)
+
+    def offset(self, performer: PerformerFrame) -> np.ndarray:
+        return np.array([stroke(performer), lift(performer), 0.0])
+
+    def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
+        # To the top of the head: a disc of HEAD_RADIUS_M about the target's vertical line.
+        d = reached - target
+        across = np.maximum(np.hypot(d[:, 0], d[:, 2]) - HEAD_RADIUS_M, 0.0)
+        return np.hypot(across, d[:, 1])
+
+    def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+        return reached[:, 0] - target[:, 0]

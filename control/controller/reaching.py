@@ -1,0 +1,87 @@
+"""Interactions the performer starts by reaching forward (handshake, shoulder tap, head pat):
+the common part of their :class:`~.interaction.HandInteraction` plug-ins.
+
+In each copy's frame: the tracker follows a point between the performer's own hand (not
+reaching: the copy's hand mirrors the performer's) and the interaction's target on the
+participant (reaching), by :func:`~.performer_motion.engagement`; the hand target is that
+tracked point plus the interaction's offset driven exactly by the performer's hand (lift off,
+stroke, shake), scaled by the same engagement. Touches are episodes
+(:class:`~.episodes.EpisodeDetector`).
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+
+import numpy as np
+
+from fanfive.capture.points import RIGHT_HAND
+from fanfive.control.participants.table import Membership
+
+from .contact import ContactEvents
+from .episodes import EpisodeDetector
+from .interaction import FrameContext, HandInteraction, ParticipantRows, PerformerFrame, Rows
+from .performer_motion import engagement
+
+
+class ReachingInteraction(HandInteraction):
+    """A reach-started interaction; subclasses give the target, the offset, the distance to
+    the touched surface and the episode detector."""
+
+    def __init__(self) -> None:
+        self.episodes = self.detector()
+        self._target = np.zeros((0, 3))
+        self._engaged = 0.0
+
+    @abstractmethod
+    def detector(self) -> EpisodeDetector:
+        """The episode detector of this kind."""
+
+    @abstractmethod
+    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        """(k, 3) the hand's target on the participants of ``rows``, world frame."""
+
+    @abstractmethod
+    def offset(self, performer: PerformerFrame) -> np.ndarray:
+        """(3,) the performer-driven offset at full engagement, copy frame."""
+
+    def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """(k,) metres from the hands (k, 3) to the touched surface at ``target`` (k, 3)."""
+        d = reached - target
+        return np.sqrt(np.einsum("ij,ij->i", d, d))
+
+    def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+        """(k,) the coordinate strokes are counted along, or None."""
+        return None
+
+    def reset(self) -> None:
+        self.episodes.reset()
+
+    def apply(self, change: Membership) -> None:
+        self.episodes.apply(change)
+
+    def enter(self, rows: np.ndarray) -> None:
+        self.episodes.forget(rows)
+
+    def leave(self, rows: np.ndarray, t: float, ids: tuple[str, ...]) -> ContactEvents:
+        return self.episodes.close(rows, t, ids)
+
+    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        return self.target_world(participants, rows)
+
+    def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
+        assert ctx.participants is not None
+        world = self.target_world(ctx.participants, rows)
+        self._target = ctx.copies.subset(rows).to_local(world)
+        self._engaged = engagement(ctx.performer)
+        own = ctx.performer.points[RIGHT_HAND]
+        return own + self._engaged * (self._target - own)
+
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
+        return tracked + self._engaged * self.offset(ctx.performer)
+
+    def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
+        target = self._target
+        return self.episodes.update(
+            ctx.t, rows, self.distance(reached, target), ctx.ids, self.sweep(reached, target)
+        )

@@ -1,0 +1,42 @@
+"""The shoulder tap (the seed paper's next interaction), a :class:`~.reaching.ReachingInteraction`.
+
+The copy's right hand goes to the participant's left shoulder (the one on the copy's right,
+facing them; :func:`~.participant_body.left_shoulder`: sent, or estimated from the head) when
+the performer reaches forward, and lifts off it as far as the performer's hand is above their
+own shoulder (:func:`~.performer_motion.lift`): tapping at shoulder height taps. The copy looks
+at the shoulder and its body turns to it. One ``"shoulder_tap"`` event per series of taps
+(touches less than :data:`TAP_SERIES_GAP_S` apart): start, end, count = taps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .episodes import EpisodeDetector
+from .interaction import ParticipantRows, PerformerFrame, Rows
+from .participant_body import left_shoulder
+from .performer_motion import lift
+from .reaching import ReachingInteraction
+
+TAP_ON_M = 0.02
+"""A tap touches when the hand comes within 2 cm of the shoulder point ..."""
+TAP_OFF_M = 0.04
+"""... and has ended when it is more than 4 cm off it again."""
+TAP_SERIES_GAP_S = 1.0
+"""Taps closer than this are one series (a "tap tap" is about 0.3-0.5 s apart)."""
+
+
+class ShoulderTap(ReachingInteraction):
+    """Taps on the participant's shoulder; events of kind ``"shoulder_tap"``."""
+
+    kind = "shoulder_tap"
+    event_kind = "shoulder_tap"
+
+    def detector(self) -> EpisodeDetector:
+        return EpisodeDetector(self.event_kind, TAP_ON_M, TAP_OFF_M, TAP_SERIES_GAP_S)
+
+    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        return left_shoulder(participants, rows)
+
+    def offset(self, performer: PerformerFrame) -> np.ndarray:
+        return np.array([0.0, lift(performer), 0.0])
