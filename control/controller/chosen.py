@@ -118,9 +118,12 @@ class ChosenInteractions(Interaction):
         if len(self._groups) == 1:
             plugin, rows = self._groups[0]
             return plugin.look_at(participants, rows)
-        out = np.empty((n, 3))
+        out: np.ndarray | None = None
         for plugin, rows in self._groups:
-            out[rows] = plugin.look_at(participants, rows)
+            seen = plugin.look_at(participants, rows)
+            if seen is not None:
+                out = np.array(participants.head) if out is None else out
+                out[rows] = seen
         return out
 
     def apply(self, change: Membership, ctx: FrameContext) -> None:

@@ -139,13 +139,8 @@ class CopiesController:
             table.optional_in_row_order(participants.right_shoulder),
             table.optional_in_row_order(participants.interaction),
         )
-        look = head
-        for interaction in self.interactions:
-            seen = interaction.look_at(rows)
-            if seen is not None:
-                look = seen
-                break
-        copies = self.orientation.update(dt, self.placement.roots, look, head_offset)
+        gaze = next((g for i in self.interactions if (g := i.look_at(rows)) is not None), None)
+        copies = self.orientation.update(dt, self.placement.roots, head, head_offset, gaze)
         ctx = FrameContext(t, dt, table.ids, perf, copies, head, hand, rows)
         limbs: dict[str, LimbPose] = {}
         events = []

@@ -111,7 +111,7 @@ class EpisodeDetector:
         if not dt > 0:
             return ContactEvents.none()
         touching = st["touching"][idx]
-        seen = np.isfinite(prev) & np.isfinite(distance)
+        seen = ~(np.isnan(prev) | np.isnan(distance))  # inf: far (not eligible to touch)
         starts = seen & ~touching & (distance <= self.on)
         ends = seen & touching & (distance > self.off)
         t0 = t - dt
@@ -119,10 +119,12 @@ class EpisodeDetector:
             k = np.flatnonzero(starts)
             r = idx[k]
             p, d = prev[k], distance[k]
-            when = np.where(p > self.on, t0 + dt * (p - self.on) / np.maximum(p - d, 1e-12), t0)
+            with np.errstate(invalid="ignore"):
+                crossed = t0 + dt * (p - self.on) / np.maximum(p - d, 1e-12)
+            when = np.where(np.isinf(p), t, np.where(p > self.on, crossed, t0))
             fresh = ~st["open"][r]
             st["start"][r[fresh]] = when[fresh]
-            st["speed"][r[fresh]] = (p[fresh] - d[fresh]) / dt
+            st["speed"][r[fresh]] = np.where(np.isinf(p[fresh]), 0.0, (p[fresh] - d[fresh]) / dt)
             st["count"][r[fresh]] = 0
             st["open"][r] = True
             st["touching"][r] = True
@@ -137,7 +139,9 @@ class EpisodeDetector:
             k = np.flatnonzero(ends)
             r = idx[k]
             p, d = prev[k], distance[k]
-            st["released"][r] = t0 + dt * (self.off - p) / np.maximum(d - p, 1e-12)
+            with np.errstate(invalid="ignore"):
+                crossed = t0 + dt * (self.off - p) / np.maximum(d - p, 1e-12)
+            st["released"][r] = np.where(np.isinf(d), t0, crossed)
             st["touching"][r] = False
         done = idx[st["open"][idx] & ~st["touching"][idx] & (t - st["released"][idx] >= self.gap_s)]
         if not done.size:

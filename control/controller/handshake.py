@@ -4,8 +4,9 @@ The copy's right hand goes to the participant's right hand, palm to palm, when t
 reaches forward (a handshake is offered at waist-to-chest height; the grip is wherever the
 participant holds their hand). Within :data:`GRIP_RADIUS_M` of it the hand locks on: it follows
 the participant's hand directly, with no tracker lag, weighted by closeness (continuous), and
-shakes up and down as the performer's hand does (the performer's hand height less its
-minimum-jerk-smoothed height, within +- :data:`SHAKE_MAX_M`). The copy looks at the
+shakes up and down as the performer's hand does (the performer's hand height less its minimum-
+jerk-smoothed height, within +- :data:`SHAKE_MAX_M`); the lock lets go as the performer starts
+to withdraw (engagement below 1, none below :data:`LOCK_FROM`). The copy looks at the
 participant's face. One ``"handshake"`` event per grip: start, end (end - start is the grip
 duration), count 1 (regrips within :data:`GRIP_GAP_S` are one handshake, counted).
 """
@@ -29,6 +30,8 @@ GRIP_OFF_M = 0.05
 """... released: more than 5 cm apart (above the shake's reach)."""
 GRIP_GAP_S = 0.3
 """A release shorter than this is a regrip of the same handshake."""
+LOCK_FROM = 0.5
+"""Engagement below which the hand no longer locks on (withdrawing lets go at once)."""
 SHAKE_MAX_M = 0.03
 """The shake's amplitude at most (a handshake moves the hands 2-4 cm)."""
 
@@ -38,6 +41,7 @@ class Handshake(ReachingInteraction):
 
     kind = "handshake"
     event_kind = "handshake"
+    touch_from = 0.0  # the grip is the hands meeting (it locks only when reaching)
 
     def __init__(self) -> None:
         super().__init__()
@@ -53,23 +57,25 @@ class Handshake(ReachingInteraction):
         self._shake = 0.0
 
     def observe(self, ctx: FrameContext) -> None:
+        super().observe(ctx)
         own = ctx.performer.points[RIGHT_HAND][None]
         if not len(self._smooth):
             self._smooth.add(own)
         height = own[0, 1] - self._smooth.update(ctx.t, own)[0, 1]
         self._shake = float(np.clip(height, -SHAKE_MAX_M, SHAKE_MAX_M))
 
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        return participants.head[rows]
+    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
+        return None  # the face
 
     def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
         return participants.right_hand[rows]
 
-    def offset(self, performer: PerformerFrame) -> np.ndarray:
+    def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([0.0, self._shake, 0.0])
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
         gap = self._target - tracked
         grip = np.clip(1.0 - np.sqrt(np.einsum("ij,ij->i", gap, gap)) / GRIP_RADIUS_M, 0.0, 1.0)
-        shake = self._engaged * self.offset(ctx.performer)
+        grip *= min(max((self._engaged - LOCK_FROM) / (1.0 - LOCK_FROM), 0.0), 1.0)
+        shake = self.offset(ctx.performer)
         return tracked + grip[:, None] * (gap + shake)

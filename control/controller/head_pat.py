@@ -1,11 +1,12 @@
 """The head pat (the seed paper's next interaction), a :class:`~.reaching.ReachingInteraction`.
 
-The copy's right hand goes just above the participant's head (:func:`~.participant_body.head_top`)
-when the performer reaches forward, strokes across it (the copy's x) as the performer's hand
-moves sideways (:func:`~.performer_motion.stroke`) and lifts off as the performer raises it
-above their own shoulder (:func:`~.performer_motion.lift`). The copy looks at the top of the
-head. One ``"head_pat"`` event per pat (touches less than :data:`PAT_GAP_S` apart): start,
-end, count = strokes (sideways movements of at least :data:`STROKE_MIN_M` while touching).
+The copy's right hand goes just above the participant's head
+(:func:`~.participant_body.head_top`) when the performer reaches forward (arcing over it,
+:data:`ARC_M`), strokes across it (the copy's x) as the performer's hand moves sideways
+(:func:`~.performer_motion.stroke`) and lifts off as the performer raises it above their own
+shoulder (:func:`~.performer_motion.lift`). The copy looks at the top of the head. One
+``"head_pat"`` event per pat (touches less than :data:`PAT_GAP_S` apart): start, end, count =
+strokes (sideways movements of at least :data:`STROKE_MIN_M` while touching).
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from .participant_body import head_top
 from .performer_motion import lift, stroke
 from .reaching import ReachingInteraction
 
+ARC_M = 0.15
+"""How much higher the hand passes halfway to the head (and back) than a straight path."""
 HEAD_RADIUS_M = 0.09
 """Half a head's width: the hand touches the head within this of its top's centre line."""
 PAT_ON_M = 0.02
@@ -42,8 +45,13 @@ class HeadPat(ReachingInteraction):
     def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
         return head_top(participants, rows)
 
-    def offset(self, performer: PerformerFrame) -> np.ndarray:
+    def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([stroke(performer), lift(performer), 0.0])
+
+    def offset(self, performer: PerformerFrame) -> np.ndarray:
+        # On the way to the head and back, the hand arcs over it (not through the face).
+        e = self.engaged
+        return super().offset(performer) + np.array([0.0, 4.0 * e * (1.0 - e) * ARC_M, 0.0])
 
     def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
         # To the top of the head: a disc of HEAD_RADIUS_M about the target's vertical line.

@@ -36,8 +36,8 @@ class HighFive(HandInteraction):
     def enter(self, rows: np.ndarray) -> None:
         self.contact.forget(rows)
 
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        return participants.head[rows]
+    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
+        return None  # the face
 
     def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
         # The tracker follows the participant's hand in all three axes; its z is then replaced

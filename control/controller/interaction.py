@@ -248,9 +248,9 @@ class Interaction(ABC):
         """Events of this frame given where the effectors got to, (N, 3) copy frames."""
 
     def look_at(self, participants: ParticipantRows) -> np.ndarray | None:
-        """(N, 3) world points each copy's body turns toward and head looks at this frame, or
-        ``None`` (the participant's head). Called before :meth:`apply`, after the rows of
-        this frame are known."""
+        """(N, 3) world points each copy's head looks at this frame, or ``None`` (the
+        participant's head; the body always turns toward the participant's head). Called
+        before :meth:`apply`, after the rows of this frame are known."""
         return None
 
     def row_interactions(self) -> np.ndarray | None:
@@ -306,8 +306,10 @@ class HandInteraction(ABC):
         return ContactEvents.none()
 
     @abstractmethod
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        """(k, 3) world points the copies of ``rows`` turn their body and head to."""
+    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
+        """(k, 3) world points the copies of ``rows`` look at, or ``None``: the participant's
+        face. (The body turns toward the participant's head whatever the interaction, so the
+        right hand stays on the participant's left, within reach.)"""
 
     @abstractmethod
     def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:

@@ -135,15 +135,22 @@ class OrientationController:
         self.head_pitch = np.concatenate([self.head_pitch[change.keep], pitch])
 
     def update(
-        self, dt: float, roots: np.ndarray, participant_head: np.ndarray, head_offset: np.ndarray
+        self,
+        dt: float,
+        roots: np.ndarray,
+        participant_head: np.ndarray,
+        head_offset: np.ndarray,
+        gaze: np.ndarray | None = None,
     ) -> CopyFrames:
-        """Turn each body toward its participant's head, then each head to look at it, over
-        ``dt`` seconds; ``roots``, ``participant_head`` (N, 3) world, ``head_offset`` (3,) the
-        copy's head in its frame. Returns the copies' facing frames after the turn."""
+        """Turn each body toward its participant's head, then each head to look at it (or at
+        ``gaze``, (N, 3) world, when given), over ``dt`` seconds; ``roots``,
+        ``participant_head`` (N, 3) world, ``head_offset`` (3,) the copy's head in its frame.
+        Returns the copies' facing frames after the turn."""
         n = len(roots)
         body, cos, sin = np.empty(n), np.empty(n), np.empty(n)
         for b in row_blocks(n):
-            frames = self._update_rows(b, dt, roots[b], participant_head[b], head_offset)
+            look = None if gaze is None else gaze[b]
+            frames = self._update_rows(b, dt, roots[b], participant_head[b], look, head_offset)
             body[b], cos[b], sin[b] = frames.yaw, frames.cos, frames.sin
         return CopyFrames(roots, body, cos, sin)
 
@@ -153,6 +160,7 @@ class OrientationController:
         dt: float,
         roots: np.ndarray,
         participant_head: np.ndarray,
+        gaze: np.ndarray | None,
         head_offset: np.ndarray,
     ) -> CopyFrames:
         lim = self.limits
@@ -164,6 +172,8 @@ class OrientationController:
         body = _approach(self.body_yaw[rows], goal, dt, lim.body_tau, lim.body_max_speed)
         self.body_yaw[rows] = wrap_angle(body)
         frames = CopyFrames(roots, self.body_yaw[rows])
+        if gaze is not None:
+            to_head = (gaze - roots).T
         rel, pitch = self._head_goal(frames, to_head, head_offset)
         self.head_yaw[rows] = np.clip(
             _approach(self.head_yaw[rows], rel, dt, lim.head_tau, lim.head_max_speed, False),

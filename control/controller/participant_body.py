@@ -21,8 +21,10 @@ about 0.12 of an adult's height (Drillis & Contini 1966: shoulder at 0.818 H, ey
 SHOULDER_HALF_WIDTH_M = 0.18
 """Centre line to a shoulder joint: half the biacromial breadth of an adult (about 0.36 m)."""
 HEAD_TOP_M = 0.13
-"""Head point to where a hand resting on the head has its palm centre: the crown (about
-0.10 m above the head's centre) plus half a hand's thickness."""
+"""Head point to where a hand resting on the head has its palm centre, vertically: the crown
+(about 0.10 m above the head's centre) plus half a hand's thickness ..."""
+HEAD_FRONT_M = 0.04
+"""... and this far toward the face: a pat lands on the front of the crown."""
 
 
 def facing(participants: ParticipantRows, rows: Rows) -> np.ndarray:
@@ -53,4 +55,6 @@ def left_shoulder(participants: ParticipantRows, rows: Rows) -> np.ndarray:
 
 def head_top(participants: ParticipantRows, rows: Rows) -> np.ndarray:
     """(k, 3) where a hand patting the head of ``rows`` rests, world frame."""
-    return participants.head[rows] + np.array([0.0, HEAD_TOP_M, 0.0])
+    top = participants.head[rows] + HEAD_FRONT_M * facing(participants, rows)
+    top[:, 1] += HEAD_TOP_M
+    return top

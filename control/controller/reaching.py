@@ -5,8 +5,11 @@ In each copy's frame: the tracker follows a point between the performer's own ha
 reaching: the copy's hand mirrors the performer's) and the interaction's target on the
 participant (reaching), by :func:`~.performer_motion.engagement`; the hand target is that
 tracked point plus the interaction's offset driven exactly by the performer's hand (lift off,
-stroke, shake), scaled by the same engagement. Touches are episodes
-(:class:`~.episodes.EpisodeDetector`).
+stroke, shake), scaled by the engagement smoothed by the same minimum-jerk law as the hand (so
+an offset fades as the hand leaves the target, not before: withdrawing does not tap once more).
+Touches are episodes (:class:`~.episodes.EpisodeDetector`), counted once the reach has arrived
+(smoothed engagement at least :data:`TOUCH_FROM`; a hand passing near the target on its way
+there does not touch).
 """
 
 from __future__ import annotations
@@ -21,17 +24,26 @@ from fanfive.control.participants.table import Membership
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, HandInteraction, ParticipantRows, PerformerFrame, Rows
+from .minimum_jerk import MinimumJerkTracker
 from .performer_motion import engagement
+
+TOUCH_FROM = 0.9
+"""Smoothed engagement from which the hand's touches count (``touch_from`` of the class)."""
 
 
 class ReachingInteraction(HandInteraction):
     """A reach-started interaction; subclasses give the target, the offset, the distance to
     the touched surface and the episode detector."""
 
+    touch_from = TOUCH_FROM
+
     def __init__(self) -> None:
         self.episodes = self.detector()
         self._target = np.zeros((0, 3))
         self._engaged = 0.0
+        self._smooth_engaged = MinimumJerkTracker()
+        self.engaged = 0.0
+        """The engagement smoothed as the hand is (what scales the offset)."""
 
     @abstractmethod
     def detector(self) -> EpisodeDetector:
@@ -42,8 +54,12 @@ class ReachingInteraction(HandInteraction):
         """(k, 3) the hand's target on the participants of ``rows``, world frame."""
 
     @abstractmethod
-    def offset(self, performer: PerformerFrame) -> np.ndarray:
+    def action(self, performer: PerformerFrame) -> np.ndarray:
         """(3,) the performer-driven offset at full engagement, copy frame."""
+
+    def offset(self, performer: PerformerFrame) -> np.ndarray:
+        """(3,) the offset added to the tracked point this frame, copy frame."""
+        return self.engaged * self.action(performer)
 
     def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
         """(k,) metres from the hands (k, 3) to the touched surface at ``target`` (k, 3)."""
@@ -56,6 +72,14 @@ class ReachingInteraction(HandInteraction):
 
     def reset(self) -> None:
         self.episodes.reset()
+        self._smooth_engaged.reset()
+        self.engaged = 0.0
+
+    def observe(self, ctx: FrameContext) -> None:
+        e = np.array([[engagement(ctx.performer), 0.0, 0.0]])
+        if not len(self._smooth_engaged):
+            self._smooth_engaged.add(e)
+        self.engaged = float(self._smooth_engaged.update(ctx.t, e)[0, 0])
 
     def apply(self, change: Membership) -> None:
         self.episodes.apply(change)
@@ -66,7 +90,7 @@ class ReachingInteraction(HandInteraction):
     def leave(self, rows: np.ndarray, t: float, ids: tuple[str, ...]) -> ContactEvents:
         return self.episodes.close(rows, t, ids)
 
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
         return self.target_world(participants, rows)
 
     def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
@@ -78,10 +102,11 @@ class ReachingInteraction(HandInteraction):
         return own + self._engaged * (self._target - own)
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
-        return tracked + self._engaged * self.offset(ctx.performer)
+        return tracked + self.offset(ctx.performer)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         target = self._target
-        return self.episodes.update(
-            ctx.t, rows, self.distance(reached, target), ctx.ids, self.sweep(reached, target)
-        )
+        distance = self.distance(reached, target)
+        if self.engaged < self.touch_from:
+            distance = np.full(len(distance), np.inf)
+        return self.episodes.update(ctx.t, rows, distance, ctx.ids, self.sweep(reached, target))

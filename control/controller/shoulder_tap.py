@@ -4,7 +4,8 @@ The copy's right hand goes to the participant's left shoulder (the one on the co
 facing them; :func:`~.participant_body.left_shoulder`: sent, or estimated from the head) when
 the performer reaches forward, and lifts off it as far as the performer's hand is above their
 own shoulder (:func:`~.performer_motion.lift`): tapping at shoulder height taps. The copy looks
-at the shoulder and its body turns to it. One ``"shoulder_tap"`` event per series of taps
+at the shoulder (its body keeps facing the participant, the shoulder in front of its right
+hand). One ``"shoulder_tap"`` event per series of taps
 (touches less than :data:`TAP_SERIES_GAP_S` apart): start, end, count = taps.
 """
 
@@ -38,5 +39,5 @@ class ShoulderTap(ReachingInteraction):
     def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
         return left_shoulder(participants, rows)
 
-    def offset(self, performer: PerformerFrame) -> np.ndarray:
+    def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([0.0, lift(performer), 0.0])

@@ -11,7 +11,8 @@ With a ``mix`` (``--mix high_five=0.5,handshake=0.3,...``, :func:`parse_mix`) ea
 one interaction for the whole show, drawn with those weights, and sends it with every sample:
 high-fivers reach high as above, handshakers offer their hand at waist-to-chest height (0.55-
 0.65 of their height, 0.35 m out), members waiting for a shoulder tap or a head pat keep their
-hand low at their side.
+hand low at their side and step :data:`STEP_IN_M` toward the stage instead of reaching (a copy
+0.8 m away is out of arm's reach of a shoulder or a head; one 0.45 m away is not).
 
 Everything is a pure function of (seed, t): the same seed gives the same crowd at any frame
 rate, and sampling times may come in any order. Positions are metres, world frame.
@@ -40,6 +41,8 @@ CROWD_FRONT_M = 3.0
 REACH_FORWARD_M = 0.45
 """How far in front of the body a reaching hand goes (about an arm's length, elbow bent)."""
 
+STEP_IN_M = 0.35
+"""How far a member waiting for a shoulder tap or a head pat steps toward the stage."""
 HANDSHAKE_FORWARD_M = 0.35
 """How far in front of the body a handshaker offers their hand."""
 
@@ -195,6 +198,10 @@ class SimulatedCrowd:
             axis=1,
         )
         head[:, 2] += 0.06 * lean
+        if kinds is not None:
+            step = STEP_IN_M * lean * still
+            head[:, 2] += step
+            hand[:, 2] += step
         c, s = np.cos(self.yaw[k]), np.sin(self.yaw[k])
         base = self.stand[k]
         return ParticipantsSample(
