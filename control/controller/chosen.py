@@ -4,16 +4,18 @@
 :class:`~.interaction.HandInteraction` plug-in per kind (default: :class:`~.high_five.HighFive`,
 :class:`~.handshake.Handshake`, :class:`~.shoulder_tap.ShoulderTap`,
 :class:`~.head_pat.HeadPat`) and one minimum-jerk tracker for every row, speed-limited
-(:data:`~.minimum_jerk.HUMAN_PEAK_SPEED_M_S` by default). Each frame the rows are grouped by
-their kind (index arrays; every row at once when all share one), each plug-in computes its
-rows' goals, the tracker advances all rows in one call, each plug-in composes its rows' hand
-targets and events. A participant who changes their choice has their open episode closed and
-starts fresh in the new one; their hand moves on from where it is, at human speed. No Python
-loop per participant.
+(:data:`~.minimum_jerk.HUMAN_PEAK_SPEED_M_S` by default), the sum of tracked and performer-
+driven motion guarded by :class:`~.speed_limit.SpeedGuard`. Each frame the rows are grouped by
+their kind (index arrays; every row at once when all share one), each plug-in computes its rows'
+goals, the tracker advances all rows in one call, each plug-in composes its rows' hand targets
+and events. A participant who changes their choice has their open episode closed and starts
+fresh in the new one; their hand moves on from where it is, at human speed. No Python loop per
+participant.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -26,9 +28,17 @@ from .contact import ContactEvents
 from .handshake import Handshake
 from .head_pat import HeadPat
 from .high_five import HighFive
-from .interaction import FrameContext, HandInteraction, Interaction, ParticipantRows, Rows
+from .interaction import (
+    FrameContext,
+    HandInteraction,
+    Interaction,
+    ParticipantRows,
+    Rows,
+    rotate_yaw,
+)
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
 from .shoulder_tap import ShoulderTap
+from .speed_limit import SpeedGuard
 
 _EVERY_ROW = slice(None)
 
@@ -79,10 +89,13 @@ class ChosenInteractions(Interaction):
         self._to_plugin = np.array([*to_plugin, kinds.index(default)], dtype=np.int8)
         self._wire = np.array([INTERACTION_KINDS.index(k) for k in kinds], dtype=np.int8)
         self._tracker_options = {"max_speed": max_speed, **tracker_options}
+        self.guard = SpeedGuard(max_speed) if max_speed is not None else None
         self.reset()
 
     def reset(self) -> None:
         self.tracker = MinimumJerkTracker(**self._tracker_options)  # type: ignore[arg-type]
+        if self.guard is not None:
+            self.guard.reset()
         for p in self.plugins:
             p.reset()
         self._kinds = np.zeros(0, dtype=np.int8)  # plug-in index of each row, last frame
@@ -140,6 +153,8 @@ class ChosenInteractions(Interaction):
             self.tracker.add(np.broadcast_to(ctx.performer.points[RIGHT_HAND], (k, 3)))
         for plugin in self.plugins:
             plugin.apply(change)
+        if self.guard is not None:
+            self.guard.apply(change)
         self._kinds = np.concatenate([self._kinds[change.keep], self._now[len(self._now) - k :]])
 
     def _switch(self, ctx: FrameContext) -> None:
@@ -156,6 +171,20 @@ class ChosenInteractions(Interaction):
             self._kinds = self._now.copy()
 
     def targets(self, ctx: FrameContext) -> np.ndarray:
+        hands = self._targets(ctx)
+        if self.guard is None:
+            return hands
+        perf = ctx.performer
+        own = perf.origin + rotate_yaw(
+            perf.points[RIGHT_HAND], math.cos(perf.yaw), math.sin(perf.yaw)
+        )
+        world, shortened = self.guard.limit(ctx.t, ctx.copies.to_world(hands), own)
+        if shortened.size:  # only those: the others keep their copy-frame values exactly
+            hands = np.array(hands)
+            hands[shortened] = ctx.copies.subset(shortened).to_local(world[shortened])
+        return hands
+
+    def _targets(self, ctx: FrameContext) -> np.ndarray:
         self._switch(ctx)
         self._ids = ctx.ids
         for plugin in self.plugins:

@@ -14,15 +14,17 @@ from __future__ import annotations
 import numpy as np
 
 from .episodes import EpisodeDetector
-from .interaction import ParticipantRows, PerformerFrame, Rows
+from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows
 from .participant_body import head_top
 from .performer_motion import lift, stroke
 from .reaching import ReachingInteraction
 
-ARC_M = 0.15
-"""How much higher the hand passes halfway to the head (and back) than a straight path."""
+ARC_M = 0.2
+"""How high over the head the hand comes in (and goes away) ..."""
+ARC_RADIUS_M = 0.15
+"""... while it is this far or more from the top of the head."""
 HEAD_RADIUS_M = 0.09
-"""Half a head's width: the hand touches the head within this of its top's centre line."""
+"""Half a head's width: the hand is over the head within this of its top's centre line."""
 PAT_ON_M = 0.02
 """Touching: the hand within 2 cm of the top of the head ..."""
 PAT_OFF_M = 0.04
@@ -48,16 +50,21 @@ class HeadPat(ReachingInteraction):
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([stroke(performer), lift(performer), 0.0])
 
-    def offset(self, performer: PerformerFrame) -> np.ndarray:
-        # On the way to the head and back, the hand arcs over it (not through the face).
-        e = self.engaged
-        return super().offset(performer) + np.array([0.0, 4.0 * e * (1.0 - e) * ARC_M, 0.0])
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
+        # The hand comes down onto the head from above: held up by ARC_M while the tracked
+        # point is ARC_RADIUS_M or more from the top of the head, less as it nears.
+        hand = super().compose(ctx, rows, tracked)
+        gap = tracked - self._target
+        far = np.minimum(np.sqrt(np.einsum("ij,ij->i", gap, gap)) / ARC_RADIUS_M, 1.0)
+        hand[:, 1] += self.engaged * ARC_M * far
+        return hand
 
     def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
-        # To the top of the head: a disc of HEAD_RADIUS_M about the target's vertical line.
+        # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
+        # beside the head is not on it (infinitely far).
         d = reached - target
-        across = np.maximum(np.hypot(d[:, 0], d[:, 2]) - HEAD_RADIUS_M, 0.0)
-        return np.hypot(across, d[:, 1])
+        over = np.hypot(d[:, 0], d[:, 2]) <= HEAD_RADIUS_M
+        return np.where(over, np.abs(d[:, 1]), np.inf)
 
     def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         return reached[:, 0] - target[:, 0]

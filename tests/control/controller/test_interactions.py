@@ -148,13 +148,15 @@ def test_the_hand_reaches_its_target_within_1_cm(kind: str) -> None:
 
 
 def _crossings(t: np.ndarray, d: np.ndarray, on: float, off: float) -> list[tuple[float, float]]:
-    """Touches (start, end) of a distance series with hysteresis: an independent count."""
+    """Touches (start, end) of a distance series with hysteresis, crossings interpolated
+    linearly (from or to an infinite distance: at the frame itself): an independent count."""
     out, start = [], None
     for k in range(1, len(t)):
-        if start is None and d[k] <= on < d[k - 1]:
-            start = t[k - 1] + (t[k] - t[k - 1]) * (d[k - 1] - on) / (d[k - 1] - d[k])
-        elif start is not None and d[k] > off >= d[k - 1]:
-            out.append((start, t[k - 1] + (t[k] - t[k - 1]) * (off - d[k - 1]) / (d[k] - d[k - 1])))
+        a, b, dt = d[k - 1], d[k], t[k] - t[k - 1]
+        if start is None and b <= on < a:
+            start = t[k] if np.isinf(a) else t[k - 1] + dt * (a - on) / (a - b)
+        elif start is not None and b > off >= a:
+            out.append((start, t[k - 1] if np.isinf(b) else t[k - 1] + dt * (off - a) / (b - a)))
             start = None
     return out
 
@@ -253,9 +255,10 @@ def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str) -
         shoulder = head + [0.0, -0.20, 0.0] + 0.18 * left
         d, on, off = np.linalg.norm(hand - shoulder, axis=1), 0.02, 0.04
     else:
+        # Over the head (within 9 cm of its top's vertical line): the height above the top.
         rel = hand - (head + [0.0, 0.13, 0.0] + 0.04 * face)
-        across = np.maximum(np.hypot(rel[:, 0], rel[:, 2]) - 0.09, 0.0)
-        d, on, off = np.hypot(across, rel[:, 1]), 0.02, 0.04
+        over = np.hypot(rel[:, 0], rel[:, 2]) <= 0.09
+        d, on, off = np.where(over, np.abs(rel[:, 1]), np.inf), 0.02, 0.04
     touches = _crossings(t, d, on, off)
     events = _read(out / "events.csv")
     assert [e["kind"] for e in events] == [kind]
