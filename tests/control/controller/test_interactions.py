@@ -15,6 +15,7 @@ from fanfive.control.controller.contact import ContactEvents
 from fanfive.control.controller.copies_controller import CopiesController
 from fanfive.control.controller.minimum_jerk import point_to_point
 from fanfive.control.controller.placement import InFrontPlacement
+from fanfive.control.crowd.simulated import SimulatedCrowd, parse_mix
 from fanfive.control.participants.file import write_participants_csv
 from fanfive.control.participants.table import INTERACTION_KINDS, ParticipantsSample
 from fanfive.pose.body.skeleton import BONE, Skeleton
@@ -282,3 +283,71 @@ def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str) -
         assert int(ev["count"]) == strokes == len(STROKES)
     else:
         assert int(ev["count"]) == 1
+
+
+@pytest.mark.slow
+def test_in_a_mixed_crowd_each_copy_is_what_it_would_be_alone() -> None:
+    """Sixty participants of every kind join and leave (rows grouped by kind every frame); the
+    copies of one of each kind (spot, yaw, hand) are exactly what they are alone (with the
+    same performer from the same start: what follows the performer alone is shared)."""
+
+    mix = parse_mix("high_five=1,handshake=1,shoulder_tap=1,head_pat=1")
+    crowd = SimulatedCrowd(60, seed=9, churn=True, mix=mix)
+    codes = crowd.interaction
+    assert codes is not None
+    chosen = [crowd.ids[int(np.flatnonzero(codes == k)[0])] for k in range(4)]
+    everyone = CopiesController(InFrontPlacement(), SKELETON)
+    alone = {pid: CopiesController(InFrontPlacement(), SKELETON) for pid in chosen}
+    got: dict[str, list[np.ndarray]] = {pid: [] for pid in chosen}
+    want: dict[str, list[np.ndarray]] = {pid: [] for pid in chosen}
+    for k in range(int(8.0 * 40)):
+        t = k / 40
+        s = crowd.sample(t)
+        p = performer(t, script("shoulder_tap", t % 6.0))
+        out = everyone.update(t, p, s).copies
+        for pid in chosen:
+            if pid not in s.ids:  # alone, but on the same clock (the performer's state)
+                alone[pid].update(t, p, ParticipantsSample.empty(t))
+                continue
+            i = s.ids.index(pid)
+            one = ParticipantsSample(
+                t,
+                (pid,),
+                s.head[i : i + 1],
+                s.right_hand[i : i + 1],
+                interaction=s.interaction[i : i + 1],
+            )
+            solo = alone[pid].update(t, p, one).copies
+            row = int(everyone.table.rows([pid])[0])
+            got[pid].append(
+                np.r_[out.roots[row], out.body_yaw[row], out.limbs["right_arm"].hand_local[row]]
+            )
+            want[pid].append(
+                np.r_[solo.roots[0], solo.body_yaw[0], solo.limbs["right_arm"].hand_local[0]]
+            )
+            assert out.interaction is not None and out.interaction[row] == s.interaction[i]
+    for pid in chosen:
+        assert len(got[pid]) > 50
+        np.testing.assert_allclose(np.array(got[pid]), np.array(want[pid]), atol=1e-12)
+
+
+def test_changing_the_choice_closes_the_episode_and_moves_on_smoothly() -> None:
+    """A participant tapped on the shoulder switches to a high-five mid-series: the series is
+    reported at once (its taps so far), the hand goes on from where it is at human speed."""
+    ctl = CopiesController(InFrontPlacement(0.40), SKELETON)
+    tap, five = (
+        np.array([INTERACTION_KINDS.index(k)], np.int8) for k in ("shoulder_tap", "high_five")
+    )
+    head = head_of("shoulder_tap")[None]
+    events, hands = [], []
+    fps = 60.0
+    for t in np.arange(0.0, 4.0, 1 / fps):
+        code = tap if t < 2.7 else five
+        sample = ParticipantsSample(t, ("a",), head, HAND[None], interaction=code)
+        out = ctl.update(t, performer(t, script("shoulder_tap", t)), sample)
+        events.append(out.events)
+        hands.append(out.copies.right_hand[0])
+    ev = ContactEvents.concat(events)
+    assert ev.kind == ("shoulder_tap",) and int(ev.count[0]) == 2  # the taps before 2.7 s
+    assert ev.end[0] <= 2.7 + 1 / fps
+    assert np.max(np.linalg.norm(np.diff(hands, axis=0), axis=1) * fps) <= 2.0 * (1 + 1e-5)

@@ -47,3 +47,28 @@ def test_crowd_churn_joins_and_leaves() -> None:
     assert counts[0] < counts[2] and counts[-1] == 0
     s1, s2 = crowd.sample(2.5), crowd.sample(2.5)
     assert s1.ids is s2.ids  # same participants: the same tuple (the controller's fast path)
+
+
+def test_crowd_mix_chooses_with_its_weights_and_sends_the_choice() -> None:
+    from fanfive.capture.errors import InputError
+    from fanfive.control.crowd.simulated import parse_mix
+    from fanfive.control.participants.table import INTERACTION_KINDS
+
+    mix = parse_mix("high_five=0.5, handshake=0.3,shoulder_tap=0.1,head_pat=0.1")
+    crowd = SimulatedCrowd(4000, seed=1, mix=mix)
+    share = np.bincount(crowd.interaction, minlength=4) / 4000
+    want = [mix[k] for k in INTERACTION_KINDS]
+    np.testing.assert_allclose(share, want, atol=0.025)
+    s = crowd.sample(1.0)
+    np.testing.assert_array_equal(s.interaction, crowd.interaction)
+    assert SimulatedCrowd(10).sample(1.0).interaction is None
+    for bad, message in (
+        ("hug=1", "--mix: interaction 'hug'"),
+        ("high_five", "expected KIND=WEIGHT"),
+        ("high_five=-1", "must be >= 0"),
+        ("high_five=0", "add up to 0"),
+        ("high_five=x", "not a number"),
+        ("handshake=1,handshake=2", "given twice"),
+    ):
+        with pytest.raises(InputError, match=message):
+            parse_mix(bad)

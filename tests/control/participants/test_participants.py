@@ -120,3 +120,35 @@ def test_participants_file_in_any_row_order_reads_as_sorted(tmp_path) -> None:
         assert sa.ids == sb.ids == ("a", "b")
         np.testing.assert_array_equal(sa.head, sb.head)
         np.testing.assert_array_equal(sa.right_hand, sb.right_hand)
+
+
+def test_participants_file_interaction_column(tmp_path) -> None:
+    """The optional ``interaction`` column: read per sample (empty: the default), written back;
+    an unknown kind is one line naming the file and line."""
+    from fanfive.control.participants.file import read_participants_csv, write_participants_csv
+    from fanfive.control.participants.table import INTERACTION_KINDS
+
+    path = tmp_path / "participants.csv"
+    path.write_text(
+        "t,participant,head_x,head_y,head_z,right_hand_x,right_hand_y,right_hand_z,interaction\n"
+        "0.0,a,0,1.6,3,0.2,1.2,2.8,handshake\n"
+        "0.0,b,1,1.6,3,1.2,1.2,2.8,\n"
+        "0.5,a,0,1.6,3,0.2,1.2,2.8,head_pat\n"
+    )
+    rec = read_participants_csv(path)
+    kinds = [list(s.interaction) for s in rec.samples]
+    assert kinds == [
+        [INTERACTION_KINDS.index("handshake"), -1],
+        [INTERACTION_KINDS.index("head_pat")],
+    ]
+    assert list(rec.sample(0.7).interaction) == [INTERACTION_KINDS.index("head_pat")]
+    again = tmp_path / "again.csv"
+    write_participants_csv(again, rec.samples)
+    assert [list(s.interaction) for s in read_participants_csv(again).samples] == kinds
+    plain = tmp_path / "plain.csv"
+    write_participants_csv(plain, [ParticipantsSample(0.0, ("a",), [[0, 1.6, 3]], [[0, 1.2, 2.8]])])
+    assert "interaction" not in plain.read_text().splitlines()[0]
+    assert read_participants_csv(plain).samples[0].interaction is None
+    path.write_text(path.read_text().replace("head_pat", "hug"))
+    with pytest.raises(InputError, match=r"participants.csv:4: interaction 'hug': expected one of"):
+        read_participants_csv(path)

@@ -223,3 +223,49 @@ def test_ten_thousand_malformed_packets_are_counted_and_change_nothing(listener)
     assert after.ids == before.ids
     np.testing.assert_array_equal(after.head, [[1.0, 1.5, 2.5]])
     np.testing.assert_array_equal(after.right_hand, before.right_hand)
+
+
+def test_interaction_head_orientation_and_shoulders(listener) -> None:
+    """The optional messages: a choice kept until the next, the head's quaternion (normalised;
+    the short form still valid, and it forgets the rotation), shoulders; malformed ones are
+    counted and ignored."""
+    from fanfive.control.participants.osc import (
+        ADDRESS_INTERACTION,
+        ADDRESS_LEFT_SHOULDER,
+        ADDRESS_RIGHT_SHOULDER,
+    )
+    from fanfive.control.participants.table import INTERACTION_KINDS
+
+    client = SimpleUDPClient(*listener.address)
+    client.send_message(ADDRESS_HEAD, ["amy", 0.0, 1.5, 2.0, 0.0, 0.0, 0.0, 2.0])
+    client.send_message(ADDRESS_RIGHT_HAND, ["amy", 0.2, 1.2, 1.8])
+    client.send_message(ADDRESS_HEAD, ["bob", 1.0, 1.6, 2.0])
+    client.send_message(ADDRESS_RIGHT_HAND, ["bob", 1.2, 1.2, 1.8])
+    client.send_message(ADDRESS_INTERACTION, ["bob", "head_pat"])
+    client.send_message(ADDRESS_LEFT_SHOULDER, ["bob", 1.2, 1.4, 2.0])
+    client.send_message(ADDRESS_RIGHT_SHOULDER, ["amy", -0.2, 1.4, 2.0])
+    _wait(listener, 7)
+    s = listener.snapshot()
+    assert s.ids == ("amy", "bob")
+    np.testing.assert_array_equal(s.head_rotation[0], [0, 0, 0, 1])  # normalised
+    assert np.isnan(s.head_rotation[1]).all()
+    assert list(s.interaction) == [-1, INTERACTION_KINDS.index("head_pat")]
+    np.testing.assert_allclose(s.left_shoulder[1], [1.2, 1.4, 2.0], atol=1e-6)  # OSC f: float32
+    assert np.isnan(s.left_shoulder[0]).all() and np.isnan(s.right_shoulder[1]).all()
+    client.send_message(ADDRESS_HEAD, ["amy", 0.0, 1.5, 2.0])  # the short form
+    client.send_message(ADDRESS_INTERACTION, ["bob", "handshake"])
+    bad = [
+        (ADDRESS_INTERACTION, ["bob", "hug"]),  # not an interaction
+        (ADDRESS_INTERACTION, ["bob"]),
+        (ADDRESS_HEAD, ["bob", 1.0, 1.6, 2.0, 0.0, 0.0, 0.0]),  # 6 numbers
+        (ADDRESS_HEAD, ["bob", 1.0, 1.6, 2.0, 0.0, 0.0, 0.0, 0.0]),  # not a rotation
+    ]
+    for address, args in bad:
+        client.send_message(address, args)
+    _wait(listener, 9 + len(bad))
+    s = listener.snapshot()
+    assert s.head_rotation is None  # nobody has one now
+    assert list(s.interaction) == [-1, INTERACTION_KINDS.index("handshake")]
+    st = listener.stats
+    assert (st.out_of_range, st.bad_arguments) == (2, 2)
+    assert st.accepted == 9
