@@ -571,18 +571,26 @@ def bench_model(quick: bool) -> list[BenchRow]:
 STAGES["model"] = bench_model
 
 
+MIXED_CROWD = "high_five=0.4,handshake=0.3,shoulder_tap=0.15,head_pat=0.15"
+"""The mixed crowd of the controller bench (``--mix``)."""
+
+
 def bench_controller(quick: bool) -> list[BenchRow]:
-    """The whole per-frame high-five controller update (placement, orientation, minimum-jerk
-    hands, arm reach, contact events) at 60 fps for 1 to 100,000 participants of a simulated
-    crowd, everyone present (joins happen before timing); plus N=100,000 with every output
-    materialised (world hands and targets, head quaternions, elbows, arm bone rotations)."""
+    """The whole per-frame controller update (placement, orientation, each participant's chosen
+    interaction with the speed-limited minimum-jerk hands, arm reach, events) at 60 fps for 1 to
+    100,000 participants of a simulated crowd, everyone present (joins happen before timing):
+    high-five only, and a mixed crowd (:data:`MIXED_CROWD`) at 10,000 and 100,000; N=100,000 with
+    every output materialised (world hands and targets, head quaternions, elbows, arm bone
+    rotations). Beside them, in the same run, the bare tracker the update is built around (the
+    same speed-limited minimum-jerk tracker, alone) at 1 and 100,000 rows, so the update's cost
+    over its core is a ratio of this run."""
     import numpy as np
 
     from fanfive.capture.points import SixPoints
     from fanfive.control.controller.copies_controller import CopiesController
+    from fanfive.control.controller.minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
     from fanfive.control.controller.placement import InFrontPlacement
-    from fanfive.control.crowd.simulated import SimulatedCrowd
-    from fanfive.control.participants.table import ParticipantsSample
+    from fanfive.control.crowd.simulated import SimulatedCrowd, parse_mix
     from fanfive.pose.body.skeleton import Skeleton
 
     repeat = 20 if quick else 100
@@ -600,8 +608,8 @@ def bench_controller(quick: bool) -> list[BenchRow]:
     )
     performer = SixPoints(0.0, positions, np.full((6, 4), np.nan), np.ones(6))
 
-    def frames(n: int, outputs: bool) -> Callable[[], object]:
-        crowd = SimulatedCrowd(n)
+    def frames(n: int, outputs: bool, mix: str | None = None) -> Callable[[], object]:
+        crowd = SimulatedCrowd(n, mix=parse_mix(mix) if mix else None)
         samples = [crowd.sample(k / 60.0) for k in range(8)]
         controller = CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
         controller.update(0.0, performer, samples[0])
@@ -609,8 +617,7 @@ def bench_controller(quick: bool) -> list[BenchRow]:
 
         def step() -> object:
             k = next(clock)
-            s = samples[k % len(samples)]
-            now = ParticipantsSample(k / 60.0, s.ids, s.head, s.right_hand)
+            now = samples[k % len(samples)].at(k / 60.0)
             out = controller.update(now.t, performer, now).copies
             if outputs:
                 arm = out.limbs["right_arm"]
@@ -619,13 +626,41 @@ def bench_controller(quick: bool) -> list[BenchRow]:
 
         return step
 
+    def tracker(n: int) -> Callable[[], object]:
+        rng = np.random.default_rng(0)
+        core = MinimumJerkTracker(rng.normal(size=(n, 3)), max_speed=HUMAN_PEAK_SPEED_M_S)
+        target = rng.normal(size=(n, 3))
+        clock = iter(range(1, 10**9))
+        return lambda: core.update(next(clock) / 60.0, target)
+
+    core_1 = row("controller", "tracker alone N=1", tracker(1), repeat)
+    core = row("controller", "tracker alone N=100000", tracker(100_000), repeat)
     rows = [
         row("controller", f"update N={n}", frames(n, False), repeat, goal=goals.get(n, ""))
         for n in (1, 100, 10_000, 100_000)
     ]
-    rows[3] = with_ratio(rows[3], rows[2], "<= 20 ms; ratio ~10 (linear)")
-    rows.append(row("controller", "update+outputs N=100000", frames(100_000, True), repeat))
-    return rows
+    mixed = [
+        row("controller", f"update N={n} mixed", frames(n, False, MIXED_CROWD), repeat)
+        for n in (10_000, 100_000)
+    ]
+    return [
+        core_1,
+        with_ratio(rows[0], core_1, "<= 0.25 ms"),
+        rows[1],
+        rows[2],
+        with_ratio(rows[3], core, "<= 3 (the tracker alone); <= 20 ms"),
+        with_ratio(
+            BenchRow(
+                "controller", "update N=100000 / N=10000", rows[3].ms, rows[3].p95_ms, rows[3].calls
+            ),
+            rows[2],
+            "~10 (linear)",
+        ),
+        core,
+        with_ratio(mixed[0], rows[2], "<= 1.3 (high-five only)"),
+        with_ratio(mixed[1], mixed[0], "~10 (linear)"),
+        row("controller", "update+outputs N=100000", frames(100_000, True), repeat),
+    ]
 
 
 STAGES["controller"] = bench_controller

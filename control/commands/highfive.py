@@ -331,8 +331,9 @@ class _PlotTrace:
                 ax.axvline(te, color="k", lw=0.8, ls="--")
                 if end > te:
                     ax.axvspan(te, end, color="k", alpha=0.08)
+        plural = "" if len(events) == 1 else "s"
         fig.suptitle(
-            f"{doing}, participant {self.pid}: {len(events)} events "
+            f"{doing}, participant {self.pid}: {len(events)} event{plural} "
             "(copy frame; dashed: event start, shaded: until its end)"
         )
         fig.tight_layout()

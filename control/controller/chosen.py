@@ -37,10 +37,15 @@ from .interaction import (
     rotate_yaw,
 )
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
+from .performer_motion import PerformerSmoother
 from .shoulder_tap import ShoulderTap
 from .speed_limit import SpeedGuard
 
 _EVERY_ROW = slice(None)
+TRACKED_SHARE = 0.8
+"""The tracker plans under this share of the speed limit, leaving the rest to what the
+performer drives on top (a lift, a stroke, the high-five's push), so that the guard, which
+holds the sum to the limit and depends on frame times when it acts, rarely has to."""
 
 
 def default_plugins() -> list[HandInteraction]:
@@ -88,12 +93,15 @@ class ChosenInteractions(Interaction):
         ]
         self._to_plugin = np.array([*to_plugin, kinds.index(default)], dtype=np.int8)
         self._wire = np.array([INTERACTION_KINDS.index(k) for k in kinds], dtype=np.int8)
-        self._tracker_options = {"max_speed": max_speed, **tracker_options}
+        planned = None if max_speed is None else TRACKED_SHARE * max_speed
+        self._tracker_options = {"max_speed": planned, **tracker_options}
         self.guard = SpeedGuard(max_speed) if max_speed is not None else None
+        self.performer = PerformerSmoother()
         self.reset()
 
     def reset(self) -> None:
         self.tracker = MinimumJerkTracker(**self._tracker_options)  # type: ignore[arg-type]
+        self.performer.reset()
         if self.guard is not None:
             self.guard.reset()
         for p in self.plugins:
@@ -101,11 +109,15 @@ class ChosenInteractions(Interaction):
         self._kinds = np.zeros(0, dtype=np.int8)  # plug-in index of each row, last frame
         self._now = np.zeros(0, dtype=np.int8)  # and this frame
         self._groups: list[tuple[HandInteraction, Rows]] = []
+        self._row_wire: np.ndarray | None = None
+        self._uniform = False
         self._ids: tuple[str, ...] = ()
         self._pending: list[ContactEvents] = []
 
     def row_interactions(self) -> np.ndarray:
-        return self._wire[self._now]
+        if self._row_wire is None or len(self._row_wire) != len(self._now):
+            self._row_wire = self._wire[self._now]
+        return self._row_wire
 
     def _group(self, now: np.ndarray, uniform: bool) -> list[tuple[HandInteraction, Rows]]:
         if uniform:
@@ -122,12 +134,15 @@ class ChosenInteractions(Interaction):
     def look_at(self, participants: ParticipantRows) -> np.ndarray | None:
         n = len(participants.head)
         codes = participants.interaction
-        if codes is None:
-            now = np.full(n, self._to_plugin[-1], dtype=np.int8)
+        if codes is None and len(self._now) == n and self._uniform:
+            now = self._now  # everyone the default, as last frame: nothing to regroup
         else:
-            now = self._to_plugin[codes]  # -1 indexes the last entry: the default
-        self._now = now
-        self._groups = self._group(now, codes is None)
+            if codes is None:
+                now = np.full(n, self._to_plugin[-1], dtype=np.int8)
+            else:
+                now = self._to_plugin[codes]  # -1 indexes the last entry: the default
+            self._now, self._row_wire, self._uniform = now, None, codes is None
+            self._groups = self._group(now, codes is None)
         if len(self._groups) == 1:
             plugin, rows = self._groups[0]
             return plugin.look_at(participants, rows)
@@ -178,17 +193,14 @@ class ChosenInteractions(Interaction):
         own = perf.origin + rotate_yaw(
             perf.points[RIGHT_HAND], math.cos(perf.yaw), math.sin(perf.yaw)
         )
-        world, shortened = self.guard.limit(ctx.t, ctx.copies.to_world(hands), own)
-        if shortened.size:  # only those: the others keep their copy-frame values exactly
-            hands = np.array(hands)
-            hands[shortened] = ctx.copies.subset(shortened).to_local(world[shortened])
-        return hands
+        return self.guard.limit(ctx.t, hands, ctx.copies.yaw, own)
 
     def _targets(self, ctx: FrameContext) -> np.ndarray:
         self._switch(ctx)
         self._ids = ctx.ids
+        signals = self.performer.update(ctx.performer)
         for plugin in self.plugins:
-            plugin.observe(ctx)
+            plugin.observe(ctx, signals)
         n = len(ctx.ids)
         if len(self._groups) == 1:
             plugin, rows = self._groups[0]

@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fanfive.capture.points import RIGHT_HAND
-
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows
-from .minimum_jerk import MinimumJerkTracker
+from .performer_motion import PerformerSignals
 from .reaching import ReachingInteraction
 
 GRIP_RADIUS_M = 0.06
@@ -45,7 +43,6 @@ class Handshake(ReachingInteraction):
 
     def __init__(self) -> None:
         super().__init__()
-        self._smooth = MinimumJerkTracker()
         self._shake = 0.0
 
     def detector(self) -> EpisodeDetector:
@@ -53,16 +50,12 @@ class Handshake(ReachingInteraction):
 
     def reset(self) -> None:
         super().reset()
-        self._smooth.reset()
         self._shake = 0.0
 
-    def observe(self, ctx: FrameContext) -> None:
-        super().observe(ctx)
-        own = ctx.performer.points[RIGHT_HAND][None]
-        if not len(self._smooth):
-            self._smooth.add(own)
-        height = own[0, 1] - self._smooth.update(ctx.t, own)[0, 1]
-        self._shake = float(np.clip(height, -SHAKE_MAX_M, SHAKE_MAX_M))
+    def observe(self, ctx: FrameContext, signals: PerformerSignals) -> None:
+        super().observe(ctx, signals)
+        height = signals.height - signals.smooth_height
+        self._shake = min(max(height, -SHAKE_MAX_M), SHAKE_MAX_M)
 
     def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
         return None  # the face

@@ -20,6 +20,7 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +30,9 @@ from fanfive.control.participants.table import Membership, row_blocks
 from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton, SkeletonPose
 
 from .contact import ContactEvents
+
+if TYPE_CHECKING:  # performer_motion imports this module
+    from .performer_motion import PerformerSignals
 
 LIMBS: tuple[str, ...] = ("right_arm", "left_arm")
 """Limbs an interaction may drive (two-bone chains UpperArm-LowerArm-Hand of each side)."""
@@ -291,9 +295,9 @@ class HandInteraction(ABC):
         """Drop left rows (closing nothing: a participant who left has no event pending that
         :meth:`leave` did not close), append ``change.n_joined`` fresh rows."""
 
-    def observe(self, ctx: FrameContext) -> None:
-        """Called every frame, whether or not any row uses this interaction (for state that
-        follows the performer alone)."""
+    def observe(self, ctx: FrameContext, signals: PerformerSignals) -> None:
+        """Called every frame, whether or not any row uses this interaction, with the
+        performer's triggers of this frame."""
         return None
 
     @abstractmethod

@@ -22,12 +22,15 @@ it moves exactly as fast as the performer's hand does, with no lag:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from fanfive.capture.points import RIGHT_HAND
 from fanfive.pose.body.skeleton import BONE
 
 from .interaction import PerformerFrame
+from .minimum_jerk import MinimumJerkTracker
 
 REACH_START_M = 0.12
 """Hand this far in front of the shoulder: not reaching yet (a hand at rest hangs 0-0.1 m)."""
@@ -62,3 +65,40 @@ def stroke(performer: PerformerFrame) -> float:
     """The hand's sideways offset from STROKE_CENTRE_M, within +- STROKE_MAX_M."""
     x = hand_from_shoulder(performer)[0] - STROKE_CENTRE_M
     return float(min(max(x, -STROKE_MAX_M), STROKE_MAX_M))
+
+
+@dataclass(frozen=True)
+class PerformerSignals:
+    """This frame's triggers, raw and smoothed by the minimum-jerk law the copies' hands follow
+    (so what fades with them fades as they move). Metres, body frame.
+
+    Attributes:
+        engagement: :func:`engagement` now.
+        engaged: the engagement smoothed.
+        height: the performer's right-hand height now.
+        smooth_height: that height smoothed (the handshake's shake is the difference).
+    """
+
+    engagement: float
+    engaged: float
+    height: float
+    smooth_height: float
+
+
+class PerformerSmoother:
+    """One minimum-jerk tracker of (engagement, hand height) shared by every interaction."""
+
+    def __init__(self) -> None:
+        self.tracker = MinimumJerkTracker()
+
+    def reset(self) -> None:
+        self.tracker.reset()
+
+    def update(self, performer: PerformerFrame) -> PerformerSignals:
+        """The signals at the performer's time (call once per frame, times increasing)."""
+        e, y = engagement(performer), float(performer.points[RIGHT_HAND, 1])
+        now = np.array([[e, y, 0.0]])
+        if not len(self.tracker):
+            self.tracker.add(now)
+        smooth = self.tracker.update(performer.t, now)[0]
+        return PerformerSignals(e, float(smooth[0]), y, float(smooth[1]))

@@ -24,8 +24,7 @@ from fanfive.control.participants.table import Membership
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, HandInteraction, ParticipantRows, PerformerFrame, Rows
-from .minimum_jerk import MinimumJerkTracker
-from .performer_motion import engagement
+from .performer_motion import PerformerSignals, engagement
 
 TOUCH_FROM = 0.9
 """Smoothed engagement from which the hand's touches count (``touch_from`` of the class)."""
@@ -41,7 +40,6 @@ class ReachingInteraction(HandInteraction):
         self.episodes = self.detector()
         self._target = np.zeros((0, 3))
         self._engaged = 0.0
-        self._smooth_engaged = MinimumJerkTracker()
         self.engaged = 0.0
         """The engagement smoothed as the hand is (what scales the offset)."""
 
@@ -72,14 +70,10 @@ class ReachingInteraction(HandInteraction):
 
     def reset(self) -> None:
         self.episodes.reset()
-        self._smooth_engaged.reset()
         self.engaged = 0.0
 
-    def observe(self, ctx: FrameContext) -> None:
-        e = np.array([[engagement(ctx.performer), 0.0, 0.0]])
-        if not len(self._smooth_engaged):
-            self._smooth_engaged.add(e)
-        self.engaged = float(self._smooth_engaged.update(ctx.t, e)[0, 0])
+    def observe(self, ctx: FrameContext, signals: PerformerSignals) -> None:
+        self.engaged = signals.engaged
 
     def apply(self, change: Membership) -> None:
         self.episodes.apply(change)
