@@ -581,14 +581,14 @@ def bench_controller(quick: bool) -> list[BenchRow]:
     100,000 participants of a simulated crowd, everyone present (joins happen before timing):
     high-five only, and a mixed crowd (:data:`MIXED_CROWD`) at 10,000 and 100,000; N=100,000 with
     every output materialised (world hands and targets, head quaternions, elbows, arm bone
-    rotations). Beside them, in the same run, the bare tracker the update is built around (the
-    same speed-limited minimum-jerk tracker, alone) at 1 and 100,000 rows, so the update's cost
-    over its core is a ratio of this run."""
+    rotations). Beside them, in the same run, the bare minimum-jerk tracker (as
+    ``controller_mj``: default settings, no speed limit, targets held) at 1 and 100,000 rows, so
+    the update's cost over that core is a ratio of this run."""
     import numpy as np
 
     from fanfive.capture.points import SixPoints
     from fanfive.control.controller.copies_controller import CopiesController
-    from fanfive.control.controller.minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
+    from fanfive.control.controller.minimum_jerk import MinimumJerkTracker
     from fanfive.control.controller.placement import InFrontPlacement
     from fanfive.control.crowd.simulated import SimulatedCrowd, parse_mix
     from fanfive.pose.body.skeleton import Skeleton
@@ -628,7 +628,7 @@ def bench_controller(quick: bool) -> list[BenchRow]:
 
     def tracker(n: int) -> Callable[[], object]:
         rng = np.random.default_rng(0)
-        core = MinimumJerkTracker(rng.normal(size=(n, 3)), max_speed=HUMAN_PEAK_SPEED_M_S)
+        core = MinimumJerkTracker(rng.normal(size=(n, 3)))
         target = rng.normal(size=(n, 3))
         clock = iter(range(1, 10**9))
         return lambda: core.update(next(clock) / 60.0, target)
