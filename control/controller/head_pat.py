@@ -1,0 +1,70 @@
+"""The head pat (the seed paper's next interaction), a :class:`~.reaching.ReachingInteraction`.
+
+The copy's right hand goes just above the participant's head
+(:func:`~.participant_body.head_top`) when the performer reaches forward (arcing over it,
+:data:`ARC_M`), strokes across it (the copy's x) as the performer's hand moves sideways
+(:func:`~.performer_motion.stroke`) and lifts off as the performer raises it above their own
+shoulder (:func:`~.performer_motion.lift`). The copy looks at the top of the head. One
+``"head_pat"`` event per pat (touches less than :data:`PAT_GAP_S` apart): start, end, count =
+strokes (sideways movements of at least :data:`STROKE_MIN_M` while touching).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .episodes import EpisodeDetector
+from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows
+from .participant_body import head_top
+from .performer_motion import lift, stroke
+from .reaching import ReachingInteraction
+
+ARC_M = 0.2
+"""How high over the head the hand comes in (and goes away) ..."""
+ARC_RADIUS_M = 0.15
+"""... while it is this far or more from the top of the head."""
+HEAD_RADIUS_M = 0.09
+"""Half a head's width: the hand is over the head within this of its top's centre line."""
+PAT_ON_M = 0.02
+"""Touching: the hand within 2 cm of the top of the head ..."""
+PAT_OFF_M = 0.04
+"""... and no longer, more than 4 cm off it."""
+PAT_GAP_S = 0.5
+"""Touches closer than this are one pat."""
+STROKE_MIN_M = 0.03
+"""A stroke: the hand moving at least this far one way across the head while touching it."""
+
+
+class HeadPat(ReachingInteraction):
+    """Pats on the participant's head; events of kind ``"head_pat"``."""
+
+    kind = "head_pat"
+    event_kind = "head_pat"
+
+    def detector(self) -> EpisodeDetector:
+        return EpisodeDetector(self.event_kind, PAT_ON_M, PAT_OFF_M, PAT_GAP_S, STROKE_MIN_M)
+
+    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        return head_top(participants, rows)
+
+    def action(self, performer: PerformerFrame) -> np.ndarray:
+        return np.array([stroke(performer), lift(performer), 0.0])
+
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
+        # The hand comes down onto the head from above: held up by ARC_M while the tracked
+        # point is ARC_RADIUS_M or more from the top of the head, less as it nears.
+        hand = super().compose(ctx, rows, tracked)
+        gap = tracked - self._target
+        far = np.minimum(np.sqrt(np.einsum("ij,ij->i", gap, gap)) / ARC_RADIUS_M, 1.0)
+        hand[:, 1] += self.engaged * ARC_M * far
+        return hand
+
+    def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
+        # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
+        # beside the head is not on it (infinitely far).
+        d = reached - target
+        over = np.hypot(d[:, 0], d[:, 2]) <= HEAD_RADIUS_M
+        return np.where(over, np.abs(d[:, 1]), np.inf)
+
+    def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+        return reached[:, 0] - target[:, 0]
