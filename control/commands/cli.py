@@ -454,6 +454,11 @@ def _highfive_options(p: argparse.ArgumentParser) -> None:
         metavar="M_S",
         help="fastest a copy's hand moves unless the performer's does (default 2 m/s)",
     )
+    p.add_argument(
+        "--at-joints",
+        action="store_true",
+        help="the performer's points are the joints themselves (a pose model's), not markers",
+    )
 
 
 def _highfive(args: argparse.Namespace) -> str:
@@ -475,6 +480,7 @@ def _highfive(args: argparse.Namespace) -> str:
         interaction=args.interaction,
         mix=args.mix,
         **({} if args.max_speed is None else {"max_speed": args.max_speed}),
+        at_joints=args.at_joints,
         progress=args.quiet == 0,
     ).line()
 

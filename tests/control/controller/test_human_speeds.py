@@ -19,10 +19,8 @@ from fanfive.control.controller.minimum_jerk import (
 from fanfive.control.controller.placement import InFrontPlacement
 from fanfive.control.crowd.simulated import SimulatedCrowd, parse_mix
 from fanfive.fixtures import DEMO_RECORDING
-from fanfive.pose.body.calibration import measure_mounting
-from fanfive.pose.body.ik import PoseSolver
 from fanfive.pose.body.skeleton import Skeleton
-from fanfive.pose.body.solve import calibration_samples
+from fanfive.pose.body.solve import solve_points
 
 LIMIT = 2.0
 
@@ -110,11 +108,8 @@ def _demo_performer(fps: float) -> tuple[PointsTrack, Skeleton, list]:
     track = PointsTrack(
         t, CubicSpline(truth.t, truth.positions, axis=0)(t), rot, np.ones((len(t), 6))
     )
-    skeleton = Skeleton.from_height(1.7)
-    poses = PoseSolver(
-        skeleton, measure_mounting(calibration_samples(track), skeleton)
-    ).solve_track(track)
-    return track, skeleton, poses
+    solved = solve_points(track, height=1.7)
+    return track, solved.calibration.skeleton, solved.poses
 
 
 def _worst_speed(

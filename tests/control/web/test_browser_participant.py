@@ -26,7 +26,8 @@ from browser import launch, require_browser
 
 pytestmark = pytest.mark.slow
 
-SOURCE = "synthetic:seconds=400,fps=20,size=640x360,script=session"
+SOURCE = "synthetic:seconds=400,fps=20,size=640x360,script=session,mjpeg=85"
+"""The synthetic performer as an MJPEG webcam sends it (so recording it costs next to nothing)."""
 STAGE: tuple[str, str] = ("", "")  # the stage view's URL and operator token, from the show
 SHOW: subprocess.Popen[str] | None = None  # the show's process
 WAIT_S = 120.0
@@ -229,7 +230,17 @@ def test_the_shows_browser_participant_replays_exactly(tab, tmp_path):
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    recorded = (rec / "avatars.csv").read_text()
-    assert "web-0" in recorded
-    assert (tmp_path / "avatars.csv").read_text() == recorded
-    assert (tmp_path / "events.csv").read_text() == (rec / "events.csv").read_text()
+    # Exact up to the first frame the show processed but could not record (a loaded machine's
+    # encoder falls behind; replay says so and goes on without it).
+    with (rec / "processed.csv").open() as f:
+        unrecorded = [float(r["t"]) for r in csv.DictReader(f) if r["frame"] == "-1"]
+    until = min(unrecorded, default=math.inf)
+
+    def before(path: Path) -> list[str]:
+        lines = path.read_text().splitlines()
+        return [lines[0], *(x for x in lines[1:] if float(x.split(",")[0]) < until)]
+
+    recorded = before(rec / "avatars.csv")
+    assert sum("web-0" in x for x in recorded) > 100
+    assert before(tmp_path / "avatars.csv") == recorded
+    assert before(tmp_path / "events.csv") == before(rec / "events.csv")
