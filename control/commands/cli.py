@@ -574,6 +574,29 @@ def _body_accuracy(args: argparse.Namespace) -> str:
     return body_accuracy(bvh, args.bodies, progress=args.quiet == 0)
 
 
+def _model_accuracy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "video",
+        nargs="?",
+        help="a video of one person facing the camera, whole body in view (default: "
+        "pose2sim 0.10.49's cam01.mp4, fetched with pip into ~/.cache/fanfive/data)",
+    )
+    p.add_argument(
+        "--landmarks",
+        choices=("lite", "full"),
+        default="full",
+        help="landmark model (default full; MediaPipe's reference is full)",
+    )
+
+
+def _model_accuracy(args: argparse.Namespace) -> str:
+    from fanfive.pose.evaluation.model import model_accuracy
+
+    if args.video is not None and not Path(args.video).is_file():
+        raise InputError(f"{args.video}: no such video file")
+    return model_accuracy(args.video, args.landmarks)
+
+
 _STREAMS = (
     ("vmc", "VMC performer out"),
     ("vrchat", "VRChat OSC trackers out"),
@@ -743,6 +766,12 @@ COMMANDS: tuple[Command, ...] = (
         "body joints through fanfive solve on retargeted bodies and held-out motions",
         _body_accuracy_options,
         _body_accuracy,
+    ),
+    Command(
+        "model-accuracy",
+        "the pose model against MediaPipe's own Pose on a real video",
+        _model_accuracy_options,
+        _model_accuracy,
     ),
     Command(
         "live",

@@ -16,7 +16,9 @@ Sets: ``test.bvh`` (the clip's own body) per calibration kind with rotations and
 only; :data:`HELD_OUT_BODIES` retargeted bodies never used for any fit (per kind, their
 median over bodies and the worst body); the kinds of motion held out from every fit
 (:data:`~.body_motion.HELD_OUT_KINDS`); and with joint hints simulated from the true joints
-(:func:`simulated_hints`). Metres inside, centimetres in the report.
+(:func:`simulated_hints`); beside them, labelled, the calibrated height of fanfive's own
+synthetic performers and the IK alone on the clip's true skeleton (:mod:`.body_reference`).
+Metres inside, centimetres in the report.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from .body_motion import (
     perform,
     read_clip,
 )
+from .body_reference import ik_alone_row, synthetic_heights_row
 
 HELD_OUT_BODIES = 20
 STRIDE = 2
@@ -224,6 +227,8 @@ def body_accuracy(
             hinted = score(p, own, hints=simulated_hints(p, 3))
             say(_row(f"test.bvh {kind}{'' if rotations else ' positions'} + hints", [hinted]))
     say(_held_out_motions(clip, own))
+    say(synthetic_heights_row())
+    say(ik_alone_row(clip))
     heights: dict[str, list[float]] = {}
     held_out = make_bodies(bodies, True)
     for kind in kinds:

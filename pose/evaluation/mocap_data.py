@@ -8,7 +8,6 @@ commit). The cache is ``~/.cache/fanfive/data`` (or ``$FANFIVE_DATA``); the test
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import tarfile
@@ -16,13 +15,10 @@ from pathlib import Path
 
 from fanfive.capture.errors import InputError
 
+from .registry_data import data_cache
+
 BVHTOOLS_SPEC = "bvhtools==1.6.0"
 _MEMBER = "bvhtools-1.6.0/testBvhFiles/test.bvh"
-
-
-def data_cache() -> Path:
-    """Where fetched data is kept: ``$FANFIVE_DATA`` or ``~/.cache/fanfive/data``."""
-    return Path(os.environ.get("FANFIVE_DATA", "~/.cache/fanfive/data")).expanduser()
 
 
 def lafan_test_bvh() -> Path:

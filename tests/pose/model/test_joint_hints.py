@@ -12,7 +12,7 @@ from model_video import SIMULATED_DT, tracked_video, video_frames
 
 from fanfive.capture.camera_model import CameraModel, camera_pose
 from fanfive.capture.errors import InputError
-from fanfive.capture.points import LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND
+from fanfive.pose.evaluation.model import SIDE_CHECKS, sides_agree
 from fanfive.pose.model.blazepose import PoseLandmarks
 from fanfive.pose.model.joint_hints import (
     HINT_BONES,
@@ -118,34 +118,10 @@ def test_left_hints_are_the_performers_own_left_on_a_real_video() -> None:
             continue
         points, hints = model_observations(lm, cam, i * SIMULATED_DT)
         if np.all(hints.confidence > 0) and np.all(points.confidence > 0):
-            checks.append(_sides_agree(hints.positions, points.positions))
+            checks.append(sides_agree(hints.positions, points.positions))
     assert len(checks) >= 90
     rates = np.mean(checks, axis=0)
-    assert np.all(rates >= 0.95), dict(zip(_SIDE_CHECKS, rates.round(3), strict=True))
-
-
-_SIDE_CHECKS = ("shoulders", "elbows", "hips", "elbow-hand", "knee-leg")
-
-
-def _sides_agree(p: np.ndarray, q: np.ndarray) -> list[bool]:
-    """For one frame's hints ``p`` (8, 3) and six points ``q`` (6, 3), each of
-    :data:`_SIDE_CHECKS`."""
-    b = HINT_BONES.index
-    d = lambda u, v: float(np.linalg.norm(u - v))  # noqa: E731
-    out = [p[b(f"Left{x}"), 0] > p[b(f"Right{x}"), 0] for x in ("UpperArm", "LowerArm", "UpperLeg")]
-    le, re_ = p[b("LeftLowerArm")], p[b("RightLowerArm")]
-    out.append(
-        d(le, q[LEFT_HAND]) < d(le, q[RIGHT_HAND]) and d(re_, q[RIGHT_HAND]) < d(re_, q[LEFT_HAND])
-    )
-    lh, rh, lk, rk = (
-        p[b(x)] for x in ("LeftUpperLeg", "RightUpperLeg", "LeftLowerLeg", "RightLowerLeg")
-    )
-    ll, rl = q[LEFT_FOOT], q[RIGHT_FOOT]
-    out.append(
-        d(lh, lk) + d(lk, ll) < d(lh, rk) + d(rk, ll)
-        and d(rh, rk) + d(rk, rl) < d(rh, lk) + d(lk, rl)
-    )
-    return out
+    assert np.all(rates >= 0.95), dict(zip(SIDE_CHECKS, rates.round(3), strict=True))
 
 
 def test_joints_file_round_trips_with_nan_and_names_a_bad_value(tmp_path: Path) -> None:

@@ -17,6 +17,7 @@ from model_video import SIMULATED_DT, model, tracked_video, video_frames
 from fanfive.capture.camera_model import CameraModel, camera_pose
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import HEAD, LEFT_HAND, RIGHT_HAND, read_points_csv
+from fanfive.pose.evaluation.model import six_xy
 from fanfive.pose.model.blazepose import (
     BlazePoseModel,
     BlazePoseTracker,
@@ -44,12 +45,6 @@ from data_cache import (
     skimage_astronaut_png,
 )
 from synthetic_landmarks import off_shape_landmarks, synthetic_landmarks
-
-
-def _six_xy(image: np.ndarray) -> np.ndarray:
-    """(..., 6, 2) six-point pixels from (..., 33, >=2) landmarks, as six_points_2d pairs them."""
-    idx = np.array(SIX_LANDMARKS)
-    return (image[..., idx[:, 0], :2] + image[..., idx[:, 1], :2]) / 2.0
 
 
 def _still_images() -> list[Path]:
@@ -131,8 +126,8 @@ def test_six_points_match_mediapipe_on_real_photos() -> None:
         assert (lm is not None) == bool(ref["found"][k]), path.name
         assert lm is not None
         ref_seen = six_points_2d_from(ref["image"][k], ref["visibility"][k])
-        ours = _six_xy(lm.image)
-        err = np.linalg.norm(ours - _six_xy(ref["image"][k]), axis=1)
+        ours = six_xy(lm.image)
+        err = np.linalg.norm(ours - six_xy(ref["image"][k]), axis=1)
         errors.extend(err[ref_seen])
     assert len(errors) >= 20
     assert np.median(errors) <= 2.0, np.round(errors, 2)
@@ -151,8 +146,8 @@ def test_tracking_matches_mediapipe_on_the_real_video_within_2_px_median() -> No
     assert len(ours) == len(ref["found"]) == 100
     both = [i for i, lm in enumerate(ours) if lm is not None and ref["found"][i]]
     assert len(both) >= 95
-    mine = np.stack([_six_xy(ours[i].image) for i in both])  # type: ignore[union-attr]
-    err = np.linalg.norm(mine - _six_xy(ref["image"][both]), axis=2)  # (frames, 6)
+    mine = np.stack([six_xy(ours[i].image) for i in both])  # type: ignore[union-attr]
+    err = np.linalg.norm(mine - six_xy(ref["image"][both]), axis=2)  # (frames, 6)
     per_point = np.median(err, axis=0)
     assert np.all(per_point <= 2.0), np.round(per_point, 2)
 
@@ -181,7 +176,7 @@ def test_model_points_on_the_real_video_reproject_onto_their_landmarks_and_media
         fit_z = (placed[idx[:, 0], 2] + placed[idx[:, 1], 2]) / 2
         np.testing.assert_allclose(cam.world_to_camera(sample.positions)[seen, 2], fit_z[seen])
         to_mediapipe.append(
-            np.where(seen, np.linalg.norm(px - _six_xy(ref["image"][i]), axis=1), np.nan)
+            np.where(seen, np.linalg.norm(px - six_xy(ref["image"][i]), axis=1), np.nan)
         )
     assert len(on_ray) >= 95
     assert np.concatenate(on_ray).max() <= 0.5

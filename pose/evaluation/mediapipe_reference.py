@@ -1,6 +1,6 @@
 """Run MediaPipe's own Pose solution and save its landmarks: the reference for fanfive's port.
 
-Run by ``data_cache.mediapipe_pose_reference`` in a subprocess whose ``PYTHONPATH`` holds
+Run by :func:`.registry_data.mediapipe_pose_reference` in a subprocess whose ``PYTHONPATH`` holds
 MediaPipe 0.10.21. Saves ``found`` (N,) bool, ``image`` (N, 33, 3) x, y in pixels and z,
 ``visibility`` (N, 33), ``world`` (N, 33, 3) metres; NaN where no pose was found.
 """
