@@ -57,9 +57,9 @@ def main() -> None:
             continue
         lm = res.pose_landmarks.landmark
         found.append(True)
-        image.append([[p.x * w, p.y * h, p.z * w] for p in lm])
-        vis.append([p.visibility for p in lm])
-        world.append([[p.x, p.y, p.z] for p in res.pose_world_landmarks.landmark])
+        image.append(np.array([[p.x * w, p.y * h, p.z * w] for p in lm]))
+        vis.append(np.array([p.visibility for p in lm]))
+        world.append(np.array([[p.x, p.y, p.z] for p in res.pose_world_landmarks.landmark]))
     np.savez(
         args.out,
         found=np.array(found),
