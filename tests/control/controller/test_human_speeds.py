@@ -145,18 +145,20 @@ def _worst_speed(
 
 
 @pytest.mark.slow
-def test_the_demos_40_copies_are_never_faster_than_the_limit() -> None:
+def test_the_demos_40_copies_are_never_faster_than_the_limit(figure) -> None:
     worst, frames, joined = _worst_speed(SimulatedCrowd(40), 240.0)
+    figure(f"the demo's {joined} copies at 240 Hz: fastest hand {worst:.3f} m/s ({frames} frames)")
     assert joined == 40 and frames > 1500
     # (1e-5: the rounding of the copy-frame conversions, float32 trigonometry.)
     assert worst <= LIMIT * (1 + 1e-5), f"{worst:.6f} m/s"
 
 
 @pytest.mark.slow
-def test_a_1000_copy_crowd_with_joins_and_every_interaction_is_never_faster() -> None:
+def test_a_1000_copy_crowd_with_joins_and_every_interaction_is_never_faster(figure) -> None:
     mix = parse_mix("high_five=0.4,handshake=0.3,shoulder_tap=0.15,head_pat=0.15")
     crowd = SimulatedCrowd(1000, seed=3, churn=True, mix=mix)
     worst, frames, joined = _worst_speed(crowd, 240.0, seconds=5.0)
+    figure(f"a mixed crowd of {joined} with joins at 240 Hz: fastest hand {worst:.3f} m/s")
     assert joined == 1000 and frames > 600
     # (1e-5: the rounding of the copy-frame conversions, float32 trigonometry.)
     assert worst <= LIMIT * (1 + 1e-5), f"{worst:.6f} m/s"

@@ -136,12 +136,13 @@ def true_target(kind: str, t: float) -> np.ndarray:
 
 
 @pytest.mark.parametrize("kind", ["handshake", "shoulder_tap", "head_pat"])
-def test_the_hand_reaches_its_target_within_1_cm(kind: str) -> None:
+def test_the_hand_reaches_its_target_within_1_cm(kind: str, figure) -> None:
     times, _, hands, _ = run(kind, 60.0)
     want = np.array([true_target(kind, t) for t in times])
     # Reaching, the tracker settled on the target (for the handshake: before the shake).
     settled = (times > 2.0) & (times < (2.55 if kind == "handshake" else 4.0))
     err = np.linalg.norm(hands[settled] - want[settled], axis=1)
+    figure(f"{kind}: the hand within {1e3 * err.max():.2f} mm of its target (largest, settled)")
     assert err.max() < 0.01, f"{kind}: {1e3 * err.max():.1f} mm"
     # Not reaching: the copy's hand mirrors the performer's own (tracked, settled).
     idle = times < 0.45
@@ -174,11 +175,16 @@ def _script_touches(kind: str, on: float, off: float) -> list[tuple[float, float
 @pytest.mark.parametrize(
     ("kind", "count"), [("shoulder_tap", len(TAPS)), ("head_pat", len(STROKES))]
 )
-def test_taps_and_strokes_match_the_script(kind: str, count: int) -> None:
+def test_taps_and_strokes_match_the_script(kind: str, count: int, figure) -> None:
     fps = 30.0
     _, _, _, ev = run(kind, fps)
     assert ev.kind == (kind,) and ev.participant == ("a",)  # one episode, nothing false
     touches = _script_touches(kind, 0.02, 0.04)
+    figure(
+        f"{kind} at {fps:.0f} fps: {len(ev.kind)} episode, count {int(ev.count[0])} (script "
+        f"{count}); start {1e3 * abs(ev.t[0] - touches[0][0]):.2f} ms, end "
+        f"{1e3 * abs(ev.end[0] - touches[-1][1]):.2f} ms from the script's touches"
+    )
     assert int(ev.count[0]) == count
     if kind == "shoulder_tap":
         assert len(touches) == len(TAPS)
@@ -203,9 +209,10 @@ def test_a_handshake_grip_matches_the_script() -> None:
 
 
 @pytest.mark.parametrize("kind", ["high_five", "handshake", "shoulder_tap", "head_pat"])
-def test_30_and_240_fps_hand_paths_agree_within_2_mm(kind: str) -> None:
+def test_30_and_240_fps_hand_paths_agree_within_2_mm(kind: str, figure) -> None:
     _, _, slow, _ = run(kind, 30.0)
     _, _, fast, _ = run(kind, 240.0)
+    figure(f"{kind}: 30 vs 240 fps hand paths within {1e3 * np.abs(fast[::8] - slow).max():.3f} mm")
     assert np.abs(fast[::8] - slow).max() < 0.002
 
 
@@ -232,7 +239,7 @@ def _read(path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["shoulder_tap", "head_pat", "handshake"])
-def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str) -> None:
+def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str, figure) -> None:
     """Through the command: events.csv against the contacts of the copy's hand with its target,
     counted by the test from avatars.csv and participants.csv geometry alone."""
     perf, part = _write_inputs(tmp_path, kind)
@@ -285,7 +292,12 @@ def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str) -
         # skeleton in test_taps_and_strokes_match_the_script (this calibrated one strokes once more)
         assert int(ev["count"]) == strokes >= len(STROKES)
     else:
-        assert int(ev["count"]) == 1
+        assert int(ev["count"]) == len(touches) == 1
+    counted = strokes if kind == "head_pat" else len(touches)
+    figure(
+        f"{kind} through fanfive highfive: events.csv count {ev['count']}, counted from "
+        f"avatars.csv {counted} ({'strokes' if kind == 'head_pat' else 'contacts'})"
+    )
 
 
 @pytest.mark.slow

@@ -178,9 +178,11 @@ def frame_rate_gap(mode: str, integrator: str) -> float:
     return float(np.linalg.norm(paths[0] - paths[1], axis=-1).max())
 
 
-def test_default_mode_is_frame_rate_independent_on_a_moving_hand():
+def test_default_mode_is_frame_rate_independent_on_a_moving_hand(figure):
     assert MinimumJerkTracker().mode == "feedback"
-    assert frame_rate_gap("feedback", "exact") < 2e-3
+    gap = frame_rate_gap("feedback", "exact")
+    figure(f"the tracker alone on a waving hand: 30 vs 240 fps within {1e3 * gap:.2f} mm")
+    assert gap < 2e-3
 
 
 def test_superposition_is_frame_rate_independent_on_a_moving_hand():

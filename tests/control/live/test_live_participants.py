@@ -65,9 +65,9 @@ def test_osc_participant_drives_the_controller_through_a_flood_of_bad_packets():
                         s.sendto(malformed_packet(rng, k), listener.address)
                     time.sleep(0.02)
 
-        senders = [threading.Thread(target=participant), threading.Thread(target=flood)]
-        for thread in senders:
-            thread.start()
+        sender, flooder = threading.Thread(target=participant), threading.Thread(target=flood)
+        sender.start()
+        flooder.start()
         collect = Collect()
         try:
             with VideoFileSource(DEMO / "video.mp4", realtime=True, end=5.0) as video:
@@ -75,14 +75,17 @@ def test_osc_participant_drives_the_controller_through_a_flood_of_bad_packets():
                 pipeline = build_pipeline(settings, video.camera)
                 summary = LiveLoop(video, pipeline, [collect], participants=listener).run()
         finally:
+            # Alice goes on sending until the flood is over (on a loaded machine it may outlast
+            # the show): she must still be there after it, her copy never dropped by it.
+            flooder.join()
+            time.sleep(0.2)  # let the last datagrams land
+            present = listener.snapshot().ids
             stop.set()
-            for thread in senders:
-                thread.join()
-        time.sleep(0.2)  # let the last datagrams land
+            sender.join()
         stats = listener.stats
         assert listener.running
         assert stats.ignored == 10_000, stats
-        assert listener.snapshot().ids == ("alice",)
+        assert present == ("alice",)
     assert summary.failed == 0
     assert summary.frames_out > 60
     assert collect.rows, "no copy was ever made (calibration or participants)"
