@@ -76,8 +76,9 @@ def sides_agree(hints: np.ndarray, points: np.ndarray) -> list[bool]:
 
 MEDIAPIPE_FRAME_STEP_S = 0.033333
 """MediaPipe's Python solution stamps the frames it is given 33,333 µs apart, whatever the
-video's rate; the tracker's ROI smoothing depends on the step, so agreement is reported at both
-steps."""
+video's rate. Both trackers' ROI smoothing depends on the step, so agreement is reported with
+both given the video's own times (MediaPipe's graph fed them), both at that step, and the two
+mismatched (what comparing against the plain Python solution would give)."""
 
 
 def _tracked(
@@ -101,7 +102,6 @@ def model_accuracy(video: str | Path | None = None, landmarks: str = "full") -> 
     """The report (see the module docstring) for ``video`` (default pose2sim's cam01)."""
     start = time.perf_counter()
     path = Path(video) if video is not None else pose2sim_cam01_mp4()
-    ref = np.load(mediapipe_pose_reference(path.stem, [path], video=True))
     source = VideoFileSource(path)
     cam = source.camera
     try:
@@ -110,6 +110,8 @@ def model_accuracy(video: str | Path | None = None, landmarks: str = "full") -> 
         source.close()
     images = [image for _, image in frames]
     own_t = [t for t, _ in frames]
+    ref = np.load(mediapipe_pose_reference(path.stem, [path], video=True))
+    ref_own_t = np.load(mediapipe_pose_reference(path.stem, [path], video=True, stamps_s=own_t))
     tracked = _tracked(images, own_t, landmarks)
     at_mediapipe_step = _tracked(
         images, [(k + 1) * MEDIAPIPE_FRAME_STEP_S for k in range(len(images))], landmarks
@@ -136,11 +138,16 @@ def model_accuracy(video: str | Path | None = None, landmarks: str = "full") -> 
             sides.append(sides_agree(hints.positions, points.positions))
     lines = [f"{path.name}: {len(images)} frames (MediaPipe's reference: {len(ref['found'])}), "
              f"landmarks {landmarks}"]  # fmt: skip
-    for label, run in (
-        ("the video's own timestamps (the user's path)", tracked),
-        (f"MediaPipe's own frame step ({MEDIAPIPE_FRAME_STEP_S * 1000:.3f} ms)", at_mediapipe_step),
+    for label, run, reference in (
+        ("the video's own timestamps (the user's path)", tracked, ref_own_t),
+        (
+            f"the Python solution's own frame step ({MEDIAPIPE_FRAME_STEP_S * 1000:.3f} ms)",
+            at_mediapipe_step,
+            ref,
+        ),
+        ("the video's own timestamps, MediaPipe at its own step (a mismatch)", tracked, ref),
     ):
-        lines.append(_agreement_line(label, _agreement(run, ref)))
+        lines.append(_agreement_line(label, _agreement(run, reference)))
     lines += _placement_lines(all_seen, on_ray, depth_moved, fit_miss, sides)
     lines.append(f"({time.perf_counter() - start:.0f} s)")
     return "\n".join(lines)
