@@ -26,6 +26,7 @@ from fanfive.pose.body.marker_placement import marker_offsets, parse_head_marker
 from fanfive.pose.body.skeleton import N_BONES, POINT_BONES, Skeleton
 from fanfive.pose.evaluation.body import score, simulated_hints
 from fanfive.pose.evaluation.body_motion import make_bodies, perform, read_clip
+from fanfive.pose.evaluation.body_reference import SYNTHETIC_HEIGHTS_M, synthetic_heights_row
 
 from data_cache import bvhtools_test_bvh
 
@@ -130,3 +131,12 @@ def test_a_held_out_body_through_the_users_path() -> None:
     hinted = score(p, body, hints=simulated_hints(p, 1))
     assert hinted.median("elbows") <= 0.04 and hinted.median("knees") <= 0.04
     assert hinted.median("shoulders") < s.median("shoulders")
+
+
+def test_body_accuracy_reports_the_synthetic_heights_it_measured() -> None:
+    """The report's line gives each calibrated height beside the built one, as calibrated here."""
+    line = synthetic_heights_row()
+    for height in SYNTHETIC_HEIGHTS_M:
+        got = calibrate_body(_synthetic(height, "session")).skeleton.height
+        assert f"{got:.3f} m for {height:.2f} m" in line
+        assert abs(got - height) < 0.02

@@ -17,6 +17,7 @@ from model_video import SIMULATED_DT, model, tracked_video, video_frames
 from fanfive.capture.camera_model import CameraModel, camera_pose
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import HEAD, LEFT_HAND, RIGHT_HAND, read_points_csv
+from fanfive.control.commands.cli import main
 from fanfive.pose.evaluation.model import six_xy
 from fanfive.pose.model.blazepose import (
     BlazePoseModel,
@@ -347,3 +348,8 @@ def test_unknown_or_missing_landmark_model_is_an_input_error() -> None:
         BlazePoseModel("medium")
     with pytest.raises(InputError, match="threads"):
         BlazePoseModel("lite", threads=0)
+
+
+def test_model_accuracy_names_a_missing_video(tmp_path: Path, capsys) -> None:
+    assert main(["model-accuracy", str(tmp_path / "none.mp4")]) == 2
+    assert "none.mp4: no such video file" in capsys.readouterr().err
