@@ -18,8 +18,6 @@ Board file (TOML, written beside ``board.png`` by ``fanfive board``)::
 
 from __future__ import annotations
 
-import struct
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +28,7 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.output_file import written_whole
 from fanfive.capture.toml_file import read_toml
 from fanfive.pose.markers.marker_set import DICTIONARIES
+from fanfive.pose.printing.png import check_dpi, with_png_dpi
 
 MIN_VIEW_POINTS = 6
 """A view with fewer board points found than this is not used."""
@@ -229,26 +228,10 @@ def board_from_options(
     )
 
 
-MIN_DPI, MAX_DPI = 10, 1200
-"""The print resolutions ``fanfive board`` draws at (a 7x5 board at 1200 dpi is 11,500 pixels
-wide)."""
-
-
-def with_png_dpi(png: bytes, dpi: float) -> bytes:
-    """``png`` with a ``pHYs`` chunk saying ``dpi`` (as pixels per metre), so viewers and
-    printers print it at its true size; placed right after ``IHDR``, as the PNG standard asks."""
-    ppm = round(dpi / 0.0254)
-    body = b"pHYs" + struct.pack(">IIB", ppm, ppm, 1)  # unit 1: metre
-    chunk = struct.pack(">I", 9) + body + struct.pack(">I", zlib.crc32(body))
-    end_of_ihdr = 8 + 4 + 4 + 13 + 4
-    return png[:end_of_ihdr] + chunk + png[end_of_ihdr:]
-
-
 def write_board(board: Board, out: str | Path, dpi: float = 300.0) -> Path:
     """Write the printable image ``out`` and the board file beside it (same name, ``.toml``)."""
     out = Path(out)
-    if not MIN_DPI <= dpi <= MAX_DPI:
-        raise InputError(f"--dpi {dpi:g}: must be {MIN_DPI} to {MAX_DPI} (a printer's resolution)")
+    check_dpi(dpi)
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
         raise InputError(f"--out: '{out}' must be an image file (.png)")
     spec = out.with_suffix(".toml")
