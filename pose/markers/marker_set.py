@@ -145,6 +145,35 @@ class MarkerSet:
         pos = np.clip(np.searchsorted(sorted_ids, q), 0, len(sorted_ids) - 1)
         return np.where(sorted_ids[pos] == q, order[pos], -1)
 
+    def to_toml(self, comment: str = "") -> str:
+        """This set as a marker set file (the format above), which :meth:`load` reads back;
+        ``comment`` becomes its first lines, each after ``#``."""
+        lines = [f"# {line}".rstrip() for line in comment.splitlines()]
+        lines.append(f'dictionary = "{self.dictionary}"')
+        for i in range(len(self.ids)):
+            lines += ["", "[[marker]]", f"id = {int(self.ids[i])}"]
+            lines.append(f'point = "{POINT_NAMES[int(self.points[i])]}"')
+            lines.append(f"size = {float(self.sizes[i])!r}")
+            if np.any(self.offsets[i] != 0):
+                lines.append(f"offset = [{', '.join(repr(float(v)) for v in self.offsets[i])}]")
+            if not np.allclose(self.rotations[i], np.eye(3), atol=1e-12):
+                euler = Rotation.from_matrix(self.rotations[i]).as_euler("xyz", degrees=True)
+                shown = (repr(round(float(v), 9) + 0.0) for v in euler)
+                lines.append(f"rotation_deg = [{', '.join(shown)}]")
+        return "\n".join(lines) + "\n"
+
+    def same_markers(self, other: MarkerSet) -> bool:
+        """Whether ``other`` has the same dictionary, ids, points, sizes and placements (to
+        a nanometre and a microradian)."""
+        return (
+            self.dictionary == other.dictionary
+            and np.array_equal(self.ids, other.ids)
+            and np.array_equal(self.points, other.points)
+            and np.allclose(self.sizes, other.sizes, rtol=0, atol=1e-9)
+            and np.allclose(self.offsets, other.offsets, rtol=0, atol=1e-9)
+            and np.allclose(self.rotations, other.rotations, rtol=0, atol=1e-6)
+        )
+
     @classmethod
     def load(cls, path: str | Path) -> MarkerSet:
         """Read a TOML marker set (see the module docstring); every problem is one line."""
@@ -158,6 +187,17 @@ class MarkerSet:
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise InputError(f"{where} must be a number, got {value!r}")
+    return float(value)
+
+
+def _size(value: Any, where: str) -> float:
+    """A marker side in metres: a finite number above zero."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise InputError(
+            f"{where} must be positive metres (the black square's side), got {value!r}"
+        )
+    if not math.isfinite(value):
+        raise InputError(f"{where} must be a finite number of metres, got {value!r}")
     return float(value)
 
 
@@ -175,11 +215,17 @@ def _from_toml(data: dict[str, Any]) -> MarkerSet:
     dictionary = data.get("dictionary", DEFAULT_DICTIONARY)
     if not isinstance(dictionary, str):
         raise InputError("'dictionary' must be a string")
-    default_size = _number(data.get("size", DEFAULT_MARKER_SIZE_M), "'size'")
+    if dictionary not in DICTIONARIES:
+        raise InputError(
+            f"'dictionary': unknown '{dictionary}' (choose from {', '.join(DICTIONARIES)})"
+        )
+    n_ids = cv2.aruco.getPredefinedDictionary(DICTIONARIES[dictionary]).bytesList.shape[0]
+    default_size = _size(data.get("size", DEFAULT_MARKER_SIZE_M), "'size'")
     markers = data.get("marker")
     if not isinstance(markers, list) or not markers:
         raise InputError("needs at least one [[marker]] table")
-    ids, pts, sizes, offsets, rots = [], [], [], [], []
+    ids: list[int] = []
+    pts, sizes, offsets, rots = [], [], [], []
     marker_keys = {"id", "point", "size", "offset", "rotation_deg"}
     for i, m in enumerate(markers):
         where = f"marker {i + 1}"
@@ -188,14 +234,21 @@ def _from_toml(data: dict[str, Any]) -> MarkerSet:
         for key in m:
             if key not in marker_keys:
                 raise InputError(f"{where}: unknown key '{key}'")
-        if "id" not in m or isinstance(m["id"], bool) or not isinstance(m["id"], int):
+        marker_id = m.get("id")
+        if isinstance(marker_id, bool) or not isinstance(marker_id, int):
             raise InputError(f"{where}: 'id' must be an integer")
+        if not 0 <= marker_id < n_ids:
+            raise InputError(f"{where}: 'id' {marker_id} must be 0..{n_ids - 1} for {dictionary}")
+        if marker_id in ids:
+            raise InputError(
+                f"{where}: 'id' {marker_id} is used twice (also marker {ids.index(marker_id) + 1})"
+            )
         point = m.get("point")
         if point not in POINT_NAMES:
             raise InputError(f"{where}: 'point' must be one of {', '.join(POINT_NAMES)}")
-        ids.append(m["id"])
+        ids.append(marker_id)
         pts.append(POINT_NAMES.index(point))
-        sizes.append(_number(m.get("size", default_size), f"{where}: 'size'"))
+        sizes.append(_size(m.get("size", default_size), f"{where}: 'size'"))
         offsets.append(_vector(m.get("offset", [0.0, 0.0, 0.0]), f"{where}: 'offset'"))
         euler = _vector(m.get("rotation_deg", [0.0, 0.0, 0.0]), f"{where}: 'rotation_deg'")
         rots.append(Rotation.from_euler("xyz", euler, degrees=True).as_matrix())
