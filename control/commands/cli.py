@@ -325,6 +325,29 @@ def _board(args: argparse.Namespace) -> str:
     return f"{board.describe()}: wrote {args.out} and {spec}"
 
 
+def _markers_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out", required=True, help="markers.pdf, or a PNG per page; markers.toml beside"
+    )
+    p.add_argument("--paper", choices=("a4", "letter"), default="a4", help="paper size")
+    p.add_argument(
+        "--markers", metavar="TOML", help="marker set to print (default: the default set)"
+    )
+    p.add_argument("--dictionary", help="marker dictionary (default DICT_4X4_50)")
+    p.add_argument("--size", type=float, metavar="M", help="black-square side in metres (0.10)")
+    p.add_argument("--ids", metavar="A,B,...", help="six ids, head to right foot (0,1,2,3,4,5)")
+    p.add_argument("--dpi", type=float, default=300.0, help="PNG resolution")
+    p.add_argument("--force", action="store_true", help="replace a different markers.toml")
+
+
+def _markers(args: argparse.Namespace) -> str:
+    from fanfive.pose.markers.marker_set import marker_set_from_options
+    from fanfive.pose.markers.sheet import write_marker_sheet
+
+    marker_set = marker_set_from_options(args.markers, args.dictionary, args.size, args.ids)
+    return write_marker_sheet(marker_set, args.out, args.paper, args.dpi, args.force).line()
+
+
 def _calibrate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("source", help="a video, webcam:N, an image folder or a glob like 'shots/*.jpg'")
     p.add_argument("--out", required=True, help="camera file to write (camera.yaml)")
@@ -700,6 +723,12 @@ COMMANDS: tuple[Command, ...] = (
         "write a printable ChArUco board and its parameters beside it",
         _board_options,
         _board,
+    ),
+    Command(
+        "markers",
+        "write the six body markers to print at true size (PDF or PNG) and markers.toml beside",
+        _markers_options,
+        _markers,
     ),
     Command(
         "calibrate",

@@ -27,6 +27,7 @@ TOML file (``--markers FILE``)::
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -157,7 +158,9 @@ class MarkerSet:
             if np.any(self.offsets[i] != 0):
                 lines.append(f"offset = [{', '.join(repr(float(v)) for v in self.offsets[i])}]")
             if not np.allclose(self.rotations[i], np.eye(3), atol=1e-12):
-                euler = Rotation.from_matrix(self.rotations[i]).as_euler("xyz", degrees=True)
+                with warnings.catch_warnings():  # at gimbal lock any of the equal angles do
+                    warnings.simplefilter("ignore", UserWarning)
+                    euler = Rotation.from_matrix(self.rotations[i]).as_euler("xyz", degrees=True)
                 shown = (repr(round(float(v), 9) + 0.0) for v in euler)
                 lines.append(f"rotation_deg = [{', '.join(shown)}]")
         return "\n".join(lines) + "\n"
@@ -255,3 +258,34 @@ def _from_toml(data: dict[str, Any]) -> MarkerSet:
     return MarkerSet(
         dictionary, np.array(ids), np.array(pts), np.array(sizes), np.array(offsets), np.array(rots)
     )
+
+
+def marker_set_from_options(
+    markers_file: str | None = None,
+    dictionary: str | None = None,
+    size: float | None = None,
+    ids: str | None = None,
+) -> MarkerSet:
+    """The marker set named by command-line options: ``--markers FILE``, or one marker per
+    point from ``--dictionary``, ``--size`` (metres) and ``--ids`` (six ids in the six-point
+    order); unset ones take the default set's."""
+    if markers_file is not None:
+        if dictionary is not None or size is not None or ids is not None:
+            raise InputError("--markers: give a marker set file or --dictionary/--size/--ids")
+        return MarkerSet.load(markers_file)
+    chosen = list(range(N_POINTS))
+    if ids is not None:
+        try:
+            chosen = [int(v) for v in ids.split(",")]
+        except ValueError:
+            chosen = []
+        if len(chosen) != N_POINTS:
+            raise InputError(f"--ids '{ids}': expected {N_POINTS} integers like 0,1,2,3,4,5")
+    name = DEFAULT_DICTIONARY if dictionary is None else dictionary
+    if name not in DICTIONARIES:
+        raise InputError(f"--dictionary '{name}': unknown (choose from {', '.join(DICTIONARIES)})")
+    side = _size(DEFAULT_MARKER_SIZE_M if size is None else size, "--size")
+    try:
+        return MarkerSet.uniform(name, chosen, side)
+    except InputError as exc:
+        raise InputError(f"--ids {ids}: {exc}") from None
