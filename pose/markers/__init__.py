@@ -6,5 +6,6 @@ their sizes and offsets; ``markers.toml``). Gives: :class:`~fanfive.capture.poin
 (world frame, metres; NaN with confidence 0 where unseen). Public face:
 :class:`~fanfive.pose.markers.detection.MarkerDetector` (stateless per frame),
 :class:`~fanfive.pose.markers.detection.MarkerTracker` (keeps only the pose-ambiguity choice,
-resettable), ``corner_refinement`` (fanfive's sub-pixel corner step).
+resettable), ``corner_refinement`` (fanfive's sub-pixel corner step). Also: the printable sheet
+of a marker set and its ``markers.toml`` (:mod:`.sheet`, ``fanfive markers``).
 """

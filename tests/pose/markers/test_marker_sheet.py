@@ -188,6 +188,7 @@ def test_png_pages_carry_their_dpi_and_squares_measure_true_at_it(tmp_path: Path
     images = [_read_grey(p) for p in pages]
     errors = _measured_errors(images, _markers_file(tmp_path / "markers.toml"), ppm * 0.0254)
     assert sorted(errors) == list(range(6))
+    print(f"PNG at 200 dpi: worst black-square error {max(errors.values()) * 100:.3f} %")
     assert max(errors.values()) <= SIZE_TOLERANCE
 
 
@@ -196,7 +197,7 @@ def _place_page(
 ) -> np.ndarray:
     """The raster ``page`` (300 dpi) seen by ``camera`` with the paper's top-left corner at
     ``t_cp`` (camera frame, metres) and its axes (x right, y down the page) turned by ``r_cp``:
-    a perspective warp of the raster over a dim background."""
+    a perspective warp of the raster over a dim background, then print and camera losses."""
     shrink = 4  # the page at 75 dpi is still finer than its image, so the warp only averages
     small = cv2.resize(page, None, fx=1 / shrink, fy=1 / shrink, interpolation=cv2.INTER_AREA)
     m_per_px = shrink * 0.0254 / RASTER_DPI
@@ -206,8 +207,11 @@ def _place_page(
     h = camera.matrix @ plane @ to_page
     w, hh = camera.image_size
     image = cv2.warpPerspective(small, h / h[2, 2], (w, hh), flags=cv2.INTER_LINEAR, borderValue=70)
+    # Paper and toner as a webcam sees them: grey white, dark grey black, a little defocus
+    # and sensor noise.
+    seen = cv2.GaussianBlur(25.0 + image * (210.0 / 255.0), (0, 0), 0.8)
     rng = np.random.default_rng(0)
-    return np.clip(image + rng.normal(0, 2.0, image.shape), 0, 255).astype(np.uint8)
+    return np.clip(seen + rng.normal(0, 2.0, image.shape), 0, 255).astype(np.uint8)
 
 
 @needs_poppler
@@ -220,11 +224,11 @@ def test_printed_page_in_a_camera_view_is_tracked_with_the_right_ids_and_depth(
     stated = _markers_file(pdf.with_suffix(".toml"))
     camera = CameraModel.from_fov(1280, 720, math.radians(70))
     r_cp = Rotation.from_euler("yx", [25, -15], degrees=True).as_matrix()
-    t_cp = np.array([-0.10, -0.14, 0.85])
+    t_cp = np.array([-0.10, -0.14, 1.3])
     tracker = MarkerTracker(MarkerSet.load(pdf.with_suffix(".toml")))
     m_per_px = 0.0254 / RASTER_DPI
     found: list[int] = []
-    worst = 0.0
+    errors, depth_ratios = [], []
     for page in _pdftoppm(pdf):
         on_page = _find(page, "DICT_5X5_100")
         tracked = tracker.measure(_place_page(page, camera, r_cp, t_cp), camera, 0.0)
@@ -236,11 +240,32 @@ def test_printed_page_in_a_camera_view_is_tracked_with_the_right_ids_and_depth(
             centre_page = (on_page[marker_id].mean(axis=0) + 0.5) * m_per_px
             truth = r_cp @ np.array([*centre_page, 0.0]) + t_cp
             seen = tracked.poses.translations[i, tracked.choice[i]]
-            error = float(np.linalg.norm(seen - truth) / np.linalg.norm(truth))
-            worst = max(worst, error)
-    print(f"tracked ids {sorted(found)}; worst centre error {worst * 100:.2f} % of distance")
+            errors.append(float(np.linalg.norm(seen - truth) / np.linalg.norm(truth)))
+            depth_ratios.append(float(seen[2] / truth[2]))
+    bias = float(np.median(depth_ratios)) - 1.0
+    print(
+        f"ids {sorted(found)}; centres within {max(errors) * 100:.2f} % of their distance, "
+        f"median depth {bias * 100:+.2f} %"
+    )
     assert sorted(found) == sorted(stated)
-    assert worst < 0.005
+    # Each marker's own depth noise (35-50 px squares, blurred) stays within 1 %; a print or
+    # a markers.toml whose sizes disagreed would move them all together, as the median shows.
+    assert max(errors) < 0.01
+    assert abs(bias) < SIZE_TOLERANCE
+
+
+@needs_poppler
+def test_poppler_says_so_when_a_pdf_is_broken(tmp_path: Path) -> None:
+    """The validity check can fail: poppler reports a wrong cross-reference on stderr."""
+    pdf = tmp_path / "markers.pdf"
+    assert main(["markers", "--out", str(pdf), "--size", "0.06"]) == 0
+    _run_poppler("pdfinfo", str(pdf))
+    data = pdf.read_bytes()
+    at = data.index(b" 00000 n ", data.index(b"xref\n"))
+    broken = tmp_path / "broken.pdf"
+    broken.write_bytes(data[: at - 3] + b"999" + data[at:])
+    with pytest.raises(AssertionError):
+        _run_poppler("pdfinfo", str(broken))
 
 
 @needs_poppler
