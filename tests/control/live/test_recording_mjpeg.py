@@ -114,16 +114,17 @@ def test_the_cameras_jpegs_are_stored_unchanged_and_replay_gives_the_same_points
 def test_a_cut_mjpeg_recording_replays_the_whole_frames_and_says_it_is_cut(tmp_path, rendered):
     jpegs, camera = rendered
     rec = _show(tmp_path, jpegs[:40], camera)
+    stored = rec.written  # 40, or fewer when a loaded machine's show skipped a frame
     video = rec.dir / "video.avi"
     os.truncate(video, video.stat().st_size * 6 // 10)
     recorded = RecordedVideo(read_recording(rec.dir), camera)
     frames = list(recorded.frames())
-    assert 15 < len(frames) < 40
+    assert 15 < len(frames) < stored
     for f in frames:
         assert f.encoded == jpegs[f.index]
         np.testing.assert_array_equal(f.image, decode_jpeg(jpegs[f.index]))
     assert recorded.check.cut and recorded.check.whole == len(frames)
-    assert recorded.check.line().startswith(f"the video holds {len(frames)} of 40")
+    assert recorded.check.line().startswith(f"the video holds {len(frames)} of {stored}")
 
 
 def test_a_frame_without_its_jpeg_in_an_mjpeg_recording_is_counted_not_lost(
