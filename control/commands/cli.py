@@ -664,6 +664,24 @@ def _replay(args: argparse.Namespace) -> str:
     return replay_recording(args.recording, args.out).line()
 
 
+def _view_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("directory", metavar="DIR", help="a live --record, highfive --out or demo DIR")
+    p.add_argument(
+        "--web", default="127.0.0.1:8080", metavar="HOST:PORT", help="where the page is served"
+    )
+
+
+def _view(args: argparse.Namespace) -> str:
+    from fanfive.control.live.session import parse_endpoint
+    from fanfive.control.web.viewer import serve_view
+
+    at = parse_endpoint(args.web, "--web")
+    serve_view(
+        args.directory, at.host, at.port, lambda url: print(f"the view is at {url}", flush=True)
+    )
+    return ""
+
+
 def _demo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="fanfive-demo", metavar="DIR", help="default ./fanfive-demo")
     p.add_argument("--recording", metavar="DIR", help="a fanfive synth directory instead")
@@ -751,6 +769,9 @@ COMMANDS: tuple[Command, ...] = (
         _live,
     ),
     Command("replay", "reproduce a recorded live session's outputs", _replay_options, _replay),
+    Command(
+        "view", "a finished show's stage in the browser, with a timeline", _view_options, _view
+    ),
     Command("demo", "the whole pipeline on the bundled synthetic recording", _demo_options, _demo),
 )
 """Every ``fanfive`` subcommand, in the order ``fanfive --help`` lists them."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from fanfive.control.controller.copy_poses import CopyPoses
-from fanfive.control.controller.interaction import rotate_yaw
+from fanfive.control.controller.interaction import PerformerFrame, rotate_yaw
 from fanfive.control.controller.limbs import ARM_BONES
 from fanfive.pose.body.skeleton import BONE, BONE_NAMES, PARENTS
 
@@ -31,7 +31,8 @@ def copy_joints(copies: CopyPoses, rows: np.ndarray | None = None) -> np.ndarray
     rows = np.arange(len(copies)) if rows is None else np.asarray(rows)
     yaw = copies.body_yaw[rows]
     cos, sin = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    joints = copies.roots[rows, None, :] + rotate_yaw(copies.performer.joints[None], cos, sin)
+    body = np.broadcast_to(copies.performer.joints, (len(rows), *copies.performer.joints.shape))
+    joints = copies.roots[rows, None, :] + rotate_yaw(body, cos, sin)
     arm = copies.limbs.get("right_arm")
     if arm is not None:
         joints[:, _RIGHT_ARM] = arm.positions[rows]
@@ -78,3 +79,9 @@ def bone_instances(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     r = np.broadcast_to(RADII, length.shape)
     scales = np.stack([r, length, r], axis=-1)
     return (a + b) / 2, q, scales
+
+
+def performer_joints(performer: PerformerFrame) -> np.ndarray:
+    """(J, 3) the performer's own joints, metres, world frame."""
+    c, s = np.cos(performer.yaw), np.sin(performer.yaw)
+    return performer.origin + rotate_yaw(performer.joints, c, s)

@@ -11,7 +11,6 @@ replaces one not yet sent), and the tabs' inputs arrive on a reader thread.
 
 from __future__ import annotations
 
-import ipaddress
 import logging
 import multiprocessing
 import secrets
@@ -32,6 +31,7 @@ from fanfive.control.participants.osc import (
 
 from .body import copy_joints
 from .page import serve
+from .server import is_loopback
 from .stage import StageFrame
 
 WEB_PREFIX = "web-"
@@ -42,13 +42,6 @@ START_TIMEOUT_S = 60.0
 """How long the page's process may take to start (importing viser, binding the port)."""
 
 log = logging.getLogger(__name__)
-
-
-def is_loopback(host: str) -> bool:
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return host == "localhost"
 
 
 class WebParticipants:

@@ -28,7 +28,6 @@ from __future__ import annotations
 import logging
 import math
 import os
-import socket
 import sys
 import threading
 import time
@@ -42,7 +41,7 @@ import numpy as np
 from fanfive.pose.body.skeleton import BONE
 
 from .body import bone_instances, unit_cylinder
-from .server import ask_secret, viser_server
+from .server import ask_secret, port_refused, viser_server
 from .stage import StagePage
 from .three_frame import from_three, to_three
 
@@ -288,20 +287,6 @@ class ParticipantsPage:
 
     def stop(self) -> None:
         self.server.stop()
-
-
-def port_refused(host: str, port: int) -> str | None:
-    """Why ``host:port`` cannot be listened on (the OS's reason), or None."""
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    with socket.socket(family, socket.SOCK_STREAM) as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind((host, port))
-        except OSError as exc:
-            return exc.strerror or str(exc)
-        except (OverflowError, ValueError) as exc:  # a port past 65535
-            return str(exc)
-    return None
 
 
 def serve(

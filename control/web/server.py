@@ -5,6 +5,8 @@ before anything else."""
 from __future__ import annotations
 
 import hmac
+import ipaddress
+import socket
 from collections.abc import Callable
 from typing import Any
 
@@ -37,3 +39,24 @@ def ask_secret(
         for handle in (prompt, field, enter):
             handle.remove()
         then(client)
+
+
+def port_refused(host: str, port: int) -> str | None:
+    """Why ``host:port`` cannot be listened on (the OS's reason), or None."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            return exc.strerror or str(exc)
+        except (OverflowError, ValueError) as exc:  # a port past 65535
+            return str(exc)
+    return None
+
+
+def is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"

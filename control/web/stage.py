@@ -4,6 +4,8 @@ the operator, on a port of its own (the participants' port + 1), in the web proc
 A tab sees nothing until it gives the operator token the show printed at start (the viser app
 never sees a page's URL, so the token is asked on the page); a participant's page has no way
 to it. Everything it draws lives in that tab's own scene, never in viser's shared scene.
+:class:`StageScene` is the drawing, shared with ``fanfive view``
+(:mod:`fanfive.control.web.viewer`).
 """
 
 from __future__ import annotations
@@ -23,18 +25,90 @@ log = logging.getLogger(__name__)
 
 HAND_COLOUR = (60, 140, 255)
 STAGE_COPY_COLOUR = (235, 130, 70)
+FLASH_COLOUR = (255, 240, 90)
+PERFORMER_COLOUR = (150, 90, 220)
+"""The performer's own pose, beside the copies (a colour no copy has)."""
 
 
 @dataclass
 class StageFrame:
     """What the stage shows at one time: every copy's joints (N, J, 3) and every participant's
-    right hand (N, 3), world frame, metres, rows in ``ids`` order; a status line."""
+    right hand (N, 3), world frame, metres, rows in ``ids`` order; a status line; optionally
+    which copies flash (N,) bool (a contact event just now) and the performer's own joints
+    (J, 3), world frame."""
 
     t: float
     ids: tuple[str, ...]
     joints: np.ndarray
     hands: np.ndarray
     status: str
+    flashing: np.ndarray | None = None
+    performer: np.ndarray | None = None
+
+    def only(self, rows: np.ndarray) -> StageFrame:
+        """The frame of ``rows`` only, without the performer (a participant's own view)."""
+        flashing = None if self.flashing is None else self.flashing[rows]
+        ids = tuple(self.ids[k] for k in rows)
+        return StageFrame(self.t, ids, self.joints[rows], self.hands[rows], self.status, flashing)
+
+
+class StageScene:
+    """One tab's drawing of :class:`StageFrame` s: the floor, the copies (a capsule per bone),
+    the participants' hands, the performer and a status line, all in ``client``'s own scene."""
+
+    def __init__(self, client: Any, floor_m: float = 80.0) -> None:
+        self.client = client
+        scene = client.scene
+        scene.add_grid("/floor", width=floor_m, height=floor_m, plane="xz", cell_size=1.0)
+        vertices, faces = unit_cylinder()
+        empty = (np.zeros((0, 4)), np.zeros((0, 3)))
+        self.copies = scene.add_batched_meshes_simple(
+            "/copies", vertices, faces, *empty, batched_colors=STAGE_COPY_COLOUR
+        )
+        self.performer = scene.add_batched_meshes_simple(
+            "/performer", vertices, faces, *empty, batched_colors=PERFORMER_COLOUR
+        )
+        self.hands = scene.add_point_cloud(
+            "/hands", points=np.zeros((0, 3)), colors=HAND_COLOUR, point_size=0.08
+        )
+        self.status = client.gui.add_markdown("waiting for the first frame")
+
+    def draw(self, frame: StageFrame, text: str | None = None) -> None:
+        """Show ``frame`` (``text``: the status line; default the frame's own)."""
+        positions, wxyzs, scales = _flat(bone_instances(frame.joints))
+        bones = len(scales) // max(len(frame.ids), 1)
+        colours = np.tile(np.array(STAGE_COPY_COLOUR, np.uint8), (len(frame.ids), 1))
+        if frame.flashing is not None:
+            colours[frame.flashing] = FLASH_COLOUR
+        colours = np.repeat(colours, bones, axis=0)
+        seen = np.all(np.isfinite(frame.hands), axis=1)
+        hands = to_three(frame.hands[seen]).astype(np.float32)
+        with self.client.atomic():
+            self.copies.batched_positions = positions
+            self.copies.batched_wxyzs = wxyzs
+            self.copies.batched_scales = scales.astype(np.float32)
+            self.copies.batched_colors = colours
+            performer = np.zeros((0, *frame.joints.shape[1:]))
+            if frame.performer is not None:
+                performer = frame.performer[None]
+            p, q, s = _flat(bone_instances(performer))
+            self.performer.batched_positions = p
+            self.performer.batched_wxyzs = q
+            self.performer.batched_scales = s.astype(np.float32)
+            purple = np.array(PERFORMER_COLOUR, np.uint8)
+            self.performer.batched_colors = np.tile(purple, (len(s), 1))
+            self.hands.points = hands
+            self.hands.colors = np.tile(np.array(HAND_COLOUR, np.uint8), (len(hands), 1))
+            self.status.content = text if text is not None else _status(frame)
+
+
+def _flat(instances: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """(N, B, k) instance arrays as (N * B, k)."""
+    return tuple(a.reshape(-1, a.shape[-1]) for a in instances)
+
+
+def _status(frame: StageFrame) -> str:
+    return f"**t = {frame.t:.1f} s**, {len(frame.ids)} copies. {frame.status}"
 
 
 class StagePage:
@@ -43,9 +117,8 @@ class StagePage:
     def __init__(self, host: str, port: int, token: str) -> None:
         self.token = token
         self.server = viser_server(host, port)
-        self._views: dict[int, dict[str, Any]] = {}
+        self._views: dict[int, StageScene] = {}
         self._lock = threading.Lock()
-        self._cylinder = unit_cylinder()
         self.server.on_client_connect(self._ask_token)
         self.server.on_client_disconnect(self._gone)
 
@@ -58,23 +131,11 @@ class StagePage:
         ask_secret(client, ask, "Operator token", "Enter", self.token, self._open)
 
     def _open(self, client: Any) -> None:
-        scene = client.scene
-        scene.add_grid("/floor", width=80, height=80, plane="xz", cell_size=1.0)
-        vertices, faces = self._cylinder
-        none = np.zeros((0, 3))
-        view = {
-            "copies": scene.add_batched_meshes_simple(
-                "/copies", vertices, faces, np.zeros((0, 4)), none, batched_colors=STAGE_COPY_COLOUR
-            ),
-            "hands": scene.add_point_cloud(
-                "/hands", points=np.zeros((0, 3)), colors=HAND_COLOUR, point_size=0.08
-            ),
-            "status": client.gui.add_markdown("waiting for the first frame"),
-        }
+        view = StageScene(client)
         client.camera.position = (0.0, 18.0, 28.0)
         client.camera.look_at = (0.0, 0.0, 0.0)
         with self._lock:
-            self._views[client.client_id] = {**view, "client": client}
+            self._views[client.client_id] = view
 
     def _gone(self, client: Any) -> None:
         with self._lock:
@@ -88,24 +149,9 @@ class StagePage:
     def show(self, frame: StageFrame) -> None:
         with self._lock:
             views = list(self._views.values())
-        if not views:
-            return
-        positions, wxyzs, scales = bone_instances(frame.joints)
-        flat = (a.reshape(-1, a.shape[-1]) for a in (positions, wxyzs, scales))
-        positions, wxyzs, scales = flat
-        colours = np.tile(np.array(STAGE_COPY_COLOUR, np.uint8), (len(scales), 1))
-        hands = to_three(frame.hands[np.all(np.isfinite(frame.hands), axis=1)]).astype(np.float32)
-        text = f"**t = {frame.t:.1f} s**, {len(frame.ids)} copies. {frame.status}"
         for view in views:
             try:
-                with view["client"].atomic():
-                    view["copies"].batched_positions = positions
-                    view["copies"].batched_wxyzs = wxyzs
-                    view["copies"].batched_scales = scales
-                    view["copies"].batched_colors = colours
-                    view["hands"].points = hands
-                    view["hands"].colors = np.tile(np.array(HAND_COLOUR, np.uint8), (len(hands), 1))
-                    view["status"].content = text
+                view.draw(frame)
             except Exception:
                 log.exception("stage: frame not shown")
 

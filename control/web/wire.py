@@ -1,0 +1,70 @@
+"""viser's websocket protocol, as a client without a browser speaks it (for ``fanfive bench
+web`` and the tests that read what a tab was sent).
+
+Server to client, one websocket binary message per window of messages: 8 bytes of the msgpack
+payload's size, 8 bytes of its zstd-compressed size, the compressed msgpack
+(``{"messages": [...], "timestampSec": ..., "binaryBufferLengths": [...]}``), then the numpy
+buffers each message refers to, uncompressed, each 8-byte aligned. Client to server: one
+msgpack message per websocket message; viser counts a client as connected once its first
+``ViewerCameraMessage`` has arrived.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import msgspec
+import zstandard
+
+SUBPROTOCOL_PREFIX = "viser-v"
+
+
+def subprotocol() -> str:
+    """The websocket subprotocol the installed viser speaks (``viser-v<version>``)."""
+    import viser
+
+    return SUBPROTOCOL_PREFIX + viser.__version__
+
+
+@dataclass(frozen=True)
+class Window:
+    """One decoded server message: its viser messages (dicts with a ``"type"``) and the raw
+    buffers they refer to, in order."""
+
+    messages: list[dict[str, Any]]
+    buffers: list[bytes]
+
+    def of_type(self, kind: str) -> list[dict[str, Any]]:
+        return [m for m in self.messages if m.get("type") == kind]
+
+
+def decode(raw: bytes) -> Window:
+    """A server websocket message as a :class:`Window`."""
+    size, compressed = int.from_bytes(raw[:8], "little"), int.from_bytes(raw[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(raw[16 : 16 + compressed], size)
+    payload = msgspec.msgpack.decode(inner)
+    buffers, at = [], 16 + compressed
+    for length in payload.get("binaryBufferLengths", ()):
+        at += (8 - at % 8) % 8
+        buffers.append(bytes(raw[at : at + length]))
+        at += length
+    return Window(list(payload["messages"]), buffers)
+
+
+def camera_message(position: tuple[float, float, float] = (0.0, 1.6, 3.0)) -> bytes:
+    """A client's camera report (three.js frame, looking at the origin), which also joins it."""
+    return msgspec.msgpack.encode(
+        {
+            "type": "ViewerCameraMessage",
+            "wxyz": (1.0, 0.0, 0.0, 0.0),
+            "position": position,
+            "fov": 1.0,
+            "near": 0.01,
+            "far": 1000.0,
+            "image_height": 480,
+            "image_width": 640,
+            "look_at": (0.0, 0.0, 0.0),
+            "up_direction": (0.0, 1.0, 0.0),
+        }
+    )
