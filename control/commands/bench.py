@@ -754,21 +754,30 @@ STAGES["controller"] = bench_controller
 
 class _PacedFrames(FrameSource):
     """Frames rendered beforehand, handed out at their own timestamps on the wall clock: a
-    camera costs the host no rendering, so the live loop is measured on its own work."""
+    camera costs the host no rendering, so the live loop is measured on its own work. Played
+    ``loops`` times (later loops' times shifted on); :attr:`captured` maps each frame's time
+    to when it was handed out (``time.monotonic``)."""
 
-    def __init__(self, frames: list[Frame], camera: CameraModel) -> None:
+    def __init__(self, frames: list[Frame], camera: CameraModel, loops: int = 1) -> None:
         self.frames, self.camera, self.name, self.dropped = frames, camera, "paced", 0
+        self.loops, self.captured = loops, dict[float, float]()
 
     def __iter__(self) -> Iterator[Frame]:
+        from dataclasses import replace as shifted
+
+        period = self.frames[-1].t - self.frames[0].t + (self.frames[1].t - self.frames[0].t)
         start = time.monotonic() - self.frames[0].t
-        for frame in self.frames:
-            delay = start + frame.t - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            yield frame
+        for k in range(self.loops):
+            for frame in self.frames:
+                frame = shifted(frame, t=frame.t + k * period) if k else frame
+                delay = start + frame.t - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                self.captured[frame.t] = time.monotonic()
+                yield frame
 
     def close(self) -> None:
-        self.frames = self.frames[:1]
+        self.frames, self.loops = self.frames[:2], 1
 
 
 def _live_rows(case: str, loop: Any, fps: float, own_ms: float, own: str) -> list[BenchRow]:
@@ -1091,3 +1100,155 @@ def _killed_recording(mjpeg: str, seconds: float) -> BenchRow:
 
 
 STAGES["record"] = bench_record
+
+
+WEB_CLIENTS = (8, 16, 32, 64, 96, 128)
+"""``bench web``'s numbers of clients (``quick``: up to 64)."""
+WEB_FPS, WEB_WINDOW_S = 30.0, 4.0
+"""The show's rate; how long each step is measured (from a second after all clients joined)."""
+
+
+def bench_web(quick: bool) -> list[BenchRow]:
+    """Browser participants, measured where the clients receive: a live show (markers on a
+    paced synthetic 30 fps 640x360 source, frames rendered beforehand) with its web page, and
+    in turn 8 ... 128 clients speaking viser's websocket protocol from a process of their own
+    (:mod:`fanfive.control.web.load`). Per step: the clients' copy-update rates (kept: the
+    slowest client at >= 90 % of the show's 30 Hz), the web process's CPU per client, the
+    latency from the performer's frame being captured to its copy reaching a client (matched
+    by the bone positions' digest; goal p95 <= 2 frame intervals), and how soon a closed
+    client leaves the participant table (goal <= 2 s)."""
+    import itertools
+    import threading
+
+    import numpy as np
+
+    from fanfive.capture.sources.base import open_source
+    from fanfive.control.live.loop import LiveLoop
+    from fanfive.control.live.session import SessionSettings
+    from fanfive.control.live.show import TableFeed, build_pipeline
+    from fanfive.control.participants.osc import LiveParticipants
+    from fanfive.control.web.body import copy_joints
+    from fanfive.control.web.bridge import WEB_PREFIX, WebParticipants
+    from fanfive.control.web.load import ClientsPlan, copy_digests, cpu_seconds, run_clients
+
+    steps = [n for n in WEB_CLIENTS if n <= 64] if quick else list(WEB_CLIENTS)
+    spec = f"synthetic:seconds=4,fps={WEB_FPS:g},size=640x360,pitch=6,script=session"
+    with open_source(spec) as rendered:
+        frames = list(itertools.islice(rendered, int(4 * WEB_FPS)))
+        camera = rendered.camera
+    source = _PacedFrames(frames, camera, loops=1000)
+    table = LiveParticipants(max_participants=max(steps))
+    web = WebParticipants(table, "127.0.0.1", 0, max_participants=max(steps))
+    sent: dict[float, tuple[tuple[str, ...], np.ndarray]] = {}
+
+    class Probe:
+        """Keeps every frame's browser copies (before the page is sent them)."""
+
+        def send(self, result: Any) -> None:
+            copies = result.copies
+            if copies is not None and len(copies):
+                ids = np.array(copies.ids, dtype=str)
+                rows = np.flatnonzero(np.char.startswith(ids, WEB_PREFIX))
+                sent[result.t] = tuple(ids[rows]), copy_joints(copies, rows).astype(np.float32)
+
+        def close(self) -> None:
+            pass
+
+    pipeline = build_pipeline(SessionSettings(source=spec), camera)
+    loop = LiveLoop(source, pipeline, [Probe(), web], TableFeed(table))
+    show = threading.Thread(target=loop.run, name="show", daemon=True)
+    show.start()
+    rows: list[BenchRow] = []
+    interval = 1.0 / WEB_FPS
+    try:
+        for n in steps:
+            sent.clear()
+            plan = ClientsPlan(web.port, n, WEB_WINDOW_S)
+            process, report = run_clients(plan)
+            polls: list[tuple[float, float, float, frozenset[str]]] = []
+            while not report.poll(0.05):
+                now = time.monotonic()
+                present = frozenset(table.snapshot(now).ids)
+                polls.append((now, cpu_seconds(web._process.pid), time.process_time(), present))
+            (a, b), records = report.recv()
+            process.join(timeout=10)
+            inside = [p for p in polls if a <= p[0] <= b]
+            rates = np.array([sum(a <= t <= b for t in r.arrived) for r in records]) / (b - a)
+            out = sum(a <= source.captured.get(t, 0.0) <= b for t in sent) / (b - a)
+            web_cpu = (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
+            show_cpu = (inside[-1][2] - inside[0][2]) / (inside[-1][0] - inside[0][0])
+            kept = rates.min() >= 0.9 * WEB_FPS
+            rows.append(
+                BenchRow(
+                    "web",
+                    f"{n} clients: copy updates/s per client min {rates.min():.1f} median "
+                    f"{np.median(rates):.1f} (show out {out:.1f} fps; kept at 30 Hz: "
+                    f"{'yes' if kept else 'no'}); web process {100 * web_cpu:.0f} % of a core, "
+                    f"{100 * web_cpu / n:.2f} % per client; show process {100 * show_cpu:.0f} %",
+                    float(np.median(rates)),
+                    float(rates.min()),
+                    n,
+                    goal="min >= 27 updates/s with 64 clients",
+                )
+            )
+            latency = _web_latency(records, sent, source.captured, copy_digests)
+            if latency.size:
+                rows.append(
+                    BenchRow(
+                        "web",
+                        f"{n} clients: performer frame captured -> copy at a client "
+                        f"({latency.size} updates matched)",
+                        float(np.median(latency)),
+                        float(np.percentile(latency, 95)),
+                        int(latency.size),
+                        "2 frame intervals",
+                        float(np.percentile(latency, 95)) / (2e3 * interval),
+                        "p95 / (2 / 30 s) <= 1",
+                    )
+                )
+            first = records[0]
+            gone = [t for t, _, _, ids in polls if t >= first.closed_at and first.pid not in ids]
+            left = (gone[0] - first.closed_at) * 1e3 if gone and first.pid else float("nan")
+            rows.append(
+                BenchRow(
+                    "web",
+                    f"{n} clients: a closed client leaves the table",
+                    left,
+                    left,
+                    1,
+                    goal="<= 2000 ms",
+                )
+            )
+            end = time.monotonic() + 10
+            while table.present() and time.monotonic() < end:
+                time.sleep(0.1)
+    finally:
+        loop.stop()
+        show.join(timeout=30)
+    return rows
+
+
+def _web_latency(
+    records: list[Any],
+    sent: dict[float, tuple[tuple[str, ...], Any]],
+    captured: dict[float, float],
+    digests: Callable[[Any], list[bytes]],
+) -> Any:
+    """Milliseconds from each frame's capture to its copy's arrival at each client, for every
+    update whose digest matches a frame the show sent that client."""
+    import numpy as np
+
+    when: dict[tuple[str, bytes], float] = {}
+    for t, (ids, joints) in sent.items():
+        for pid, digest in zip(ids, digests(joints), strict=True):
+            when.setdefault((pid, digest), captured[t])
+    out = [
+        1e3 * (arrived - when[(r.pid, d)])
+        for r in records
+        for arrived, d in zip(r.arrived, r.digests, strict=True)
+        if (r.pid, d) in when
+    ]
+    return np.array(out)
+
+
+STAGES["web"] = bench_web

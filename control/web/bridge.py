@@ -29,7 +29,7 @@ from fanfive.control.participants.osc import (
     LiveParticipants,
 )
 
-from .body import copy_joints
+from .body import copy_joints, performer_joints
 from .page import serve
 from .server import is_loopback
 from .stage import StageFrame
@@ -38,6 +38,8 @@ WEB_PREFIX = "web-"
 """Ids the page gives its participants; OSC ids with it are the page's to give (the listener
 refuses none today, so the page's numbering starts where no OSC sender would guess it)."""
 DEFAULT_WEB_PORT = 8080
+SHOWN_IDS = 24
+"""Browser participants the stage's status line names (for the operator's kick and ban)."""
 START_TIMEOUT_S = 60.0
 """How long the page's process may take to start (importing viser, binding the port)."""
 
@@ -159,8 +161,14 @@ class WebParticipants:
         hands = result.participant_hands
         if hands is None:
             hands = np.full((len(ids), 3), np.nan)
-        status = f"High-fives so far: {self.events}."
-        stage = StageFrame(result.t, copies.ids, joints, np.asarray(hands, float), status)
+        shown = ", ".join(mine[:SHOWN_IDS]) + (" ..." if len(mine) > SHOWN_IDS else "")
+        status = f"High-fives so far: {self.events}. Browser participants: {shown or 'none'}."
+        flashing = None
+        if result.events is not None:
+            flashing = np.isin(ids, np.array(result.events.participant, dtype=str))
+        performer = performer_joints(copies.performer)
+        hands = np.asarray(hands, float)
+        stage = StageFrame(result.t, copies.ids, joints, hands, status, flashing, performer)
         return ("frame", result.t, mine, joints[rows], contacts, stage)
 
     def _send_frames(self) -> None:

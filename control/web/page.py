@@ -191,8 +191,10 @@ class ParticipantsPage:
         self._send, self.max_participants, self.join_key = send, max_participants, join_key
         self.server = viser_server(host, port)
         self._participants: dict[int, Participant] = {}
+        self._banned: set[int] = set()
         self._lock = threading.Lock()
         self._next = 0
+        self.paused = False
         self._cylinder = unit_cylinder()
         self.server.on_client_connect(self._arrive)
         self.server.on_client_disconnect(self._leave)
@@ -211,6 +213,8 @@ class ParticipantsPage:
 
     def _join(self, client: Any) -> None:
         with self._lock:
+            if client.client_id in self._banned:
+                return
             full = len(self._participants) >= self.max_participants
             k = self._next
             self._next += 1
@@ -261,6 +265,41 @@ class ParticipantsPage:
             self._send(("leave", p.pid))
             log.info("%s left", p.pid)
 
+    @property
+    def ids(self) -> list[str]:
+        """The participants' ids, in the order they joined."""
+        with self._lock:
+            return [p.pid for p in self._participants.values()]
+
+    def remove(self, pid: str, ban: bool = False) -> bool:
+        """The operator removes ``pid``: it leaves the show at once and its tab says so; a
+        kicked tab may join again (as a new participant), a banned one never on this
+        connection. False if no such participant."""
+        with self._lock:
+            key = next((k for k, p in self._participants.items() if p.pid == pid), None)
+            p = self._participants.pop(key) if key is not None else None
+            if p is not None and ban:
+                self._banned.add(key)  # type: ignore[arg-type]
+        if p is None:
+            return False
+        self._send(("leave", pid))
+        log.info("%s %s by the operator", pid, "banned" if ban else "kicked")
+        client = p.client
+        client.scene.reset()
+        client.gui.reset()
+        if ban:
+            client.gui.add_markdown("**The operator removed you from the show.**")
+            return True
+        client.gui.add_markdown("**The operator removed you from the show.** You may join again.")
+        again = client.gui.add_button("Join again")
+
+        @again.on_click
+        def _(_event: Any) -> None:
+            client.gui.reset()
+            self._arrive(client)
+
+        return True
+
     def inputs(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
         """Every participant's id, head and hand, world frame."""
         with self._lock:
@@ -272,7 +311,10 @@ class ParticipantsPage:
         return rows
 
     def show(self, ids: tuple[str, ...], joints: np.ndarray, contacts: np.ndarray) -> None:
-        """Draw each participant's own copy (rows of ``joints`` follow ``ids``)."""
+        """Draw each participant's own copy (rows of ``joints`` follow ``ids``); nothing moves
+        while the operator has paused the page."""
+        if self.paused:
+            return
         with self._lock:
             by_id = {p.pid: p for p in self._participants.values()}
         now = time.monotonic()
@@ -308,7 +350,7 @@ def serve(
     if why is None:
         page = ParticipantsPage(host, port, outbox.send, max_participants, join_key)
         pages.append(page)
-        stage = StagePage(host, stage_port, operator_token)
+        stage = StagePage(host, stage_port, operator_token, page)
         pages.append(stage)
         if port and (page.port, stage.port) != (port, stage_port):
             why = "the port is in use"  # viser moves on to the next free port by itself
@@ -339,7 +381,8 @@ def serve(
             if message[0] == "frame":
                 _, _t, ids, joints, contacts, stage_frame = message
                 page.show(ids, joints, contacts)
-                stage.show(stage_frame)
+                if not page.paused:
+                    stage.show(stage_frame)
     except (EOFError, OSError):
         pass  # the show went away
     finally:

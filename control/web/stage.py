@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import threading
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -59,7 +59,8 @@ class StageScene:
     def __init__(self, client: Any, floor_m: float = 80.0) -> None:
         self.client = client
         scene = client.scene
-        scene.add_grid("/floor", width=floor_m, height=floor_m, plane="xz", cell_size=1.0)
+        grid = {"width": floor_m, "height": floor_m, "plane": "xz", "cell_size": 1.0}
+        self.floor = scene.add_grid("/floor", **grid)
         vertices, faces = unit_cylinder()
         empty = (np.zeros((0, 4)), np.zeros((0, 3)))
         self.copies = scene.add_batched_meshes_simple(
@@ -111,11 +112,30 @@ def _status(frame: StageFrame) -> str:
     return f"**t = {frame.t:.1f} s**, {len(frame.ids)} copies. {frame.status}"
 
 
-class StagePage:
-    """The stage's viser server (see the module docstring)."""
+class Participants(Protocol):
+    """What the operator's controls act on (the participants' page)."""
 
-    def __init__(self, host: str, port: int, token: str) -> None:
-        self.token = token
+    paused: bool
+
+    @property
+    def ids(self) -> list[str]: ...
+    def remove(self, pid: str, ban: bool = False) -> bool: ...
+
+
+OBS_BACKGROUND = (0, 177, 64)
+"""The plain background for OBS: chroma-key green."""
+
+
+class StagePage:
+    """The stage's viser server (see the module docstring). With ``participants``, an
+    operator's tab also has the show's controls: pause (every browser copy and the stage hold
+    still; the show itself runs on and records), kick or ban a participant, and a plain
+    background for OBS (no floor, chroma-key green)."""
+
+    def __init__(
+        self, host: str, port: int, token: str, participants: Participants | None = None
+    ) -> None:
+        self.token, self.participants = token, participants
         self.server = viser_server(host, port)
         self._views: dict[int, StageScene] = {}
         self._lock = threading.Lock()
@@ -134,8 +154,46 @@ class StagePage:
         view = StageScene(client)
         client.camera.position = (0.0, 18.0, 28.0)
         client.camera.look_at = (0.0, 0.0, 0.0)
+        plain = client.gui.add_checkbox("Plain background (OBS)", initial_value=False)
+
+        @plain.on_update
+        def _(_event: Any) -> None:
+            view.floor.visible = not plain.value
+            view.status.visible = not plain.value
+            colour = np.array(OBS_BACKGROUND if plain.value else (255, 255, 255), np.uint8)
+            client.scene.set_background_image(np.broadcast_to(colour, (2, 2, 3)).copy())
+
+        if self.participants is not None:
+            self._controls(client, self.participants)
         with self._lock:
             self._views[client.client_id] = view
+
+    @staticmethod
+    def _controls(client: Any, participants: Participants) -> None:
+        """The operator's show controls in ``client``'s panel."""
+        gui = client.gui
+        pause = gui.add_button("Pause show")
+        who = gui.add_text("Participant id", initial_value="")
+        kick, ban = gui.add_button("Kick"), gui.add_button("Ban")
+        said = gui.add_markdown("")
+
+        @pause.on_click
+        def _(_event: Any) -> None:
+            participants.paused = not participants.paused
+            pause.label = "Resume show" if participants.paused else "Pause show"
+            said.content = "Paused." if participants.paused else "Running."
+
+        def remover(banning: bool) -> Any:
+            def remove(_event: Any) -> None:
+                pid = who.value.strip()
+                done = participants.remove(pid, ban=banning)
+                verb = "banned" if banning else "kicked"
+                said.content = f"{pid} {verb}." if done else f"No participant {pid!r} in the show."
+
+            return remove
+
+        kick.on_click(remover(False))
+        ban.on_click(remover(True))
 
     def _gone(self, client: Any) -> None:
         with self._lock:

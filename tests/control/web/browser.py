@@ -6,8 +6,15 @@ test's files."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -47,3 +54,44 @@ def dismiss_notices(page) -> None:
     except Exception:
         return  # none shown
     page.locator(".mantine-Notification-closeButton").first.click(force=True)
+
+
+def wait(check, what: str, timeout: float = 120.0):
+    """``check()``'s first true value, polled; an AssertionError naming ``what`` after
+    ``timeout`` seconds."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if got := check():
+            return got
+        time.sleep(0.2)
+    raise AssertionError(f"waited {timeout:g} s for {what}")
+
+
+@contextmanager
+def live_show(source: str, rec: Path, *options: str) -> Iterator[tuple[subprocess.Popen, str]]:
+    """``fanfive live SOURCE --record REC --web`` on a free port with ``options``: the process
+    and all it wrote to stderr so far (one string, growing), once the page is up."""
+    port = free_port()
+    command = [sys.executable, "-m", "fanfive.control", "live", source, "--record", str(rec),
+               "--web", f"127.0.0.1:{port}", *options]  # fmt: skip
+    proc = subprocess.Popen(
+        command, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )  # fmt: skip
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()  # type: ignore[arg-type]
+    try:
+        wait(lambda: any("the page is at" in line for line in lines), "the page")
+        yield proc, lines
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def page_url(lines: list[str]) -> str:
+    found = re.search(r"the page is at (\S+)", "".join(lines))
+    assert found, lines
+    return found[1]

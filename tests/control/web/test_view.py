@@ -44,7 +44,7 @@ def _drawn_copies(frames: list[bytes]) -> np.ndarray:
     for raw in reversed(frames):
         window = decode(raw)
         for m in reversed(window.messages):
-            update = m.get("updates", {}).get("batched_positions")
+            update = (m.get("updates") or {}).get("batched_positions")
             if m.get("name") == "/copies" and update is not None:
                 xyz = np.frombuffer(window.buffers[update["__binary_index"]], "<f4")
                 return xyz.reshape(-1, len(BONES), 3)

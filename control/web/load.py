@@ -1,0 +1,154 @@
+"""Browser participants without a browser: clients speaking viser's websocket protocol
+(:mod:`~fanfive.control.web.wire`), in a process of their own, recording when each copy update
+reaches them. For ``fanfive bench web``: how many clients the page keeps at the show's rate,
+how long a copy takes from the performer's frame to a client, how soon a closed client leaves.
+
+Each client joins as a tab does (its first camera report), then receives. For every
+``/copy`` update of its own copy it records the time it arrived (``time.monotonic``, which on
+one machine is one clock for every process) and a digest of the bone positions it carried
+(:func:`copy_digest`), so the show side can tell which performer frame it was.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hashlib
+import multiprocessing
+import re
+import time
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from .body import bone_instances
+from .wire import camera_message, decode, subprotocol
+
+
+def copy_digests(joints: np.ndarray) -> list[bytes]:
+    """The digest of each copy's bone positions as its tab receives them: joints (N, J, 3)
+    float32, world frame, as the page is sent them."""
+    positions = bone_instances(np.asarray(joints, np.float32))[0].astype(np.float32)
+    return [copy_digest(p.tobytes()) for p in positions]
+
+
+def copy_digest(buffer: bytes) -> bytes:
+    return hashlib.blake2b(buffer, digest_size=8).digest()
+
+
+@dataclass
+class ClientRecord:
+    """What one client got: the id the page gave it, and each copy update's arrival time
+    (seconds, monotonic) and digest."""
+
+    pid: str = ""
+    arrived: list[float] = field(default_factory=list)
+    digests: list[bytes] = field(default_factory=list)
+    closed_at: float = float("nan")
+
+
+@dataclass(frozen=True)
+class ClientsPlan:
+    """A run of ``n`` clients: all connect; once all have been given an id (or ``join_s``
+    passed), they receive ``settle_s`` and then the measured ``window_s``; then client 0
+    closes and the rest receive ``linger_s`` more."""
+
+    port: int
+    n: int
+    window_s: float
+    settle_s: float = 1.0
+    linger_s: float = 3.0
+    join_s: float = 60.0
+
+
+@dataclass
+class _Timeline:
+    """When the measured window starts and ends, once every client has joined."""
+
+    plan: ClientsPlan
+    joined: int = 0
+    window: tuple[float, float] = (float("inf"), float("inf"))
+
+    def join(self) -> None:
+        self.joined += 1
+        if self.joined == self.plan.n:
+            self.open()
+
+    def open(self) -> None:
+        if self.window[0] == float("inf"):
+            a = time.monotonic() + self.plan.settle_s
+            self.window = (a, a + self.plan.window_s)
+
+    def until(self, closing: bool) -> float:
+        return self.window[1] + (0.0 if closing else self.plan.linger_s)
+
+
+async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing: bool) -> None:
+    import websockets
+
+    async with websockets.connect(
+        f"ws://127.0.0.1:{port}",
+        subprotocols=[subprotocol()],  # type: ignore[list-item]
+        max_size=None,
+    ) as ws:
+        await ws.send(camera_message())
+        while time.monotonic() < timeline.until(closing):
+            try:
+                raw = await asyncio.wait_for(ws.recv(), timeout=0.5)
+            except asyncio.TimeoutError:
+                continue
+            now = time.monotonic()
+            if not isinstance(raw, bytes):
+                continue
+            window = decode(raw)
+            for m in window.messages:
+                if not record.pid:
+                    text = str((m.get("props") or {}).get("_markdown", ""))
+                    if found := re.search(r"You are (web-\d+)", text):
+                        record.pid = found[1]
+                        timeline.join()
+                update = (m.get("updates") or {}).get("batched_positions")
+                if m.get("name") == "/copy" and update is not None:
+                    record.arrived.append(now)
+                    record.digests.append(copy_digest(window.buffers[update["__binary_index"]]))
+    if closing:
+        record.closed_at = time.monotonic()
+
+
+def _run_clients(plan: ClientsPlan, report: Connection) -> None:
+    records = [ClientRecord() for _ in range(plan.n)]
+    timeline = _Timeline(plan)
+
+    async def everyone() -> None:
+        loop = asyncio.get_running_loop()
+        loop.call_later(plan.join_s, timeline.open)  # whoever joined by then
+        await asyncio.gather(
+            *(_client(plan.port, r, timeline, k == 0) for k, r in enumerate(records)),
+            return_exceptions=True,
+        )
+
+    asyncio.run(everyone())
+    report.send((timeline.window, records))
+
+
+def run_clients(plan: ClientsPlan) -> tuple[Any, Connection]:
+    """Start the clients' process; its ``((window start, end), [ClientRecord])`` arrives on
+    the connection once every client is done."""
+    context = multiprocessing.get_context("spawn")
+    receive, send = context.Pipe(duplex=False)
+    process = context.Process(target=_run_clients, args=(plan, send), name="fanfive-clients")
+    process.start()
+    send.close()
+    return process, receive
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (Linux ``/proc``; NaN elsewhere)."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    import os
+
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
