@@ -1116,7 +1116,10 @@ def bench_web(quick: bool) -> list[BenchRow]:
     slowest client at >= 90 % of the show's 30 Hz), the web process's CPU per client, the
     latency from the performer's frame being captured to its copy reaching a client (matched
     by the bone positions' digest; goal p95 <= 2 frame intervals), and how soon a closed
-    client leaves the participant table (goal <= 2 s)."""
+    client leaves the participant table (goal <= 2 s). Last, participant input: the show's
+    frame rate with 64 OSC participants (head and hand at 60 Hz each, from a process of their
+    own, into the show's listener) and 64 clients reporting their cameras at 60 Hz, against
+    the same show with neither, measured in turn in the same run (goal >= 80 %)."""
     import itertools
     import threading
 
@@ -1126,10 +1129,16 @@ def bench_web(quick: bool) -> list[BenchRow]:
     from fanfive.control.live.loop import LiveLoop
     from fanfive.control.live.session import SessionSettings
     from fanfive.control.live.show import TableFeed, build_pipeline
-    from fanfive.control.participants.osc import LiveParticipants
+    from fanfive.control.participants.osc import LiveParticipants, ParticipantsListener
     from fanfive.control.web.body import copy_joints
     from fanfive.control.web.bridge import WEB_PREFIX, WebParticipants
-    from fanfive.control.web.load import ClientsPlan, copy_digests, cpu_seconds, run_clients
+    from fanfive.control.web.load import (
+        ClientsPlan,
+        copy_digests,
+        cpu_seconds,
+        run_clients,
+        run_osc_senders,
+    )
 
     steps = [n for n in WEB_CLIENTS if n <= 64] if quick else list(WEB_CLIENTS)
     spec = f"synthetic:seconds=4,fps={WEB_FPS:g},size=640x360,pitch=6,script=session"
@@ -1137,8 +1146,9 @@ def bench_web(quick: bool) -> list[BenchRow]:
         frames = list(itertools.islice(rendered, int(4 * WEB_FPS)))
         camera = rendered.camera
     source = _PacedFrames(frames, camera, loops=1000)
-    table = LiveParticipants(max_participants=max(steps))
+    table = LiveParticipants(max_participants=max(steps) + 64)
     web = WebParticipants(table, "127.0.0.1", 0, max_participants=max(steps))
+    listener = ParticipantsListener("127.0.0.1", 0, table=table).start()
     sent: dict[float, tuple[tuple[str, ...], np.ndarray]] = {}
 
     class Probe:
@@ -1222,10 +1232,55 @@ def bench_web(quick: bool) -> list[BenchRow]:
             end = time.monotonic() + 10
             while table.present() and time.monotonic() < end:
                 time.sleep(0.1)
+        rows.append(_input_load_row(loop, listener, web.port, run_clients, run_osc_senders))
     finally:
         loop.stop()
         show.join(timeout=30)
+        listener.close()
     return rows
+
+
+def _input_load_row(
+    loop: Any, listener: Any, web_port: int, run_clients: Any, run_osc_senders: Any
+) -> BenchRow:
+    """The show's frames out per second with 64 OSC and 64 browser participants at 60 Hz
+    against the same show without them, one window after the other."""
+    from fanfive.control.web.load import ClientsPlan
+
+    def counted(until: Callable[[], bool]) -> list[tuple[float, int]]:
+        samples = [(time.monotonic(), loop.stats.frames_out)]
+        while not until():
+            time.sleep(0.05)
+            samples.append((time.monotonic(), loop.stats.frames_out))
+        return samples
+
+    def rate(samples: list[tuple[float, int]], a: float, b: float) -> float:
+        inside = [s for s in samples if a <= s[0] <= b]
+        return (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
+
+    t0 = time.monotonic()
+    idle = counted(lambda: time.monotonic() > t0 + WEB_WINDOW_S)
+    unloaded = rate(idle, t0, t0 + WEB_WINDOW_S)
+    senders = run_osc_senders(listener.address[1], 64, 60.0, 120.0)
+    process, report = run_clients(ClientsPlan(web_port, 64, WEB_WINDOW_S, camera_hz=60.0))
+    busy = counted(lambda: bool(report.poll(0)))
+    (a, b), _ = report.recv()
+    process.join(timeout=10)
+    accepted = listener.stats.accepted
+    senders.terminate()
+    senders.join(timeout=10)
+    loaded = rate(busy, a, b)
+    return BenchRow(
+        "web",
+        f"show fps out with 64 OSC + 64 browser participants at 60 Hz ({accepted} OSC "
+        f"messages accepted) vs none: {loaded:.1f} vs {unloaded:.1f}",
+        loaded,
+        loaded,
+        1,
+        "the same show without participant input",
+        loaded / unloaded,
+        ">= 0.8",
+    )
 
 
 def _web_latency(

@@ -60,6 +60,8 @@ class ClientsPlan:
     settle_s: float = 1.0
     linger_s: float = 3.0
     join_s: float = 60.0
+    camera_hz: float = 0.0
+    """How often each client reports its camera (a tab looking around); 0: only to join."""
 
 
 @dataclass
@@ -93,6 +95,9 @@ async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing:
         max_size=None,
     ) as ws:
         await ws.send(camera_message())
+        looking = None
+        if timeline.plan.camera_hz > 0:
+            looking = asyncio.ensure_future(_look_around(ws, timeline.plan.camera_hz))
         while time.monotonic() < timeline.until(closing):
             try:
                 raw = await asyncio.wait_for(ws.recv(), timeout=0.5)
@@ -112,8 +117,22 @@ async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing:
                 if m.get("name") == "/copy" and update is not None:
                     record.arrived.append(now)
                     record.digests.append(copy_digest(window.buffers[update["__binary_index"]]))
+        if looking is not None:
+            looking.cancel()
     if closing:
         record.closed_at = time.monotonic()
+
+
+async def _look_around(ws: Any, hz: float) -> None:
+    """Report a camera ``hz`` times a second, each a little moved, until the socket closes."""
+    k = 0
+    while True:
+        await asyncio.sleep(1.0 / hz)
+        k += 1
+        try:
+            await ws.send(camera_message((0.01 * (k % 100), 1.6, 3.0)))
+        except Exception:  # closed
+            return
 
 
 def _run_clients(plan: ClientsPlan, report: Connection) -> None:
@@ -152,3 +171,35 @@ def cpu_seconds(pid: int) -> float:
     import os
 
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _send_osc(port: int, n: int, hz: float, seconds: float) -> None:
+    """``n`` OSC participants each sending head and right hand ``hz`` times a second."""
+    import socket
+
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    from fanfive.control.participants.osc import ADDRESS_HEAD, ADDRESS_RIGHT_HAND
+
+    datagrams = []
+    for k in range(n):
+        for address, y in ((ADDRESS_HEAD, 1.6), (ADDRESS_RIGHT_HAND, 1.3)):
+            b = OscMessageBuilder(address)
+            for value in (f"osc-{k}", 2.0 * k, y, 1.5):
+                b.add_arg(value)
+            datagrams.append(b.build().dgram)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        end, tick = time.monotonic() + seconds, time.monotonic()
+        while tick < end:
+            for d in datagrams:
+                sock.sendto(d, ("127.0.0.1", port))
+            tick += 1.0 / hz
+            time.sleep(max(0.0, tick - time.monotonic()))
+
+
+def run_osc_senders(port: int, n: int, hz: float, seconds: float) -> Any:
+    """Start :func:`_send_osc` in a process of its own (returned, started)."""
+    context = multiprocessing.get_context("spawn")
+    process = context.Process(target=_send_osc, args=(port, n, hz, seconds), name="fanfive-osc")
+    process.start()
+    return process

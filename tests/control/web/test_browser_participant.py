@@ -22,7 +22,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
-from browser import launch, require_browser
+from browser import launch, require_browser, screenshot_dir
 
 pytestmark = pytest.mark.slow
 
@@ -111,7 +111,7 @@ def test_the_page_needs_nothing_but_loopback_and_draws_the_copy(tab, tmp_path):
         return parsed.scheme in ("blob", "data") or parsed.hostname == "127.0.0.1"
 
     assert requests and all(local(u) for u in requests), requests
-    shot = tmp_path / "participant.png"
+    shot = screenshot_dir(tmp_path) / "participant.png"
     page.screenshot(path=str(shot), timeout=120_000)
     import cv2
 
