@@ -1164,7 +1164,8 @@ def bench_web(quick: bool) -> list[BenchRow]:
         def close(self) -> None:
             pass
 
-    pipeline = build_pipeline(SessionSettings(source=spec), camera)
+    # copies in front of their participants: booths would cap the show at 64 copies
+    pipeline = build_pipeline(SessionSettings(source=spec, placement="in_front"), camera)
     loop = LiveLoop(source, pipeline, [Probe(), web], TableFeed(table))
     show = threading.Thread(target=loop.run, name="show", daemon=True)
     show.start()

@@ -16,13 +16,12 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 from urllib.parse import urlparse
 
 import numpy as np
 import pytest
-from browser import launch, require_browser, screenshot_dir
+from browser import free_port, launch, require_browser, screenshot_dir, wait
 
 pytestmark = pytest.mark.slow
 
@@ -30,13 +29,6 @@ SOURCE = "synthetic:seconds=400,fps=20,size=640x360,script=session,mjpeg=85"
 """The synthetic performer as an MJPEG webcam sends it (so recording it costs next to nothing)."""
 STAGE: tuple[str, str] = ("", "")  # the stage view's URL and operator token, from the show
 SHOW: subprocess.Popen[str] | None = None  # the show's process
-WAIT_S = 120.0
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _rows(path: Path, participant: str) -> list[dict[str, str]]:
@@ -46,21 +38,12 @@ def _rows(path: Path, participant: str) -> list[dict[str, str]]:
         return [r for r in csv.DictReader(f) if r.get("participant") == participant]
 
 
-def _wait(check, what: str, timeout: float = WAIT_S):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if got := check():
-            return got
-        time.sleep(0.2)
-    raise AssertionError(f"waited {timeout:g} s for {what}")
-
-
 @pytest.fixture(scope="module")
 def show(tmp_path_factory, request):
     """The show, its page's URL and its recording directory."""
     require_browser()
     rec = tmp_path_factory.mktemp("web") / "rec"
-    port = _free_port()
+    port = free_port()
     command = [sys.executable, "-m", "fanfive.control", "live", SOURCE, "--record", str(rec),
                "--web", f"127.0.0.1:{port}", "--seconds", "300"]  # fmt: skip
     proc = subprocess.Popen(
@@ -70,7 +53,7 @@ def show(tmp_path_factory, request):
     lines: list[str] = []
     threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()
     try:
-        _wait(lambda: any("the page is at" in line for line in lines), "the page")
+        wait(lambda: any("the page is at" in line for line in lines), "the page")
         text = "".join(lines)
         url = re.search(r"the page is at (\S+)", text)[1]
         stage = re.search(r"stage view: (\S+) \(operator token (\S+)\)", text)
@@ -97,7 +80,7 @@ def tab(show):
         requests: list[str] = []
         page.on("request", lambda r: requests.append(r.url))
         page.goto(url)
-        _wait(lambda: _rows(rec / "avatars.csv", "web-0"), "the tab's copy in avatars.csv")
+        wait(lambda: _rows(rec / "avatars.csv", "web-0"), "the tab's copy in avatars.csv")
         page.wait_for_timeout(3000)  # the copy reaches the page and is drawn
         yield page, requests, rec
         browser.close()
@@ -138,7 +121,7 @@ def test_walking_a_metre_sideways_turns_the_copy_to_face_the_tab_within_a_second
     page.mouse.move(320, 240)
     page.keyboard.down("d")
     try:
-        _wait(lambda: np.hypot(*(head() - start)[[0, 2]]) >= 1.0, "the head to move 1 m", 60)
+        wait(lambda: np.hypot(*(head() - start)[[0, 2]]) >= 1.0, "the head to move 1 m", 60)
     finally:
         page.keyboard.up("d")
 
@@ -151,7 +134,7 @@ def test_walking_a_metre_sideways_turns_the_copy_to_face_the_tab_within_a_second
         xs = np.array([[float(r[k]) for k in ("head_x", "head_y", "head_z")] for r in recent])
         return bool(np.ptp(xs, axis=0).max() < 0.01)
 
-    _wait(settled, "the head to stand still", 60)
+    wait(settled, "the head to stand still", 60)
     walked = _rows(heads, "web-0")
     at = np.array([[float(r[k]) for k in ("t", "head_x", "head_y", "head_z")] for r in walked])
     final = at[-1, 1:]
@@ -174,14 +157,14 @@ def test_a_hand_held_out_meets_the_copys_and_the_page_counts_it(tab):
     page, _, rec = tab
     page.get_by_role("button", name="High-five!").click()
     events = rec / "events.csv"
-    _wait(lambda: _rows(events, "web-0"), "a high-five of the tab in events.csv", 90)
+    wait(lambda: _rows(events, "web-0"), "a high-five of the tab in events.csv", 90)
 
     def counted() -> int | None:
         shown = re.search(r"High-fives: (\d+)", page.inner_text("body"))
         return int(shown[1]) if shown else None
 
     # the page shows what events.csv holds (both go on counting while the performer pushes)
-    _wait(lambda: counted() == len(_rows(events, "web-0")), "the counter to match", 30)
+    wait(lambda: counted() == len(_rows(events, "web-0")), "the counter to match", 30)
     assert counted() >= 1
 
 

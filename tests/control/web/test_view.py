@@ -105,6 +105,7 @@ def tab(view):
     with sync_playwright() as playwright:
         browser = launch(playwright)
         page = browser.new_page(viewport={"width": 1100, "height": 700})  # the panel clear
+        page.set_default_timeout(WAIT_MS)
         frames: list[bytes] = []
         page.on(
             "websocket",
@@ -138,7 +139,7 @@ def test_the_stage_at_5_s_shows_the_demos_40_copies(tab, demo):
     expected = _copies_at(demo / "highfive" / "avatars.csv", SEEK_S)
     assert len(expected) == 40
     seek = page.locator("input[type=text]").first
-    seek.click()
+    seek.click(force=True)  # a loaded machine's page is never still long enough to be "stable"
     seek.press("Control+a")
     seek.press_sequentially(f"{SEEK_S:g}")
     seek.press("Enter")
