@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import os
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,17 @@ def _roots(avatars: Path) -> dict[str, np.ndarray]:
     return out
 
 
+def _until(page, check, what: str, timeout_s: float = 600.0):
+    """``check()``'s first true value, waiting in ``page`` (Playwright's sync API hands over
+    websocket frames only while the test is inside one of its calls, never during a sleep)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if got := check():
+            return got
+        page.wait_for_timeout(200)
+    raise AssertionError(f"waited {timeout_s:g} s for {what}")
+
+
 def _recorder(frames: list[bytes]):
     """A page's websocket handler appending every binary frame it receives to ``frames``."""
 
@@ -41,6 +53,18 @@ def _recorder(frames: list[bytes]):
         ws.on("framereceived", lambda p: frames.append(p) if isinstance(p, bytes) else None)
 
     return record
+
+
+def _copies(raw: bytes) -> list[np.ndarray]:
+    """The bone positions (B, 3), three.js frame, of every ``/copy`` update in a frame."""
+    window = decode(raw)
+    out = []
+    for m in window.messages:
+        update = (m.get("updates") or {}).get("batched_positions")
+        if m.get("name") == "/copy" and update is not None:
+            xyz = np.frombuffer(window.buffers[update["__binary_index"]], "<f4")
+            out.append(xyz.reshape(-1, 3))
+    return out
 
 
 def _given_id(frames: list[bytes]) -> str | None:
@@ -72,12 +96,19 @@ def test_eight_tabs_each_see_only_their_own_copy(tmp_path):
             page.on("websocket", _recorder(frames))
             page.goto(url)
             tabs.append((page, frames))
-        ids = [wait(lambda fr=fr: _given_id(fr), "a tab's id", 600) for _, fr in tabs]
+        ids = [_until(page, lambda fr=fr: _given_id(fr), "a tab's id") for page, fr in tabs]
         assert len(set(ids)) == TABS
         avatars = rec / "avatars.csv"
         wait(lambda: avatars.is_file() and set(ids) <= set(_roots(avatars)), "all eight copies")
         # every tab has been sent its copy a few times since
-        wait(lambda: all(sum(b"/copy" in f for f in fr) > 5 for _, fr in tabs), "copies sent")
+        sent = [0] * TABS
+
+        def copies_sent() -> bool:
+            for k, (_, fr) in enumerate(tabs):
+                sent[k] = sum(len(_copies(raw)) for raw in fr)
+            return min(sent) > 5
+
+        _until(tabs[0][0], copies_sent, "every tab's copy sent a few times")
         roots = _roots(avatars)
         for (page, frames), pid in zip(tabs, ids, strict=True):
             page.close()
