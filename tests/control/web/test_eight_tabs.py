@@ -22,7 +22,9 @@ pytestmark = pytest.mark.slow
 TABS = int(os.environ.get("FANFIVE_TABS", "8"))
 SOURCE = "synthetic:seconds=400,fps=15,size=480x270,script=session,mjpeg=85"
 OWN_NODES = {"/floor", "/copy", "/hand", "/hand/ball"}
-"""Everything a participant's scene holds (besides viser's own world axes)."""
+"""Everything a participant's scene holds."""
+VISER_NODES = {None, "", "/WorldAxes"}
+"""Messages naming no node, viser's scene root and its world axes."""
 WAIT_MS = 120_000
 
 
@@ -118,7 +120,7 @@ def test_eight_tabs_each_see_only_their_own_copy(tmp_path):
                 window = decode(raw)
                 for m in window.messages:
                     name = m.get("name")
-                    assert name is None or name in OWN_NODES | {"/WorldAxes"}, (pid, name)
+                    assert name in OWN_NODES | VISER_NODES, (pid, name)
                     text = str({k: v for k, v in m.items() if "__binary_index" not in str(v)})
                     assert not any(re.search(rf"\b{o}\b", text) for o in others), (pid, text)
                     update = (m.get("updates") or {}).get("batched_positions")
