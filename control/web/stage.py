@@ -4,6 +4,8 @@ the operator, on a port of its own (the participants' port + 1), in the web proc
 A tab sees nothing until it gives the operator token the show printed at start (the viser app
 never sees a page's URL, so the token is asked on the page); a participant's page has no way
 to it. Everything it draws lives in that tab's own scene, never in viser's shared scene.
+:class:`StageScene` is the drawing, shared with ``fanfive view``
+(:mod:`fanfive.control.web.viewer`).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 import logging
 import threading
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -23,29 +25,120 @@ log = logging.getLogger(__name__)
 
 HAND_COLOUR = (60, 140, 255)
 STAGE_COPY_COLOUR = (235, 130, 70)
+FLASH_COLOUR = (255, 240, 90)
+PERFORMER_COLOUR = (150, 90, 220)
+"""The performer's own pose, beside the copies (a colour no copy has)."""
 
 
 @dataclass
 class StageFrame:
     """What the stage shows at one time: every copy's joints (N, J, 3) and every participant's
-    right hand (N, 3), world frame, metres, rows in ``ids`` order; a status line."""
+    right hand (N, 3), world frame, metres, rows in ``ids`` order; a status line; optionally
+    which copies flash (N,) bool (a contact event just now) and the performer's own joints
+    (J, 3), world frame."""
 
     t: float
     ids: tuple[str, ...]
     joints: np.ndarray
     hands: np.ndarray
     status: str
+    flashing: np.ndarray | None = None
+    performer: np.ndarray | None = None
+
+    def only(self, rows: np.ndarray) -> StageFrame:
+        """The frame of ``rows`` only, without the performer (a participant's own view)."""
+        flashing = None if self.flashing is None else self.flashing[rows]
+        ids = tuple(self.ids[k] for k in rows)
+        return StageFrame(self.t, ids, self.joints[rows], self.hands[rows], self.status, flashing)
+
+
+class StageScene:
+    """One tab's drawing of :class:`StageFrame` s: the floor, the copies (a capsule per bone),
+    the participants' hands, the performer and a status line, all in ``client``'s own scene."""
+
+    def __init__(self, client: Any, floor_m: float = 80.0) -> None:
+        self.client = client
+        scene = client.scene
+        grid = {"width": floor_m, "height": floor_m, "plane": "xz", "cell_size": 1.0}
+        self.floor = scene.add_grid("/floor", **grid)
+        vertices, faces = unit_cylinder()
+        empty = (np.zeros((0, 4)), np.zeros((0, 3)))
+        self.copies = scene.add_batched_meshes_simple(
+            "/copies", vertices, faces, *empty, batched_colors=STAGE_COPY_COLOUR
+        )
+        self.performer = scene.add_batched_meshes_simple(
+            "/performer", vertices, faces, *empty, batched_colors=PERFORMER_COLOUR
+        )
+        self.hands = scene.add_point_cloud(
+            "/hands", points=np.zeros((0, 3)), colors=HAND_COLOUR, point_size=0.08
+        )
+        self.status = client.gui.add_markdown("waiting for the first frame")
+
+    def draw(self, frame: StageFrame, text: str | None = None) -> None:
+        """Show ``frame`` (``text``: the status line; default the frame's own)."""
+        positions, wxyzs, scales = _flat(bone_instances(frame.joints))
+        bones = len(scales) // max(len(frame.ids), 1)
+        colours = np.tile(np.array(STAGE_COPY_COLOUR, np.uint8), (len(frame.ids), 1))
+        if frame.flashing is not None:
+            colours[frame.flashing] = FLASH_COLOUR
+        colours = np.repeat(colours, bones, axis=0)
+        seen = np.all(np.isfinite(frame.hands), axis=1)
+        hands = to_three(frame.hands[seen]).astype(np.float32)
+        with self.client.atomic():
+            self.copies.batched_positions = positions
+            self.copies.batched_wxyzs = wxyzs
+            self.copies.batched_scales = scales.astype(np.float32)
+            self.copies.batched_colors = colours
+            performer = np.zeros((0, *frame.joints.shape[1:]))
+            if frame.performer is not None:
+                performer = frame.performer[None]
+            p, q, s = _flat(bone_instances(performer))
+            self.performer.batched_positions = p
+            self.performer.batched_wxyzs = q
+            self.performer.batched_scales = s.astype(np.float32)
+            purple = np.array(PERFORMER_COLOUR, np.uint8)
+            self.performer.batched_colors = np.tile(purple, (len(s), 1))
+            self.hands.points = hands
+            self.hands.colors = np.tile(np.array(HAND_COLOUR, np.uint8), (len(hands), 1))
+            self.status.content = text if text is not None else _status(frame)
+
+
+def _flat(instances: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """(N, B, k) instance arrays as (N * B, k)."""
+    return tuple(a.reshape(-1, a.shape[-1]) for a in instances)
+
+
+def _status(frame: StageFrame) -> str:
+    return f"**t = {frame.t:.1f} s**, {len(frame.ids)} copies. {frame.status}"
+
+
+class Participants(Protocol):
+    """What the operator's controls act on (the participants' page)."""
+
+    paused: bool
+
+    @property
+    def ids(self) -> list[str]: ...
+    def remove(self, pid: str, ban: bool = False) -> bool: ...
+
+
+OBS_BACKGROUND = (0, 177, 64)
+"""The plain background for OBS: chroma-key green."""
 
 
 class StagePage:
-    """The stage's viser server (see the module docstring)."""
+    """The stage's viser server (see the module docstring). With ``participants``, an
+    operator's tab also has the show's controls: pause (every browser copy and the stage hold
+    still; the show itself runs on and records), kick or ban a participant, and a plain
+    background for OBS (no floor, chroma-key green)."""
 
-    def __init__(self, host: str, port: int, token: str) -> None:
-        self.token = token
+    def __init__(
+        self, host: str, port: int, token: str, participants: Participants | None = None
+    ) -> None:
+        self.token, self.participants = token, participants
         self.server = viser_server(host, port)
-        self._views: dict[int, dict[str, Any]] = {}
+        self._views: dict[int, StageScene] = {}
         self._lock = threading.Lock()
-        self._cylinder = unit_cylinder()
         self.server.on_client_connect(self._ask_token)
         self.server.on_client_disconnect(self._gone)
 
@@ -58,23 +151,49 @@ class StagePage:
         ask_secret(client, ask, "Operator token", "Enter", self.token, self._open)
 
     def _open(self, client: Any) -> None:
-        scene = client.scene
-        scene.add_grid("/floor", width=80, height=80, plane="xz", cell_size=1.0)
-        vertices, faces = self._cylinder
-        none = np.zeros((0, 3))
-        view = {
-            "copies": scene.add_batched_meshes_simple(
-                "/copies", vertices, faces, np.zeros((0, 4)), none, batched_colors=STAGE_COPY_COLOUR
-            ),
-            "hands": scene.add_point_cloud(
-                "/hands", points=np.zeros((0, 3)), colors=HAND_COLOUR, point_size=0.08
-            ),
-            "status": client.gui.add_markdown("waiting for the first frame"),
-        }
+        view = StageScene(client)
         client.camera.position = (0.0, 18.0, 28.0)
         client.camera.look_at = (0.0, 0.0, 0.0)
+        plain = client.gui.add_checkbox("Plain background (OBS)", initial_value=False)
+
+        @plain.on_update
+        def _(_event: Any) -> None:
+            view.floor.visible = not plain.value
+            view.status.visible = not plain.value
+            colour = np.array(OBS_BACKGROUND if plain.value else (255, 255, 255), np.uint8)
+            client.scene.set_background_image(np.broadcast_to(colour, (2, 2, 3)).copy())
+
+        if self.participants is not None:
+            self._controls(client, self.participants)
         with self._lock:
-            self._views[client.client_id] = {**view, "client": client}
+            self._views[client.client_id] = view
+
+    @staticmethod
+    def _controls(client: Any, participants: Participants) -> None:
+        """The operator's show controls in ``client``'s panel."""
+        gui = client.gui
+        pause = gui.add_button("Pause show")
+        who = gui.add_text("Participant id", initial_value="")
+        kick, ban = gui.add_button("Kick"), gui.add_button("Ban")
+        said = gui.add_markdown("")
+
+        @pause.on_click
+        def _(_event: Any) -> None:
+            participants.paused = not participants.paused
+            pause.label = "Resume show" if participants.paused else "Pause show"
+            said.content = "Paused." if participants.paused else "Running."
+
+        def remover(banning: bool) -> Any:
+            def remove(_event: Any) -> None:
+                pid = who.value.strip()
+                done = participants.remove(pid, ban=banning)
+                verb = "banned" if banning else "kicked"
+                said.content = f"{pid} {verb}." if done else f"No participant {pid!r} in the show."
+
+            return remove
+
+        kick.on_click(remover(False))
+        ban.on_click(remover(True))
 
     def _gone(self, client: Any) -> None:
         with self._lock:
@@ -88,24 +207,9 @@ class StagePage:
     def show(self, frame: StageFrame) -> None:
         with self._lock:
             views = list(self._views.values())
-        if not views:
-            return
-        positions, wxyzs, scales = bone_instances(frame.joints)
-        flat = (a.reshape(-1, a.shape[-1]) for a in (positions, wxyzs, scales))
-        positions, wxyzs, scales = flat
-        colours = np.tile(np.array(STAGE_COPY_COLOUR, np.uint8), (len(scales), 1))
-        hands = to_three(frame.hands[np.all(np.isfinite(frame.hands), axis=1)]).astype(np.float32)
-        text = f"**t = {frame.t:.1f} s**, {len(frame.ids)} copies. {frame.status}"
         for view in views:
             try:
-                with view["client"].atomic():
-                    view["copies"].batched_positions = positions
-                    view["copies"].batched_wxyzs = wxyzs
-                    view["copies"].batched_scales = scales
-                    view["copies"].batched_colors = colours
-                    view["hands"].points = hands
-                    view["hands"].colors = np.tile(np.array(HAND_COLOUR, np.uint8), (len(hands), 1))
-                    view["status"].content = text
+                view.draw(frame)
             except Exception:
                 log.exception("stage: frame not shown")
 

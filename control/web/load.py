@@ -1,0 +1,205 @@
+"""Browser participants without a browser: clients speaking viser's websocket protocol
+(:mod:`~fanfive.control.web.wire`), in a process of their own, recording when each copy update
+reaches them. For ``fanfive bench web``: how many clients the page keeps at the show's rate,
+how long a copy takes from the performer's frame to a client, how soon a closed client leaves.
+
+Each client joins as a tab does (its first camera report), then receives. For every
+``/copy`` update of its own copy it records the time it arrived (``time.monotonic``, which on
+one machine is one clock for every process) and a digest of the bone positions it carried
+(:func:`copy_digest`), so the show side can tell which performer frame it was.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hashlib
+import multiprocessing
+import re
+import time
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from .body import bone_instances
+from .wire import camera_message, decode, subprotocol
+
+
+def copy_digests(joints: np.ndarray) -> list[bytes]:
+    """The digest of each copy's bone positions as its tab receives them: joints (N, J, 3)
+    float32, world frame, as the page is sent them."""
+    positions = bone_instances(np.asarray(joints, np.float32))[0].astype(np.float32)
+    return [copy_digest(p.tobytes()) for p in positions]
+
+
+def copy_digest(buffer: bytes) -> bytes:
+    return hashlib.blake2b(buffer, digest_size=8).digest()
+
+
+@dataclass
+class ClientRecord:
+    """What one client got: the id the page gave it, and each copy update's arrival time
+    (seconds, monotonic) and digest."""
+
+    pid: str = ""
+    arrived: list[float] = field(default_factory=list)
+    digests: list[bytes] = field(default_factory=list)
+    closed_at: float = float("nan")
+
+
+@dataclass(frozen=True)
+class ClientsPlan:
+    """A run of ``n`` clients: all connect; once all have been given an id (or ``join_s``
+    passed), they receive ``settle_s`` and then the measured ``window_s``; then client 0
+    closes and the rest receive ``linger_s`` more."""
+
+    port: int
+    n: int
+    window_s: float
+    settle_s: float = 1.0
+    linger_s: float = 3.0
+    join_s: float = 60.0
+    camera_hz: float = 0.0
+    """How often each client reports its camera (a tab looking around); 0: only to join."""
+
+
+@dataclass
+class _Timeline:
+    """When the measured window starts and ends, once every client has joined."""
+
+    plan: ClientsPlan
+    joined: int = 0
+    window: tuple[float, float] = (float("inf"), float("inf"))
+
+    def join(self) -> None:
+        self.joined += 1
+        if self.joined == self.plan.n:
+            self.open()
+
+    def open(self) -> None:
+        if self.window[0] == float("inf"):
+            a = time.monotonic() + self.plan.settle_s
+            self.window = (a, a + self.plan.window_s)
+
+    def until(self, closing: bool) -> float:
+        return self.window[1] + (0.0 if closing else self.plan.linger_s)
+
+
+async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing: bool) -> None:
+    import websockets
+
+    async with websockets.connect(
+        f"ws://127.0.0.1:{port}",
+        subprotocols=[subprotocol()],  # type: ignore[list-item]
+        max_size=None,
+    ) as ws:
+        await ws.send(camera_message())
+        looking = None
+        if timeline.plan.camera_hz > 0:
+            looking = asyncio.ensure_future(_look_around(ws, timeline.plan.camera_hz))
+        while time.monotonic() < timeline.until(closing):
+            try:
+                raw = await asyncio.wait_for(ws.recv(), timeout=0.5)
+            except asyncio.TimeoutError:
+                continue
+            now = time.monotonic()
+            if not isinstance(raw, bytes):
+                continue
+            window = decode(raw)
+            for m in window.messages:
+                if not record.pid:
+                    text = str((m.get("props") or {}).get("_markdown", ""))
+                    if found := re.search(r"You are (web-\d+)", text):
+                        record.pid = found[1]
+                        timeline.join()
+                update = (m.get("updates") or {}).get("batched_positions")
+                if m.get("name") == "/copy" and update is not None:
+                    record.arrived.append(now)
+                    record.digests.append(copy_digest(window.buffers[update["__binary_index"]]))
+        if looking is not None:
+            looking.cancel()
+    if closing:
+        record.closed_at = time.monotonic()
+
+
+async def _look_around(ws: Any, hz: float) -> None:
+    """Report a camera ``hz`` times a second, each a little moved, until the socket closes."""
+    k = 0
+    while True:
+        await asyncio.sleep(1.0 / hz)
+        k += 1
+        try:
+            await ws.send(camera_message((0.01 * (k % 100), 1.6, 3.0)))
+        except Exception:  # closed
+            return
+
+
+def _run_clients(plan: ClientsPlan, report: Connection) -> None:
+    records = [ClientRecord() for _ in range(plan.n)]
+    timeline = _Timeline(plan)
+
+    async def everyone() -> None:
+        loop = asyncio.get_running_loop()
+        loop.call_later(plan.join_s, timeline.open)  # whoever joined by then
+        await asyncio.gather(
+            *(_client(plan.port, r, timeline, k == 0) for k, r in enumerate(records)),
+            return_exceptions=True,
+        )
+
+    asyncio.run(everyone())
+    report.send((timeline.window, records))
+
+
+def run_clients(plan: ClientsPlan) -> tuple[Any, Connection]:
+    """Start the clients' process; its ``((window start, end), [ClientRecord])`` arrives on
+    the connection once every client is done."""
+    context = multiprocessing.get_context("spawn")
+    receive, send = context.Pipe(duplex=False)
+    process = context.Process(target=_run_clients, args=(plan, send), name="fanfive-clients")
+    process.start()
+    send.close()
+    return process, receive
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (Linux ``/proc``; NaN elsewhere)."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    import os
+
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _send_osc(port: int, n: int, hz: float, seconds: float) -> None:
+    """``n`` OSC participants each sending head and right hand ``hz`` times a second."""
+    import socket
+
+    from pythonosc.osc_message_builder import OscMessageBuilder
+
+    from fanfive.control.participants.osc import ADDRESS_HEAD, ADDRESS_RIGHT_HAND
+
+    datagrams = []
+    for k in range(n):
+        for address, y in ((ADDRESS_HEAD, 1.6), (ADDRESS_RIGHT_HAND, 1.3)):
+            b = OscMessageBuilder(address)
+            for value in (f"osc-{k}", 2.0 * k, y, 1.5):
+                b.add_arg(value)
+            datagrams.append(b.build().dgram)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        end, tick = time.monotonic() + seconds, time.monotonic()
+        while tick < end:
+            for d in datagrams:
+                sock.sendto(d, ("127.0.0.1", port))
+            tick += 1.0 / hz
+            time.sleep(max(0.0, tick - time.monotonic()))
+
+
+def run_osc_senders(port: int, n: int, hz: float, seconds: float) -> Any:
+    """Start :func:`_send_osc` in a process of its own (returned, started)."""
+    context = multiprocessing.get_context("spawn")
+    process = context.Process(target=_send_osc, args=(port, n, hz, seconds), name="fanfive-osc")
+    process.start()
+    return process
