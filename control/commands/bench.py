@@ -827,8 +827,9 @@ def _live_markers(quick: bool) -> list[BenchRow]:
     from fanfive.control.live.loop import LiveLoop
     from fanfive.control.live.outputs import VmcOutput
     from fanfive.control.live.session import SessionSettings
-    from fanfive.control.live.show import CrowdFeed, build_pipeline
+    from fanfive.control.live.show import build_pipeline
     from fanfive.control.outputs.vmc import VmcSender
+    from fanfive.control.participants.transport import SimulatedTransport
 
     fps, seconds = 60.0, 4.0 if quick else 8.0
     spec = f"synthetic:seconds={seconds},fps={fps:g},size=1280x720,pitch=6,script=session"
@@ -840,7 +841,7 @@ def _live_markers(quick: bool) -> list[BenchRow]:
     pipeline = build_pipeline(SessionSettings(source=spec, crowd=20), camera, crowd)
     # A VMC receiver nobody runs: the datagrams still leave through the loopback.
     vmc = VmcOutput(VmcSender("127.0.0.1", 39539))
-    loop = LiveLoop(source, pipeline, [vmc], CrowdFeed(crowd))
+    loop = LiveLoop(source, pipeline, [vmc], SimulatedTransport(crowd))
     loop.run()
     track = loop.summary().stage_p50_ms.get("track", float("nan"))
     return _live_rows("markers 1280x720 60 fps", loop, fps, track, "track")
@@ -861,8 +862,9 @@ def _live_model(quick: bool, landmarks: str, threads: int | None, folder: Path) 
     from fanfive.control.live.outputs import VmcOutput
     from fanfive.control.live.pipeline import LivePipeline
     from fanfive.control.live.session import SessionSettings
-    from fanfive.control.live.show import CrowdFeed, placement_for_show
+    from fanfive.control.live.show import placement_for_show
     from fanfive.control.outputs.vmc import VmcSender
+    from fanfive.control.participants.transport import SimulatedTransport
     from fanfive.pose.filter.point_filter import PointFilter
     from fanfive.pose.model.blazepose import BlazePoseModel, default_threads
     from fanfive.pose.model.six_points import ModelPointsTracker
@@ -894,7 +896,7 @@ def _live_model(quick: bool, landmarks: str, threads: int | None, folder: Path) 
         reset_measure=tracker.reset,
     )
     vmc = VmcOutput(VmcSender("127.0.0.1", 39539))
-    loop = LiveLoop(source, pipeline, [vmc], CrowdFeed(crowd), seconds=seconds)
+    loop = LiveLoop(source, pipeline, [vmc], SimulatedTransport(crowd), seconds=seconds)
     wall0, cpu0 = time.monotonic(), time.process_time()
     try:
         loop.run()
@@ -974,7 +976,8 @@ def bench_record(quick: bool) -> list[BenchRow]:
     from fanfive.control.live.recording import SessionRecorder
     from fanfive.control.live.recording_video import VIDEO_NAME
     from fanfive.control.live.session import SessionSettings
-    from fanfive.control.live.show import CrowdFeed, build_pipeline
+    from fanfive.control.live.show import build_pipeline
+    from fanfive.control.participants.transport import SimulatedTransport
 
     fps, seconds = 60.0, 3.0 if quick else 10.0
     spec = f"synthetic:seconds=4,fps={fps:g},size=1280x720,pitch=6,script=session"
@@ -994,7 +997,9 @@ def bench_record(quick: bool) -> list[BenchRow]:
             recorder = None
             if record:
                 recorder = SessionRecorder(Path(tmp) / "rec", camera, settings.to_toml())
-            loop = LiveLoop(source, pipeline, [], CrowdFeed(crowd), recorder, seconds=seconds)
+            loop = LiveLoop(
+                source, pipeline, [], SimulatedTransport(crowd), recorder, seconds=seconds
+            )
             summary = loop.run()
             captured = source.delivered + source.dropped  # the camera's frames until the end
             if recorder is None:

@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 from fanfive.capture.errors import InputError, StreamError
 from fanfive.capture.file_names import is_utf8
 
+from . import edge as edge_commands
+
 if TYPE_CHECKING:
     from fanfive.pose.calibration.board import Board
 
@@ -643,6 +645,18 @@ def _live_options(p: argparse.ArgumentParser) -> None:
             metavar="HOST:PORT",
             help=f"{what}; off unless given; bare --{name} means {DEFAULT_ENDPOINTS[name]}",
         )
+    p.add_argument(
+        "--publish",
+        nargs="?",
+        const="nats://127.0.0.1:4222",
+        metavar="nats://HOST:PORT",
+        help="each frame's performer state to the edges through NATS (fanfive broker)",
+    )
+    p.add_argument(
+        "--publish-credentials",
+        metavar="TOML",
+        help="with --publish: the broker's capture credentials (default: its default dir's)",
+    )
 
 
 def _live(args: argparse.Namespace) -> str:
@@ -752,6 +766,18 @@ COMMANDS: tuple[Command, ...] = (
     ),
     Command("replay", "reproduce a recorded live session's outputs", _replay_options, _replay),
     Command("demo", "the whole pipeline on the bundled synthetic recording", _demo_options, _demo),
+    Command(
+        "broker",
+        "run the NATS broker of a deployment (generated config and credentials)",
+        edge_commands.broker_options,
+        edge_commands.broker,
+    ),
+    Command(
+        "edge",
+        "serve participants from the performer's stream (an edge of fanfive broker)",
+        edge_commands.edge_options,
+        edge_commands.edge,
+    ),
 )
 """Every ``fanfive`` subcommand, in the order ``fanfive --help`` lists them."""
 

@@ -27,6 +27,9 @@ except ``source``)::
     web = "127.0.0.1:8080"         # participants in from browsers (the page served here)
     join_key = ""                  # browsers join only with this key ("": anyone who opens it)
     max_participants = 64          # browser tabs at once
+    publish = "nats://127.0.0.1:4222"  # each frame's performer state to the edges (NATS)
+    publish_credentials = "capture.toml"  # the broker's capture credentials (default: those of
+                                   # fanfive broker's default deployment)
 
 Relative paths in a session file are relative to the file.
 """
@@ -106,6 +109,8 @@ class SessionSettings:
     web: str = ""
     join_key: str = ""
     max_participants: int = 64
+    publish: str = ""
+    publish_credentials: str = ""
 
     def __post_init__(self) -> None:
         if self.method not in ("markers", "model"):
@@ -127,6 +132,10 @@ class SessionSettings:
             value = getattr(self, name)
             if value:
                 parse_endpoint(value, name)
+        if self.publish:
+            if not self.publish.startswith("nats://"):
+                raise InputError(f"publish: '{self.publish}' is not nats://HOST:PORT")
+            parse_endpoint(self.publish.removeprefix("nats://"), "publish")
 
     def endpoint(self, name: str) -> Endpoint | None:
         value = getattr(self, name)
@@ -149,7 +158,7 @@ def _toml_string(value: str) -> str:
     return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-_PATH_KEYS = ("camera", "markers", "record", "calibration")
+_PATH_KEYS = ("camera", "markers", "record", "calibration", "publish_credentials")
 
 
 def load_settings(path: str | Path) -> SessionSettings:

@@ -32,9 +32,9 @@ from fanfive.capture.sources.base import FrameSource, is_url, open_source
 from fanfive.control.controller.placement import Placement, placement_for, ring_slots
 from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
-from fanfive.control.participants.osc import KIND_NAMES, LiveParticipants, ParticipantsListener
+from fanfive.control.participants.osc import KIND_NAMES, LiveParticipants
 from fanfive.control.participants.table import ParticipantsSample
-from fanfive.control.web.bridge import WebParticipants
+from fanfive.control.participants.transport import serve_participants
 from fanfive.pose.body.body_calibration import WINDOW_S, BodyCalibration
 from fanfive.pose.body.calibration_file import read_calibration
 from fanfive.pose.body.marker_placement import parse_head_marker
@@ -46,7 +46,7 @@ from .outputs import AvatarsCsvOutput, network_outputs
 from .pipeline import LivePipeline, LiveResult
 from .recorded import RecordedVideo, VideoCheck, read_recording
 from .recording import BYTES_PER_PIXEL, SessionRecorder, check_record_dir
-from .session import SessionSettings, load_settings
+from .session import Endpoint, SessionSettings, load_settings
 
 log = logging.getLogger(__name__)
 
@@ -113,29 +113,6 @@ def build_pipeline(
         head_place=parse_head_marker(settings.head_marker),
         joint_hints=hints,
     )
-
-
-class CrowdFeed:
-    """A simulated crowd as the live loop's participant feed (session seconds from its start)."""
-
-    def __init__(self, crowd: SimulatedCrowd) -> None:
-        self.crowd = crowd
-        self._start: float | None = None
-
-    def snapshot(self, clock: float) -> ParticipantsSample:
-        if self._start is None:
-            self._start = clock
-        return self.crowd.sample(clock - self._start)
-
-
-class TableFeed:
-    """A participant table as the live loop's feed (when no OSC listener owns it)."""
-
-    def __init__(self, table: LiveParticipants) -> None:
-        self.table = table
-
-    def snapshot(self, clock: float) -> ParticipantsSample:
-        return self.table.snapshot(clock)
 
 
 class RecordedTable(LiveParticipants):
@@ -239,30 +216,27 @@ def run_show(settings: SessionSettings) -> LiveSummary:
             pipeline.on_calibrated = calibration_writer(recorder.dir)
             if pipeline.frozen and pipeline.calibration is not None:
                 pipeline.on_calibrated(pipeline.calibration)
-        feed: CrowdFeed | ParticipantsListener | TableFeed | None = None
-        web: WebParticipants | None = None
-        if crowd is not None:
-            feed = CrowdFeed(crowd)
-        else:
-            table = RecordedTable(recorder) if recorder is not None else LiveParticipants()
-            if (e := settings.endpoint("listen")) is not None:
-                listener = ParticipantsListener(e.host, e.port, table=table).start()
-                log.info("participants in: listening on %s:%d", *listener.address)
-                feed = listener
-            if (e := settings.endpoint("web")) is not None:
-                web = WebParticipants(
-                    table, e.host, e.port, settings.max_participants, settings.join_key
-                )
-                outputs.append(web)
-                log.info("participants in: the page is at %s", web.url)
-                log.info("stage view: %s (operator token %s)", web.stage_url, web.operator_token)
-                feed = feed or TableFeed(table)
+        serving = serve_participants(
+            crowd=crowd,
+            listen=_address(settings.endpoint("listen")),
+            web=_address(settings.endpoint("web")),
+            table=RecordedTable(recorder) if recorder is not None else LiveParticipants(),
+            max_participants=settings.max_participants,
+            join_key=settings.join_key,
+        )
+        if serving is not None:
+            outputs.append(serving)
+            if crowd is None:  # the crowd was said with the source
+                for line in serving.lines():
+                    log.info("%s", line)
+        if settings.publish:
+            outputs.append(_publisher(settings, pipeline))
         try:
             loop = LiveLoop(
                 source,
                 pipeline,
                 outputs,
-                participants=feed,
+                participants=serving,
                 recorder=recorder,
                 seconds=settings.seconds or None,
             )
@@ -283,12 +257,28 @@ def run_show(settings: SessionSettings) -> LiveSummary:
             )
             return loop.run()
         finally:
-            if isinstance(feed, ParticipantsListener):
-                feed.close()
-            if web is not None and web not in outputs:
-                web.close()
+            if serving is not None:
+                serving.close()
     finally:
         source.close()
+
+
+def _address(endpoint: Endpoint | None) -> tuple[str, int] | None:
+    return None if endpoint is None else (endpoint.host, endpoint.port)
+
+
+def _publisher(settings: SessionSettings, pipeline: LivePipeline) -> Output:
+    """The performer's stream to the edges (``--publish``), with the pipeline's calibration."""
+    from fanfive.control.edge.broker import DEFAULT_DEPLOYMENT_DIR
+    from fanfive.control.edge.credentials import read_credentials
+    from fanfive.control.edge.publisher import PerformerPublisher
+
+    path = settings.publish_credentials or str(DEFAULT_DEPLOYMENT_DIR / "capture.toml")
+    publisher = PerformerPublisher(
+        settings.publish, read_credentials(path), lambda: pipeline.calibration
+    )
+    log.info("performer stream: publishing to %s", settings.publish)
+    return publisher
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,385 @@
+"""``fanfive edge``: one edge process. It serves its own participants (OSC, browser, simulated:
+:mod:`fanfive.control.participants.transport`, the live show's code) and runs the copies'
+controller for them from the performer's stream, with booths shared by every edge
+(:mod:`~.booths`).
+
+Per performer frame (the newest, when the loop falls behind): the participants now, cut to
+those seated; the controller's update with the frame's six points and pose (joint positions by
+forward kinematics on the stage's skeleton); the result to the outputs (``--avatars``, the
+browser tabs). With no frame for :data:`HOLD_AFTER_S` (the broker lost, the capture stopped)
+the edge holds the last performer frame: it says so once, keeps running the controller on it
+at :data:`HOLD_RATE_HZ` (participants' copies still answer their hands), and says when frames
+are back; the NATS client reconnects by itself.
+
+Once a second it logs a status line and publishes the same as JSON on its own subject
+(:func:`~.subjects.edge_status_subject`); it stops on ``--seconds``, Ctrl-C or SIGTERM and
+publishes its final figures (:class:`EdgeSummary`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+
+from fanfive.capture.errors import InputError
+from fanfive.control.controller.copies_controller import CopiesController, PerformerUnseen
+from fanfive.control.crowd.simulated import SimulatedCrowd
+from fanfive.control.live.outputs import AvatarCopiesOutput
+from fanfive.control.live.pipeline import LiveResult
+from fanfive.control.live.session import parse_endpoint
+from fanfive.control.outputs.avatar_copies import AvatarCopiesSender
+from fanfive.control.participants.osc import DEFAULT_MAX_PARTICIPANTS
+from fanfive.control.participants.transport import ParticipantServing, serve_participants
+
+from .booths import (
+    DEFAULT_BOOTH_SPACING_M,
+    DEFAULT_BOOTHS,
+    BoothBook,
+    BoothLayout,
+    SharedBooths,
+    stage_layout,
+)
+from .credentials import read_credentials
+from .nats_thread import NatsThread
+from .performer_feed import PerformerFeed
+from .subjects import BOOTHS_BUCKET, edge_status_subject
+from .wire import PerformerMessage
+
+log = logging.getLogger(__name__)
+
+HOLD_AFTER_S = 0.25
+"""No performer frame for this long: hold the last one (a 30 fps camera sends one every 33 ms,
+a dropped frame or two stays well under it)."""
+HOLD_RATE_HZ = 60.0
+"""Controller updates per second while holding."""
+SWITCH_INTERVAL_S = 0.0005
+
+
+@dataclass(frozen=True)
+class EdgeSettings:
+    """Everything ``fanfive edge`` needs (the command's options)."""
+
+    nats: str
+    credentials: str
+    listen: str = ""
+    web: str = ""
+    crowd: int = 0
+    avatars: str = ""
+    booths: int = DEFAULT_BOOTHS
+    spacing: float = DEFAULT_BOOTH_SPACING_M
+    seconds: float = 0.0
+    max_participants: int = DEFAULT_MAX_PARTICIPANTS
+    join_key: str = ""
+    status_interval: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.nats.startswith("nats://"):
+            raise InputError(f"--nats {self.nats!r}: expected nats://HOST:PORT")
+        parse_endpoint(self.nats.removeprefix("nats://"), "--nats")
+        if self.crowd < 0 or self.seconds < 0:
+            raise InputError("--crowd and --seconds must be >= 0")
+        if self.crowd and (self.listen or self.web):
+            raise InputError("--crowd: a simulated crowd takes no other participants")
+        for name in ("listen", "web", "avatars"):
+            if getattr(self, name):
+                parse_endpoint(getattr(self, name), f"--{name}")
+
+
+@dataclass
+class EdgeSummary:
+    """An edge's figures (also its status messages, as JSON)."""
+
+    user: str
+    received: int = 0
+    restarts: int = 0
+    lost: int = 0
+    out_of_order: int = 0
+    malformed: int = 0
+    first_seq: int = -1
+    last_seq: int = -1
+    processed: int = 0
+    held: int = 0
+    failed: int = 0
+    participants: int = 0
+    seated: int = 0
+    booths_claimed: int = 0
+    booths_resumed: int = 0
+    booth_conflicts: int = 0
+    hop_p50_ms: float = float("nan")
+    hop_p95_ms: float = float("nan")
+    hop_max_ms: float = float("nan")
+    control_p50_ms: float = float("nan")
+    control_p95_ms: float = float("nan")
+    frame_p50_ms: float = float("nan")
+    seconds: float = 0.0
+    connected: bool = True
+    final: bool = False
+
+    def line(self) -> str:
+        return (
+            f"{self.user}: {self.received} performer frames received ({self.lost} lost, "
+            f"{self.out_of_order} out of order, {self.malformed} malformed), {self.processed} "
+            f"processed, {self.held} held; {self.seated}/{self.participants} participants "
+            f"seated; hop p50 {self.hop_p50_ms:.2f} ms p95 {self.hop_p95_ms:.2f} ms; control "
+            f"p50 {self.control_p50_ms:.2f} ms"
+        )
+
+    def to_json(self) -> bytes:
+        return json.dumps(asdict(self)).encode()
+
+
+def _endpoint(text: str, option: str) -> tuple[str, int] | None:
+    if not text:
+        return None
+    e = parse_endpoint(text, option)
+    return e.host, e.port
+
+
+class Edge:
+    """One edge (see the module docstring); :meth:`run` until stopped."""
+
+    def __init__(self, settings: EdgeSettings) -> None:
+        self.settings = settings
+        credentials = read_credentials(settings.credentials)
+        self.user = credentials.user
+        self.lost_since: float | None = None
+        self.nats = NatsThread(
+            settings.nats, credentials, f"fanfive-{self.user}", self._lost, self._back
+        )
+        try:
+            self.feed = PerformerFeed(self.nats)
+            kv = self.nats.call(self._booths_bucket())
+            wanted = BoothLayout(settings.booths, settings.spacing)
+            layout = self.nats.call(stage_layout(kv, wanted))
+            if layout != wanted:
+                log.info(
+                    "booths: the stage's layout (%d, %g m apart)", layout.count, layout.spacing
+                )
+            self.book = BoothBook(kv, self.nats.loop, layout)
+            crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
+            self.serving: ParticipantServing | None = serve_participants(
+                crowd=crowd,
+                crowd_prefix=f"{self.user}-",
+                listen=_endpoint(settings.listen, "--listen"),
+                web=_endpoint(settings.web, "--web"),
+                max_participants=settings.max_participants,
+                join_key=settings.join_key,
+            )
+        except BaseException:
+            self.nats.close()
+            raise
+        self.outputs: list[Any] = []
+        if (avatars := _endpoint(settings.avatars, "--avatars")) is not None:
+            self.outputs.append(AvatarCopiesOutput(AvatarCopiesSender(*avatars)))
+        if self.serving is not None:
+            self.outputs.append(self.serving)
+        self.controller: CopiesController | None = None
+        self.processed = self.held = self.failed = 0
+        self.control_ms: list[float] = []
+        self.frame_ms: list[float] = []
+        self._participants = self._seated = 0
+        self._last_t = -np.inf
+        self._stop = threading.Event()
+        self._errors_seen: set[str] = set()
+        self._start = time.monotonic()
+
+    async def _booths_bucket(self) -> Any:
+        return await self.nats.client.jetstream().key_value(BOOTHS_BUCKET)
+
+    def lines(self) -> list[str]:
+        out = [f"edge {self.user}: performer stream from {self.settings.nats}"]
+        if self.serving is not None:
+            out += self.serving.lines()
+        else:
+            out.append("participants: none (--listen, --web or --crowd N)")
+        if self.settings.avatars:
+            out.append(f"outputs: avatar copies to {self.settings.avatars}")
+        return out
+
+    # ---- the broker's comings and goings (on the NATS thread) ----------------------------------
+    def _lost(self) -> None:
+        self.lost_since = time.monotonic()
+        log.warning(
+            "broker %s lost: holding the last performer frame; reconnecting", self.settings.nats
+        )
+
+    def _back(self) -> None:
+        gone = time.monotonic() - (self.lost_since or time.monotonic())
+        self.lost_since = None
+        log.info("broker %s back after %.1f s", self.settings.nats, gone)
+
+    # ---- one frame ---------------------------------------------------------------------------
+    def _process(self, frame: PerformerMessage, t: float, now: float) -> bool:
+        skeleton = self.feed.skeleton
+        if skeleton is None or self.serving is None:
+            return False
+        if self.controller is None or self.controller.skeleton is not skeleton:
+            self.controller = CopiesController(SharedBooths(self.book), skeleton)
+        t0 = time.perf_counter()
+        sample = self.serving.snapshot(now)
+        seated = self.book.seated(sample)
+        self._participants, self._seated = len(sample.ids), len(seated.ids)
+        t = max(t, self._last_t)
+        self._last_t = t
+        pose = frame.pose(skeleton)
+        t1 = time.perf_counter()
+        try:
+            out = self.controller.update(t, frame.points, seated, pose)
+        except PerformerUnseen:
+            return False
+        t2 = time.perf_counter()
+        hands = self.controller.table.in_row_order(seated.right_hand)
+        result = LiveResult(
+            t, frame.points, frame.points, pose, out.copies, out.events, hands,
+            {"control": t2 - t1},
+        )  # fmt: skip
+        for output in self.outputs:
+            try:
+                output.send(result)
+            except Exception as exc:
+                kind = f"{type(output).__name__}:{type(exc).__name__}"
+                if kind not in self._errors_seen:
+                    self._errors_seen.add(kind)
+                    log.warning("output %s failed: %s", type(output).__name__, exc)
+        self.control_ms.append(1e3 * (t2 - t1))
+        self.frame_ms.append(1e3 * (time.perf_counter() - t0))
+        return True
+
+    def _step(
+        self, last: tuple[PerformerMessage, float] | None, holding: bool
+    ) -> tuple[tuple[PerformerMessage, float] | None, bool]:
+        item = self.feed.slot.take(timeout=1.0 / HOLD_RATE_HZ)
+        now = time.monotonic()
+        if item is not None:
+            if holding:
+                log.info("performer stream back: frame %d", item[0].seq)
+            frame, _ = item
+            try:
+                self.processed += self._process(frame, frame.t, now)
+            except Exception as exc:  # a bad frame must not end the edge
+                self._failed(exc)
+            return item, False
+        if last is None or now - last[1] < HOLD_AFTER_S:
+            return last, holding
+        if not holding:
+            log.warning(
+                "performer stream: no frame for %.2f s: holding the last performer frame "
+                "(frame %d, t=%.3f s)",
+                now - last[1],
+                last[0].seq,
+                last[0].t,
+            )
+        frame, arrived = last
+        try:
+            self.held += self._process(frame, frame.t + now - arrived, now)
+        except Exception as exc:
+            self._failed(exc)
+        return last, True
+
+    def _failed(self, exc: Exception) -> None:
+        self.failed += 1
+        kind = type(exc).__name__
+        if kind not in self._errors_seen:
+            self._errors_seen.add(kind)
+            log.warning("a performer frame failed (%s: %s); further ones are counted", kind, exc)
+
+    # ---- the run -----------------------------------------------------------------------------
+    def summary(self, final: bool = False) -> EdgeSummary:
+        s = self.feed.stats
+        b = self.book
+
+        def pct(values: Sequence[float], q: float) -> float:
+            return float(np.percentile(values, q)) if len(values) else float("nan")
+
+        return EdgeSummary(
+            self.user, s.received, s.restarts, s.lost, s.out_of_order, s.malformed, s.first_seq,
+            s.last_seq, self.processed, self.held, self.failed, self._participants,
+            self._seated, b.claimed, b.resumed, b.conflicts, s.hop_percentile(50),
+            s.hop_percentile(95), max(s.hop_ms, default=float("nan")), pct(self.control_ms, 50),
+            pct(self.control_ms, 95), pct(self.frame_ms, 50), time.monotonic() - self._start,
+            self.nats.connected, final,
+        )  # fmt: skip
+
+    def _status(self, final: bool = False) -> None:
+        summary = self.summary(final)
+        if not final:
+            log.info("%s", summary.line())
+        if self.nats.connected:
+            self.nats.publish(edge_status_subject(self.user), summary.to_json())
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self) -> EdgeSummary:
+        """Serve until ``--seconds``, :meth:`stop`, Ctrl-C or SIGTERM."""
+        # The frame loop holds the GIL for up to the default 5 ms at a time, which the NATS
+        # thread would add to every frame's measured hop; 0.5 ms keeps receipt prompt.
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        previous = self._install_signal_handlers()
+        seconds = self.settings.seconds or None
+        next_status = time.monotonic() + self.settings.status_interval
+        last: tuple[PerformerMessage, float] | None = None
+        holding = False
+        self._status()  # "subscribed and serving": what a deployment waits for
+        try:
+            while not self._stop.is_set():
+                last, holding = self._step(last, holding)
+                now = time.monotonic()
+                if now >= next_status:
+                    self._status()
+                    self.book.release_gone()
+                    next_status = now + self.settings.status_interval
+                if seconds is not None and now - self._start >= seconds:
+                    break
+        except KeyboardInterrupt:
+            log.info("interrupted")
+        finally:
+            for sig, old in previous.items():
+                signal.signal(sig, old)
+            summary = self.summary(final=True)
+            self._status(final=True)
+            self.close()
+        return summary
+
+    def close(self) -> None:
+        for output in self.outputs:
+            try:
+                output.close()
+            except Exception as exc:
+                log.warning("closing %s: %s", type(output).__name__, exc)
+        if self.serving is not None:
+            self.serving.close()
+        self.nats.close()
+
+    def _install_signal_handlers(self) -> dict[int, Any]:
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+
+        def handler(signum: int, frame: FrameType | None) -> None:
+            log.info("signal %d: stopping", signum)
+            self._stop.set()
+
+        return {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
+
+
+def run_edge(settings: EdgeSettings, summary_file: str | Path | None = None) -> EdgeSummary:
+    """Start an edge, say what it opened, serve until stopped; its final figures (also
+    written to ``summary_file`` as JSON when given)."""
+    edge = Edge(settings)
+    for line in edge.lines():
+        log.info("%s", line)
+    summary = edge.run()
+    if summary_file:
+        Path(summary_file).write_bytes(summary.to_json())
+    return summary

@@ -1,0 +1,102 @@
+"""One publisher and two edges through the test's own broker (a shorter show than the bench's):
+every edge receives every performer frame in order, none lost; the hop is timed; malformed
+messages are counted and ignored; a broker lost mid-show leaves the edges holding the last
+frame, saying so, and they reconnect."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import pytest
+
+from fanfive.control.edge.broker import Broker, Deployment, start_broker
+from fanfive.control.edge.nats_thread import NatsThread
+from fanfive.control.edge.replay import PointsReplay
+from fanfive.control.edge.subjects import PERFORMER_FRAMES
+from fanfive.fixtures import DEMO_RECORDING
+
+from edge_processes import StatusWatch, finish, start_edge, summary_of
+
+pytestmark = pytest.mark.slow
+
+SHOW_S = 6.0
+
+
+@pytest.fixture(scope="module")
+def replay() -> PointsReplay:
+    return PointsReplay(DEMO_RECORDING / "truth.csv", rate_hz=60.0)
+
+
+def test_every_edge_gets_every_frame_in_order(
+    deployment: Deployment, broker: Broker, replay: PointsReplay, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    watch = StatusWatch(deployment)
+    users = ["edge-1", "edge-2"]
+    summaries = {u: tmp_path / f"{u}.json" for u in users}
+    edges = [
+        start_edge(deployment, u, summaries[u], "--crowd", "40", "--seconds", str(SHOW_S + 40))
+        for u in users
+    ]
+    try:
+        watch.wait(users)
+        junk = NatsThread(deployment.url, deployment.credentials("capture"), "test-junk")
+        stop = threading.Event()
+
+        def malformed() -> None:  # three bad messages in the middle of the show
+            time.sleep(SHOW_S / 2)
+            for data in (b"", b"not a frame", b"F5PF" + bytes(228)):
+                junk.publish(PERFORMER_FRAMES, data)
+
+        threading.Thread(target=malformed, daemon=True).start()
+        published = replay.publish(deployment.url, deployment.credentials("capture"), SHOW_S, stop)
+        junk.close()
+        time.sleep(1.0)
+    finally:
+        for e in edges:
+            e.terminate()
+        logs = [finish(e) for e in edges]
+        watch.close()
+    assert published == int(SHOW_S * 60)
+    for u, log in zip(users, logs, strict=True):
+        s = summary_of(summaries[u])
+        assert (s["first_seq"], s["last_seq"]) == (0, published - 1), log[-2000:]
+        assert (s["received"], s["lost"], s["out_of_order"]) == (published, 0, 0)
+        assert s["malformed"] == 3
+        assert s["processed"] > 0 and s["seated"] == 40 and s["failed"] == 0
+        assert math.isfinite(s["hop_p95_ms"]) and 0 < s["hop_p50_ms"] <= s["hop_p95_ms"]
+        print(f"{u}: hop p50 {s['hop_p50_ms']:.2f} ms p95 {s['hop_p95_ms']:.2f} ms, "
+              f"{s['processed']} of {published} frames processed")  # fmt: skip
+
+
+def test_broker_lost_mid_show_edges_hold_then_reconnect(
+    deployment: Deployment, replay: PointsReplay, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    broker = start_broker(deployment)
+    watch = StatusWatch(deployment)
+    summary = tmp_path / "edge-1.json"
+    edge = start_edge(deployment, "edge-1", summary, "--crowd", "5", "--seconds", "60")
+    try:
+        watch.wait(["edge-1"])
+        watch.close()
+        replay.publish(deployment.url, deployment.credentials("capture"), 2.0)
+        broker.process.kill()  # the broker dies mid-show
+        broker.process.wait()
+        time.sleep(2.0)
+        broker = start_broker(deployment)  # and comes back, same port, same credentials
+        replay.publish(deployment.url, deployment.credentials("capture"), 3.0)
+        time.sleep(0.5)
+    finally:
+        edge.terminate()
+        log = finish(edge)
+        broker.stop()
+    s = summary_of(summary)
+    lost = log.index("lost: holding the last performer frame; reconnecting")
+    held = log.index("holding the last performer frame (frame")
+    back = log.index("broker nats://")
+    assert lost > 0 and held > 0 and back >= 0
+    assert "back after" in log and "performer stream back" in log
+    assert s["held"] > 0
+    # The second publisher's frames arrived after the reconnect, as a new stream.
+    assert s["restarts"] == 1 and s["first_seq"] == 0 and s["last_seq"] == 3 * 60 - 1, s
