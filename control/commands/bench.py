@@ -1096,3 +1096,13 @@ def _killed_recording(mjpeg: str, seconds: float) -> BenchRow:
 
 
 STAGES["record"] = bench_record
+
+
+def bench_scale(quick: bool) -> list[BenchRow]:
+    """Past one machine: edges through NATS on this one (:mod:`.bench_scale`)."""
+    from .bench_scale import scale_rows
+
+    return scale_rows(quick)
+
+
+STAGES["scale"] = bench_scale

@@ -38,6 +38,8 @@ from fanfive.capture.errors import InputError
 from fanfive.control.controller.placement import Placement, grid_slots
 from fanfive.control.participants.table import Membership, ParticipantsSample
 
+from .subjects import BOOTHS_BUCKET
+
 log = logging.getLogger(__name__)
 
 LAYOUT_KEY = "layout"
@@ -45,6 +47,10 @@ RELEASE_AFTER_S = 30.0
 """A participant gone this long frees their booth: long enough to reconnect through another
 edge after a crash (the OSC table's 2 s timeout plus a client's retry), short enough that a
 stage of booths does not fill with people who left."""
+ADMIT_EVERY_S = 0.5
+"""Newly seated participants join the controller at most this often: each admission re-syncs
+every row (O(N) in Python), so a crowd of 25,000 seated over some seconds is admitted in a few
+batches rather than on every frame."""
 MAX_IN_FLIGHT = 256
 """Key-value requests one edge keeps in flight at once (they pipeline over one connection)."""
 DEFAULT_BOOTHS = 100_000
@@ -103,6 +109,7 @@ class BoothBook:
 
     Args:
         kv: the booths bucket (a nats-py ``KeyValue``), used on ``loop``.
+        client: its NATS connection.
         loop: the NATS client's event loop.
         layout: the stage's booths.
         clock: seconds, for releasing booths of participants gone.
@@ -111,11 +118,12 @@ class BoothBook:
     def __init__(
         self,
         kv: Any,
+        client: Any,
         loop: asyncio.AbstractEventLoop,
         layout: BoothLayout,
         clock: Any = time.monotonic,
     ) -> None:
-        self.kv, self.loop, self.layout, self.clock = kv, loop, layout, clock
+        self.kv, self.client, self.loop, self.layout, self.clock = kv, client, loop, layout, clock
         self.booth_of: dict[str, int] = {}
         """Participant id -> booth, for every participant seated here (read by the frame loop;
         written on the NATS loop: a dict's single-key operations are atomic)."""
@@ -123,9 +131,11 @@ class BoothBook:
         self._pending: set[str] = set()
         self._gone: dict[str, float] = {}
         self._next = random.randrange(layout.count)
-        self._gate = asyncio.Semaphore(MAX_IN_FLIGHT)
+        self._jobs: asyncio.Queue[tuple[Any, str]] | None = None
+        self._workers: list[asyncio.Task[None]] = []
         self._last_ids: tuple[str, ...] = ()
         self._cut: tuple[int, tuple[str, ...], np.ndarray | None] | None = None
+        self._cut_at = -np.inf
         self._seatings = 0
         self.claimed = self.resumed = self.conflicts = self.released = self.failed = 0
 
@@ -138,7 +148,11 @@ class BoothBook:
             self._arrivals(sample.ids)
             self._last_ids = sample.ids
             self._cut = None
-        if self._cut is None or self._cut[0] != self._seatings:
+        now = self.clock()
+        fresh = self._cut is not None and self._cut[0] == self._seatings
+        recent = self._cut is not None and now - self._cut_at < ADMIT_EVERY_S
+        if not fresh and not recent:
+            self._cut_at = now
             seat = self.booth_of
             got = np.fromiter((p in seat for p in sample.ids), dtype=bool, count=len(sample.ids))
             if got.all():
@@ -146,6 +160,7 @@ class BoothBook:
             else:
                 ids = tuple(p for p, m in zip(sample.ids, got.tolist(), strict=True) if m)
                 self._cut = (self._seatings, ids, got)
+        assert self._cut is not None
         _, ids, mask = self._cut
         if mask is None:
             return sample
@@ -189,33 +204,45 @@ class BoothBook:
 
     # ---- the NATS loop's side --------------------------------------------------------------------
     def _seat_all(self, pids: list[str]) -> None:
-        for pid in pids:
-            self.loop.create_task(self._seat(pid))
+        self._enqueue([(self._seat, pid) for pid in pids])
 
     def _release_all(self, pids: list[str]) -> None:
-        for pid in pids:
-            self.loop.create_task(self._release(pid))
+        self._enqueue([(self._release, pid) for pid in pids])
+
+    def _enqueue(self, jobs: list[tuple[Any, str]]) -> None:
+        """Queue jobs for the :data:`MAX_IN_FLIGHT` workers (started on first use, on the
+        loop: a task per participant waiting on a semaphore would cost O(waiters) per wake)."""
+        if self._jobs is None:
+            self._jobs = asyncio.Queue()
+            self._workers = [self.loop.create_task(self._work()) for _ in range(MAX_IN_FLIGHT)]
+        for job in jobs:
+            self._jobs.put_nowait(job)
+
+    async def _work(self) -> None:
+        assert self._jobs is not None
+        while True:
+            job, pid = await self._jobs.get()
+            await job(pid)
 
     async def _seat(self, pid: str) -> None:
         from nats.js.errors import KeyNotFoundError
 
-        async with self._gate:
+        try:
             try:
-                try:
-                    seat = await self.kv.get(f"seat.{pid}")
-                    booth = int(seat.value)
-                except (KeyNotFoundError, ValueError):
-                    booth = -1
-                if booth >= 0 and await self._take_over(pid, booth):
-                    self.resumed += 1
-                else:
-                    await self._claim(pid)
-                    self.claimed += 1
-            except Exception as exc:  # the broker away, the stage full: tried again later
-                self.failed += 1
-                log.debug("booth for %s: %s", pid, exc)
-            finally:
-                self._pending.discard(pid)
+                seat = await self.kv.get(f"seat.{pid}")
+                booth = int(seat.value)
+            except (KeyNotFoundError, ValueError):
+                booth = -1
+            if booth >= 0 and await self._take_over(pid, booth):
+                self.resumed += 1
+            else:
+                await self._claim(pid)
+                self.claimed += 1
+        except Exception as exc:  # the broker away, the stage full: tried again later
+            self.failed += 1
+            log.debug("booth for %s: %s", pid, exc)
+        finally:
+            self._pending.discard(pid)
 
     async def _take_over(self, pid: str, booth: int) -> bool:
         from nats.js.errors import KeyNotFoundError, KeyWrongLastSequenceError
@@ -245,7 +272,9 @@ class BoothBook:
             except KeyWrongLastSequenceError:
                 self.conflicts += 1
                 continue
-            await self.kv.put(f"seat.{pid}", str(booth).encode())
+            # The seat is an index for coming back; written without waiting for the ack (one
+            # round trip less per participant; if it were lost they get a new booth on return).
+            await self.client.publish(f"$KV.{BOOTHS_BUCKET}.seat.{pid}", str(booth).encode())
             self._seated(pid, booth, rev)
             return
         raise InputError(f"booths: all {self.layout.count} booths are taken")
@@ -261,15 +290,14 @@ class BoothBook:
         booth, rev = self.booth_of.pop(pid, None), self._revision.pop(pid, None)
         if booth is None or rev is None:
             return
-        async with self._gate:
-            try:
-                await self.kv.delete(f"booth.{booth}", last=rev)
-                await self.kv.delete(f"seat.{pid}")
-                self.released += 1
-            except APIError:  # taken over by another edge since: theirs now
-                pass
-            except Exception as exc:
-                log.debug("releasing booth %d of %s: %s", booth, pid, exc)
+        try:
+            await self.kv.delete(f"booth.{booth}", last=rev)
+            await self.kv.delete(f"seat.{pid}")
+            self.released += 1
+        except APIError:  # taken over by another edge since: theirs now
+            pass
+        except Exception as exc:
+            log.debug("releasing booth %d of %s: %s", booth, pid, exc)
 
 
 async def stage_layout(kv: Any, wanted: BoothLayout) -> BoothLayout:

@@ -98,7 +98,11 @@ class EdgeSettings:
 
 @dataclass
 class EdgeSummary:
-    """An edge's figures (also its status messages, as JSON)."""
+    """An edge's figures for the current publisher's stream (also its status messages, as
+    JSON): frames as :class:`~.performer_feed.FeedStats`; ``processed`` and ``held`` frames run
+    through the controller, ``control_*`` the controller's update alone, ``frame_*`` the whole
+    frame (participants, booths, update, outputs), milliseconds; ``cpu_s`` the process's CPU
+    seconds (every thread) and ``seconds`` the wall time, since the stream began."""
 
     user: str
     received: int = 0
@@ -122,6 +126,8 @@ class EdgeSummary:
     control_p50_ms: float = float("nan")
     control_p95_ms: float = float("nan")
     frame_p50_ms: float = float("nan")
+    frame_p95_ms: float = float("nan")
+    cpu_s: float = 0.0
     seconds: float = 0.0
     connected: bool = True
     final: bool = False
@@ -166,7 +172,7 @@ class Edge:
                 log.info(
                     "booths: the stage's layout (%d, %g m apart)", layout.count, layout.spacing
                 )
-            self.book = BoothBook(kv, self.nats.loop, layout)
+            self.book = BoothBook(kv, self.nats.client, self.nats.loop, layout)
             crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
             self.serving: ParticipantServing | None = serve_participants(
                 crowd=crowd,
@@ -193,6 +199,7 @@ class Edge:
         self._stop = threading.Event()
         self._errors_seen: set[str] = set()
         self._start = time.monotonic()
+        self._count_afresh()
 
     async def _booths_bucket(self) -> Any:
         return await self.nats.client.jetstream().key_value(BOOTHS_BUCKET)
@@ -232,6 +239,8 @@ class Edge:
         self._participants, self._seated = len(sample.ids), len(seated.ids)
         t = max(t, self._last_t)
         self._last_t = t
+        if t != frame.t:
+            frame = frame.at(t)
         pose = frame.pose(skeleton)
         t1 = time.perf_counter()
         try:
@@ -256,10 +265,20 @@ class Edge:
         self.frame_ms.append(1e3 * (time.perf_counter() - t0))
         return True
 
+    def _count_afresh(self) -> None:
+        """A new publisher's stream: this edge's own counts start again with the feed's."""
+        self._stats = self.feed.stats
+        self.controller, self._last_t = None, -np.inf  # its time starts again: a new show
+        self.processed = self.held = self.failed = 0
+        self.control_ms, self.frame_ms = [], []
+        self._cpu0, self._wall0 = time.process_time(), time.monotonic()
+
     def _step(
         self, last: tuple[PerformerMessage, float] | None, holding: bool
     ) -> tuple[tuple[PerformerMessage, float] | None, bool]:
         item = self.feed.slot.take(timeout=1.0 / HOLD_RATE_HZ)
+        if self.feed.stats is not self._stats:
+            self._count_afresh()
         now = time.monotonic()
         if item is not None:
             if holding:
@@ -307,7 +326,8 @@ class Edge:
             s.last_seq, self.processed, self.held, self.failed, self._participants,
             self._seated, b.claimed, b.resumed, b.conflicts, s.hop_percentile(50),
             s.hop_percentile(95), max(s.hop_ms, default=float("nan")), pct(self.control_ms, 50),
-            pct(self.control_ms, 95), pct(self.frame_ms, 50), time.monotonic() - self._start,
+            pct(self.control_ms, 95), pct(self.frame_ms, 50), pct(self.frame_ms, 95),
+            time.process_time() - self._cpu0, time.monotonic() - self._wall0,
             self.nats.connected, final,
         )  # fmt: skip
 

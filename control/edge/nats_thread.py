@@ -166,6 +166,10 @@ class NatsThread:
             except Exception as exc:
                 log.debug("flush %s: %s", self.url, exc)
         await self.client.close()
+        others = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+        for task in others:  # workers waiting for jobs (the booths') end with the connection
+            task.cancel()
+        await asyncio.gather(*others, return_exceptions=True)
 
     def _stop_loop(self) -> None:
         self.loop.call_soon_threadsafe(self.loop.stop)

@@ -5,7 +5,7 @@ Runs on the NATS client's loop. Per message: decode (:func:`~.wire.decode_frame`
 is counted in :attr:`FeedStats.malformed` and dropped), the hop time (receipt minus the
 publisher's ``sent_ns``, milliseconds), the sequence check within the publisher's stream (a gap
 counts frames ``lost``, a number at or below the last ``out_of_order``; a new stream number is
-a restarted publisher, counted in ``restarts``, its frames counted afresh), then into a
+a restarted publisher: its frames are counted afresh in a new :class:`FeedStats`), then into a
 :class:`~fanfive.control.live.latest.LatestSlot` (a frame loop that falls behind skips to the
 newest: :attr:`FeedStats.received` counts every frame, the loop its own). A frame solved with a
 calibration revision the edge has not got starts one fetch of the stage bucket's calibration.
@@ -34,7 +34,9 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class FeedStats:
-    """What the feed received. ``hop_ms``: every frame's publisher-to-edge time."""
+    """What the feed received of the current publisher's stream (``restarts``: streams before
+    it; ``malformed``: every malformed message). ``hop_ms``: each frame's publisher-to-edge
+    time."""
 
     received: int = 0
     restarts: int = 0
@@ -86,13 +88,17 @@ class PerformerFeed:
             if s.malformed == 1:
                 log.warning("performer stream: %s (further ones are counted)", exc)
             return
-        s.received += 1
-        s.hop_ms.append((now_ns - frame.sent_ns) / 1e6)
         if frame.stream != self.stream:
             if self.stream is not None:
-                s.restarts += 1
-                log.info("performer stream: a new publisher (stream %08x)", frame.stream)
-            self.stream, s.last_seq = frame.stream, -1
+                log.info(
+                    "performer stream: a new publisher (stream %08x); the last one's frames: "
+                    "%d received, %d lost, %d out of order",
+                    frame.stream, s.received, s.lost, s.out_of_order,
+                )  # fmt: skip
+                s = self.stats = FeedStats(restarts=s.restarts + 1, malformed=s.malformed)
+            self.stream = frame.stream
+        s.received += 1
+        s.hop_ms.append((now_ns - frame.sent_ns) / 1e6)
         if s.last_seq < 0:
             s.first_seq = frame.seq
         elif frame.seq <= s.last_seq:

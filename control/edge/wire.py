@@ -37,6 +37,7 @@ is not finite): the edge counts those and carries on.
 
 from __future__ import annotations
 
+import dataclasses
 import struct
 from dataclasses import dataclass
 
@@ -88,6 +89,10 @@ class PerformerMessage:
     @property
     def t(self) -> float:
         return self.points.t
+
+    def at(self, t: float) -> PerformerMessage:
+        """The same frame re-stamped ``t`` seconds (a frame held while the stream is away)."""
+        return dataclasses.replace(self, points=dataclasses.replace(self.points, t=t))
 
     def pose(self, skeleton: Skeleton) -> SkeletonPose | None:
         """The solved pose on ``skeleton`` (joint positions by forward kinematics); None

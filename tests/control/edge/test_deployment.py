@@ -97,6 +97,6 @@ def test_broker_lost_mid_show_edges_hold_then_reconnect(
     back = log.index("broker nats://")
     assert lost > 0 and held > 0 and back >= 0
     assert "back after" in log and "performer stream back" in log
-    assert s["held"] > 0
-    # The second publisher's frames arrived after the reconnect, as a new stream.
+    # The second publisher's frames arrived after the reconnect, as a new stream, and ran.
     assert s["restarts"] == 1 and s["first_seq"] == 0 and s["last_seq"] == 3 * 60 - 1, s
+    assert s["processed"] > 0

@@ -1,0 +1,109 @@
+"""``fanfive bench scale``: a deployment of edges on this machine (:mod:`fanfive.control.edge.
+scale`), as rows of the bench table.
+
+Runs, each a broker, edges with simulated crowds and a replayed points file at 60 Hz:
+
+1. idle: one edge, one participant: the broker hop with nothing else to do;
+2. one edge of 25,000 alone: its whole frame, the controller's update, its CPU per frame and
+   so the participants one core serves at 60 Hz;
+3. the full show: 4 edges x 25,000 for 60 s: every frame received in order, the hop under
+   that load (goal p95 <= 5 ms), the controller's update per edge against (2), the fraction of
+   frames each edge ran (it skips to the newest when it falls behind);
+4. the largest crowd per edge that keeps up (4 edges, every edge runs >= 95 % of the frames
+   and the hop p95 <= 5 ms), trying 10,000, 5,000, 2,500, 1,000, 500, 250 and 100 for 20 s
+   each.
+
+``--quick``: 2 edges x 200 for 4 s, no search. The rows' case text carries the counts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from fanfive.fixtures import DEMO_RECORDING
+
+from .bench import BenchRow, with_ratio
+
+if TYPE_CHECKING:
+    from fanfive.control.edge.scale import DeploymentRun
+
+Run = Callable[[int, int, float], "DeploymentRun"]
+
+FULL = (4, 25_000, 60.0)
+QUICK = (2, 200, 4.0)
+KEEPS_UP = 0.95
+HOP_GOAL_MS = 5.0
+SEARCH = (10_000, 5_000, 2_500, 1_000, 500, 250, 100)
+RATE_HZ = 60.0
+
+
+def scale_rows(quick: bool) -> list[BenchRow]:
+    from fanfive.control.edge.scale import run_deployment
+
+    points = DEMO_RECORDING / "truth.csv"
+
+    def run(edges: int, crowd: int, seconds: float) -> DeploymentRun:
+        return run_deployment(edges, crowd, seconds, points, RATE_HZ)
+
+    idle = run(1, 1, 2.0 if quick else 10.0)
+    s = idle.summaries[0]
+    rows = [BenchRow("scale", "hop idle: 1 edge, 1 participant", s["hop_p50_ms"],
+                     s["hop_p95_ms"], idle.published, goal="< 1 ms")]  # fmt: skip
+    edges, crowd, seconds = QUICK if quick else FULL
+    alone = run(1, crowd, seconds / 3)
+    a = alone.summaries[0]
+    cpu_ms = 1e3 * a["cpu_s"] / max(1, a["processed"] + a["held"])
+    per_core = crowd * 1e3 / (RATE_HZ * cpu_ms)
+    control_alone = BenchRow(
+        "scale", f"edge alone N={crowd}: controller update", a["control_p50_ms"],
+        a["control_p95_ms"], a["processed"],
+    )  # fmt: skip
+    rows += [
+        BenchRow("scale", f"edge alone N={crowd}: whole frame ({alone.kept_up:.0%} of frames run)",
+                 a["frame_p50_ms"], a["frame_p95_ms"], a["processed"]),
+        control_alone,
+        BenchRow("scale", f"edge alone N={crowd}: CPU per frame = {per_core:,.0f} participants "
+                 f"per core at {RATE_HZ:g} Hz", cpu_ms, cpu_ms, a["processed"]),
+    ]  # fmt: skip
+    full = run(edges, crowd, seconds)
+    rows += _show_rows(full, control_alone)
+    if not quick:
+        rows.append(_largest(run, edges))
+    return rows
+
+
+def _show_rows(r: DeploymentRun, control_alone: BenchRow) -> list[BenchRow]:
+    name = f"{r.edges} edges x {r.crowd}, {r.seconds:g} s"
+    got = "yes" if r.all_received else "NO"
+    worst = max(r.summaries, key=lambda s: s["control_p50_ms"])
+    return [
+        BenchRow("scale", f"{name}: hop, worst edge (every frame received in order: {got}; run "
+                 f"{r.wall_s:.0f} s incl. seating {r.seat_s:.0f} s, load {r.load:.1f})",
+                 r.worst("hop_p50_ms"), r.worst("hop_p95_ms"), r.published,
+                 goal=f"p95 <= {HOP_GOAL_MS:g} ms"),
+        with_ratio(BenchRow("scale", f"{name}: controller update, worst edge ({r.kept_up:.0%} of "
+                            "frames run by the slowest edge)", worst["control_p50_ms"],
+                            worst["control_p95_ms"], worst["processed"]),
+                   control_alone, "~1 (as alone)"),
+        BenchRow("scale", f"{name}: whole frame, worst edge", r.worst("frame_p50_ms"),
+                 r.worst("frame_p95_ms"), worst["processed"]),
+    ]  # fmt: skip
+
+
+def _largest(run: Run, edges: int) -> BenchRow:
+    for crowd in SEARCH:
+        r = run(edges, crowd, 20.0)
+        hop = r.worst("hop_p95_ms")
+        if r.all_received and r.kept_up >= KEEPS_UP and hop <= HOP_GOAL_MS:
+            what = f"{edges} edges x {crowd}"
+            break
+    else:
+        what = f"none of {edges} edges x {SEARCH[-1]} or more; last"
+    return BenchRow(
+        "scale",
+        f"largest keeping up: {what} ({r.kept_up:.0%} of frames run, hop p95 {hop:.1f} ms)",
+        r.worst("frame_p50_ms"),
+        r.worst("frame_p95_ms"),
+        r.published,
+    )
