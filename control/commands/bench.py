@@ -829,7 +829,7 @@ def _live_markers(quick: bool) -> list[BenchRow]:
     from fanfive.control.live.session import SessionSettings
     from fanfive.control.live.show import build_pipeline
     from fanfive.control.outputs.vmc import VmcSender
-    from fanfive.control.participants.transport import SimulatedTransport
+    from fanfive.control.serving.transport import SimulatedTransport
 
     fps, seconds = 60.0, 4.0 if quick else 8.0
     spec = f"synthetic:seconds={seconds},fps={fps:g},size=1280x720,pitch=6,script=session"
@@ -864,7 +864,7 @@ def _live_model(quick: bool, landmarks: str, threads: int | None, folder: Path) 
     from fanfive.control.live.session import SessionSettings
     from fanfive.control.live.show import placement_for_show
     from fanfive.control.outputs.vmc import VmcSender
-    from fanfive.control.participants.transport import SimulatedTransport
+    from fanfive.control.serving.transport import SimulatedTransport
     from fanfive.pose.filter.point_filter import PointFilter
     from fanfive.pose.model.blazepose import BlazePoseModel, default_threads
     from fanfive.pose.model.six_points import ModelPointsTracker
@@ -977,7 +977,7 @@ def bench_record(quick: bool) -> list[BenchRow]:
     from fanfive.control.live.recording_video import VIDEO_NAME
     from fanfive.control.live.session import SessionSettings
     from fanfive.control.live.show import build_pipeline
-    from fanfive.control.participants.transport import SimulatedTransport
+    from fanfive.control.serving.transport import SimulatedTransport
 
     fps, seconds = 60.0, 3.0 if quick else 10.0
     spec = f"synthetic:seconds=4,fps={fps:g},size=1280x720,pitch=6,script=session"

@@ -664,7 +664,12 @@ def _live(args: argparse.Namespace) -> str:
     from fanfive.control.live.show import run_show
 
     base = load_settings(args.config) if args.config else SessionSettings()
-    return run_show(merge(base, vars(args))).line()
+    settings = merge(base, vars(args))
+    if not settings.publish:
+        return run_show(settings).line()
+    from fanfive.control.edge.publisher import show_publisher
+
+    return run_show(settings, show_publisher).line()
 
 
 def _replay_options(p: argparse.ArgumentParser) -> None:

@@ -1,5 +1,5 @@
 """``fanfive edge``: one edge process. It serves its own participants (OSC, browser, simulated:
-:mod:`fanfive.control.participants.transport`, the live show's code) and runs the copies'
+:mod:`fanfive.control.serving.transport`, the live show's code) and runs the copies'
 controller for them from the performer's stream, with booths shared by every edge
 (:mod:`~.booths`).
 
@@ -40,7 +40,7 @@ from fanfive.control.live.pipeline import LiveResult
 from fanfive.control.live.session import parse_endpoint
 from fanfive.control.outputs.avatar_copies import AvatarCopiesSender
 from fanfive.control.participants.osc import DEFAULT_MAX_PARTICIPANTS
-from fanfive.control.participants.transport import ParticipantServing, serve_participants
+from fanfive.control.serving.transport import ParticipantServing, serve_participants
 
 from .booths import (
     DEFAULT_BOOTH_SPACING_M,

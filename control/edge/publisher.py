@@ -18,10 +18,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from fanfive.control.live.pipeline import LivePipeline
+from fanfive.control.live.session import SessionSettings
 from fanfive.pose.body.body_calibration import BodyCalibration
 from fanfive.pose.body.calibration_file import calibration_json
 
-from .credentials import Credentials
+from .broker import DEFAULT_DEPLOYMENT_DIR
+from .credentials import Credentials, read_credentials
 from .nats_thread import NatsThread
 from .subjects import CALIBRATION_KEY, PERFORMER_FRAMES, STAGE_BUCKET
 from .wire import encode_frame
@@ -91,3 +94,15 @@ class PerformerPublisher:
 
     def close(self) -> None:
         self.nats.close()
+
+
+def show_publisher(settings: SessionSettings, pipeline: LivePipeline) -> PerformerPublisher:
+    """The live show's ``--publish`` output: to ``settings.publish`` as the capture user of
+    ``settings.publish_credentials`` (default: ``fanfive broker``'s default deployment), with
+    the pipeline's calibration."""
+    path = settings.publish_credentials or str(DEFAULT_DEPLOYMENT_DIR / "capture.toml")
+    publisher = PerformerPublisher(
+        settings.publish, read_credentials(path), lambda: pipeline.calibration
+    )
+    log.info("performer stream: publishing to %s", settings.publish)
+    return publisher

@@ -34,7 +34,7 @@ from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
 from fanfive.control.participants.osc import KIND_NAMES, LiveParticipants
 from fanfive.control.participants.table import ParticipantsSample
-from fanfive.control.participants.transport import serve_participants
+from fanfive.control.serving.transport import serve_participants
 from fanfive.pose.body.body_calibration import WINDOW_S, BodyCalibration
 from fanfive.pose.body.calibration_file import read_calibration
 from fanfive.pose.body.marker_placement import parse_head_marker
@@ -194,8 +194,14 @@ def startup_lines(
     return lines
 
 
-def run_show(settings: SessionSettings) -> LiveSummary:
-    """Run a live show until its source ends, its time is up, Ctrl-C or SIGTERM."""
+def run_show(
+    settings: SessionSettings,
+    publish: Callable[[SessionSettings, LivePipeline], Output] | None = None,
+) -> LiveSummary:
+    """Run a live show until its source ends, its time is up, Ctrl-C or SIGTERM. With
+    ``settings.publish``, ``publish`` makes the output that publishes each frame to the edges
+    (``fanfive live`` passes :func:`fanfive.control.edge.publisher.show_publisher`: the edges
+    build on the show, so the show does not import them)."""
     if settings.record:
         check_record_dir(settings.record)  # before anything slow
     source = _open(settings)
@@ -230,7 +236,9 @@ def run_show(settings: SessionSettings) -> LiveSummary:
                 for line in serving.lines():
                     log.info("%s", line)
         if settings.publish:
-            outputs.append(_publisher(settings, pipeline))
+            if publish is None:
+                raise InputError("publish: this show was started without a publisher")
+            outputs.append(publish(settings, pipeline))
         try:
             loop = LiveLoop(
                 source,
@@ -265,20 +273,6 @@ def run_show(settings: SessionSettings) -> LiveSummary:
 
 def _address(endpoint: Endpoint | None) -> tuple[str, int] | None:
     return None if endpoint is None else (endpoint.host, endpoint.port)
-
-
-def _publisher(settings: SessionSettings, pipeline: LivePipeline) -> Output:
-    """The performer's stream to the edges (``--publish``), with the pipeline's calibration."""
-    from fanfive.control.edge.broker import DEFAULT_DEPLOYMENT_DIR
-    from fanfive.control.edge.credentials import read_credentials
-    from fanfive.control.edge.publisher import PerformerPublisher
-
-    path = settings.publish_credentials or str(DEFAULT_DEPLOYMENT_DIR / "capture.toml")
-    publisher = PerformerPublisher(
-        settings.publish, read_credentials(path), lambda: pipeline.calibration
-    )
-    log.info("performer stream: publishing to %s", settings.publish)
-    return publisher
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from pythonosc.udp_client import SimpleUDPClient
 from fanfive.capture.errors import InputError
 from fanfive.control.crowd.simulated import SimulatedCrowd
 from fanfive.control.participants.osc import ADDRESS_HEAD, ADDRESS_RIGHT_HAND
-from fanfive.control.participants.transport import serve_participants
+from fanfive.control.serving.transport import serve_participants
 
 
 def test_nothing_asked_for_is_no_serving() -> None:

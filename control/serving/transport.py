@@ -22,9 +22,12 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
 from fanfive.control.crowd.simulated import SimulatedCrowd
-
-from .osc import DEFAULT_MAX_PARTICIPANTS, LiveParticipants, ParticipantsListener
-from .table import ParticipantsSample
+from fanfive.control.participants.osc import (
+    DEFAULT_MAX_PARTICIPANTS,
+    LiveParticipants,
+    ParticipantsListener,
+)
+from fanfive.control.participants.table import ParticipantsSample
 
 if TYPE_CHECKING:
     from fanfive.control.web.bridge import WebParticipants
@@ -48,7 +51,8 @@ class ParticipantTransport(Protocol):
 
 
 class OscTransport:
-    """Participants over OSC (:class:`~.osc.ParticipantsListener`) into a shared table; their
+    """Participants over OSC (:class:`~fanfive.control.participants.osc.ParticipantsListener`)
+    into a shared table; their
     copies go out through the ``--avatars`` output, not through here."""
 
     def __init__(self, listener: ParticipantsListener) -> None:
