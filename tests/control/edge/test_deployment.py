@@ -6,6 +6,9 @@ frame, saying so, and they reconnect."""
 from __future__ import annotations
 
 import math
+import re
+import subprocess
+import sys
 import threading
 import time
 
@@ -100,3 +103,34 @@ def test_broker_lost_mid_show_edges_hold_then_reconnect(
     # The second publisher's frames arrived after the reconnect, as a new stream, and ran.
     assert s["restarts"] == 1 and s["first_seq"] == 0 and s["last_seq"] == 3 * 60 - 1, s
     assert s["processed"] > 0
+
+
+def test_live_show_publishes_every_processed_frame_to_an_edge(
+    deployment: Deployment, broker: Broker, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    """The user's path: ``fanfive live … --publish`` (calibrating from the synthetic
+    performer's A-pose) and ``fanfive edge``: the edge gets every frame the show processed,
+    the calibration from the stage bucket, and runs its crowd's copies on the poses."""
+    watch = StatusWatch(deployment)
+    summary = tmp_path / "edge-1.json"
+    edge = start_edge(deployment, "edge-1", summary, "--crowd", "3", "--seconds", "120")
+    try:
+        watch.wait(["edge-1"])
+        show = subprocess.run(
+            [sys.executable, "-m", "fanfive.control", "-q", "live",
+             "synthetic:seconds=5,fps=30,size=480x270,pitch=6,seed=2,script=session",
+             "--publish", deployment.url, "--publish-credentials",
+             str(deployment.credentials_file("capture"))],
+            capture_output=True, text=True, timeout=180,
+        )  # fmt: skip
+        time.sleep(1.0)
+    finally:
+        edge.terminate()
+        log = finish(edge)
+        watch.close()
+    assert show.returncode == 0, show.stderr
+    processed = int(re.search(r"(\d+) processed", show.stdout)[1])  # type: ignore[index]
+    s = summary_of(summary)
+    assert (s["received"], s["lost"], s["out_of_order"]) == (processed, 0, 0), log[-2000:]
+    assert "calibration revision" in log
+    assert s["processed"] > 0 and s["seated"] == 3 and s["failed"] == 0
