@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from fanfive.capture.errors import InputError
 from fanfive.fixtures import DEMO_RECORDING
 
 from .bench import BenchRow, with_ratio
@@ -46,9 +47,20 @@ def scale_rows(quick: bool) -> list[BenchRow]:
     def run(edges: int, crowd: int, seconds: float) -> DeploymentRun:
         return run_deployment(edges, crowd, seconds, points, RATE_HZ)
 
+    rows: list[BenchRow] = []
+    try:
+        _measure(run, quick, rows)
+    except InputError as exc:  # a run that could not finish (edges not seated in time ...)
+        rows.append(BenchRow("scale", f"NOT COMPLETED: {exc}", float("nan"), float("nan"), 0))
+    return rows
+
+
+def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
+    """The runs of the module docstring, appending each one's rows as it ends."""
+
     idle = run(1, 1, 2.0 if quick else 10.0)
     s = idle.summaries[0]
-    rows = [BenchRow("scale", "hop idle: 1 edge, 1 participant", s["hop_p50_ms"],
+    rows += [BenchRow("scale", "hop idle: 1 edge, 1 participant", s["hop_p50_ms"],
                      s["hop_p95_ms"], idle.published, goal="< 1 ms")]  # fmt: skip
     edges, crowd, seconds = QUICK if quick else FULL
     alone = run(1, crowd, seconds / 3)
@@ -70,7 +82,6 @@ def scale_rows(quick: bool) -> list[BenchRow]:
     rows += _show_rows(full, control_alone)
     if not quick:
         rows.append(_largest(run, edges))
-    return rows
 
 
 def _show_rows(r: DeploymentRun, control_alone: BenchRow) -> list[BenchRow]:

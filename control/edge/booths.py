@@ -47,10 +47,11 @@ RELEASE_AFTER_S = 30.0
 """A participant gone this long frees their booth: long enough to reconnect through another
 edge after a crash (the OSC table's 2 s timeout plus a client's retry), short enough that a
 stage of booths does not fill with people who left."""
-ADMIT_EVERY_S = 0.5
+ADMIT_EVERY_S = 2.0
 """Newly seated participants join the controller at most this often: each admission re-syncs
-every row (O(N) in Python), so a crowd of 25,000 seated over some seconds is admitted in a few
-batches rather than on every frame."""
+every row and re-plans the joiners' hands (13 s for 25,000 joining at once on a loaded
+machine, in the controller), so a crowd seated over some seconds is admitted in a few batches
+rather than on every frame."""
 MAX_IN_FLIGHT = 256
 """Key-value requests one edge keeps in flight at once (they pipeline over one connection)."""
 DEFAULT_BOOTHS = 100_000

@@ -12,6 +12,7 @@ stopped and their final figures read (:class:`~.edge.EdgeSummary`). Everything o
 from __future__ import annotations
 
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -29,7 +30,9 @@ from .nats_thread import NatsThread
 from .replay import PointsReplay
 from .subjects import ADMIN_USER, CAPTURE_USER, edge_user
 
-SEAT_TIMEOUT_S = 600.0
+log = logging.getLogger(__name__)
+
+SEAT_TIMEOUT_S = 900.0
 """Longest wait for the edges to start and seat their crowds."""
 STOP_TIMEOUT_S = 180.0
 """Longest wait for an edge to stop (it finishes the frame it is in: seconds, for a frame in
@@ -99,6 +102,8 @@ def run_deployment(
     """One publisher and ``edges`` edges of ``crowd`` simulated participants each, for a show
     of ``seconds`` at ``rate_hz`` replaying ``points`` (see the module docstring)."""
     start = time.monotonic()
+    log.info("bench scale: %d edges x %d participants, %g s at %g Hz", edges, crowd, seconds,
+             rate_hz)  # fmt: skip
     replay = PointsReplay(points, rate_hz)
     with tempfile.TemporaryDirectory(prefix="fanfive-scale-") as tmp:
         d = prepare_deployment(Path(tmp) / "broker", port=0, edges=edges)
@@ -122,6 +127,7 @@ def run_deployment(
                 warm.set()
                 warmup.join()
                 seat_s = time.monotonic() - seat0
+                log.info("bench scale: every crowd seated in %.0f s; the show starts", seat_s)
                 published = replay.publish(d.url, d.credentials(CAPTURE_USER), seconds)
                 time.sleep(1.0)  # the last frames through every edge
             finally:
@@ -139,10 +145,20 @@ def run_deployment(
                 if not path.is_file():
                     raise InputError(f"bench scale: {u} did not stop in {STOP_TIMEOUT_S:g} s")
                 summaries.append(json.loads(path.read_text()))
-    return DeploymentRun(
+    run = DeploymentRun(
         edges, crowd, seconds, published, summaries, seat_s, time.monotonic() - start,
         os.getloadavg()[0],
     )  # fmt: skip
+    for s in summaries:
+        log.info("bench scale: %s; CPU %.1f s in %.1f s", _line(s), s["cpu_s"], s["seconds"])
+    return run
+
+
+def _line(s: dict[str, Any]) -> str:
+    """An edge's summary line from its figures."""
+    from .edge import EdgeSummary
+
+    return EdgeSummary(**s).line()
 
 
 def _edge(url: str, credentials: Path, crowd: int, summary: Path) -> subprocess.Popen[bytes]:
