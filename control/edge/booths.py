@@ -48,10 +48,11 @@ RELEASE_AFTER_S = 30.0
 edge after a crash (the OSC table's 2 s timeout plus a client's retry), short enough that a
 stage of booths does not fill with people who left."""
 ADMIT_EVERY_S = 2.0
-"""Newly seated participants join the controller at most this often: each admission re-syncs
-every row and re-plans the joiners' hands (13 s for 25,000 joining at once on a loaded
-machine, in the controller), so a crowd seated over some seconds is admitted in a few batches
-rather than on every frame."""
+"""While participants are still waiting for booths, the seated ones join the controller at
+most this often: each admission re-syncs every row and plans the joiners' hands (13 s for
+25,000 joining at once on a loaded machine, in the controller), so a crowd seated over some
+seconds joins in a few batches rather than on every frame. With nobody waiting (a few
+participants come back from a dead edge) they join at once."""
 MAX_IN_FLIGHT = 256
 """Key-value requests one edge keeps in flight at once (they pipeline over one connection)."""
 DEFAULT_BOOTHS = 100_000
@@ -151,8 +152,8 @@ class BoothBook:
             self._cut = None
         now = self.clock()
         fresh = self._cut is not None and self._cut[0] == self._seatings
-        recent = self._cut is not None and now - self._cut_at < ADMIT_EVERY_S
-        if not fresh and not recent:
+        storm = self._pending and self._cut is not None and now - self._cut_at < ADMIT_EVERY_S
+        if not fresh and not storm:
             self._cut_at = now
             seat = self.booth_of
             got = np.fromiter((p in seat for p in sample.ids), dtype=bool, count=len(sample.ids))
@@ -192,6 +193,19 @@ class BoothBook:
         if new:
             self._pending.update(new)
             self.loop.call_soon_threadsafe(self._seat_all, new)
+
+    def seat_now(self, ids: tuple[str, ...], timeout: float) -> float:
+        """Seat ``ids`` before serving (a simulated crowd, all present from its start) and wait
+        until each has a booth; the seconds it took. Raises an :class:`InputError` if not done
+        in ``timeout`` seconds."""
+        start = self.clock()
+        self._pending.update(ids)
+        self.loop.call_soon_threadsafe(self._seat_all, list(ids))
+        while self._pending:
+            if self.clock() - start > timeout:
+                raise InputError(f"booths: {len(self._pending)} not seated in {timeout:g} s")
+            time.sleep(0.05)
+        return self.clock() - start
 
     def release_gone(self) -> None:
         """Free the booths of participants gone for :data:`RELEASE_AFTER_S` (call now and

@@ -64,6 +64,7 @@ a dropped frame or two stays well under it)."""
 HOLD_RATE_HZ = 60.0
 """Controller updates per second while holding."""
 SWITCH_INTERVAL_S = 0.0005
+SEAT_CROWD_TIMEOUT_S = 600.0
 
 
 @dataclass(frozen=True)
@@ -174,6 +175,11 @@ class Edge:
                 )
             self.book = BoothBook(kv, self.nats.client, self.nats.loop, layout)
             crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
+            if crowd is not None:  # all present from the start: seated before serving
+                took = self.book.seat_now(
+                    tuple(f"{self.user}-{pid}" for pid in crowd.ids), SEAT_CROWD_TIMEOUT_S
+                )
+                log.info("booths: the crowd of %d seated in %.1f s", crowd.n, took)
             self.serving: ParticipantServing | None = serve_participants(
                 crowd=crowd,
                 crowd_prefix=f"{self.user}-",
@@ -196,6 +202,8 @@ class Edge:
         self.frame_ms: list[float] = []
         self._participants = self._seated = 0
         self._last_t = -np.inf
+        self._stream: int | None = None
+        self._offset = 0.0
         self._stop = threading.Event()
         self._errors_seen: set[str] = set()
         self._start = time.monotonic()
@@ -237,7 +245,10 @@ class Edge:
         sample = self.serving.snapshot(now)
         seated = self.book.seated(sample)
         self._participants, self._seated = len(sample.ids), len(seated.ids)
-        t = max(t, self._last_t)
+        if frame.stream != self._stream:  # a new publisher: its time goes on from the last one's
+            self._stream = frame.stream
+            self._offset = 0.0 if self._last_t == -np.inf else self._last_t + 1 / HOLD_RATE_HZ - t
+        t = max(t + self._offset, self._last_t)
         self._last_t = t
         if t != frame.t:
             frame = frame.at(t)
@@ -268,7 +279,6 @@ class Edge:
     def _count_afresh(self) -> None:
         """A new publisher's stream: this edge's own counts start again with the feed's."""
         self._stats = self.feed.stats
-        self.controller, self._last_t = None, -np.inf  # its time starts again: a new show
         self.processed = self.held = self.failed = 0
         self.control_ms, self.frame_ms = [], []
         self._cpu0, self._wall0 = time.process_time(), time.monotonic()
@@ -315,6 +325,8 @@ class Edge:
 
     # ---- the run -----------------------------------------------------------------------------
     def summary(self, final: bool = False) -> EdgeSummary:
+        if self.feed.stats is not self._stats:  # a new stream none of whose frames ran yet
+            self._count_afresh()
         s = self.feed.stats
         b = self.book
 

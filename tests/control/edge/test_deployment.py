@@ -132,5 +132,5 @@ def test_live_show_publishes_every_processed_frame_to_an_edge(
     processed = int(re.search(r"(\d+) processed", show.stdout)[1])  # type: ignore[index]
     s = summary_of(summary)
     assert (s["received"], s["lost"], s["out_of_order"]) == (processed, 0, 0), log[-2000:]
-    assert "calibration revision" in log
+    assert "performer's calibration: revision" in log
     assert s["processed"] > 0 and s["seated"] == 3 and s["failed"] == 0
