@@ -65,8 +65,9 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
     edges, crowd, seconds = QUICK if quick else FULL
     alone = run(1, crowd, seconds / 3)
     a = alone.summaries[0]
-    cpu_ms = 1e3 * a["cpu_s"] / max(1, a["processed"] + a["held"])
-    per_core = crowd * 1e3 / (RATE_HZ * cpu_ms)
+    ran = a["processed"] + a["held"]
+    cpu_ms = 1e3 * a["cpu_s"] / ran if ran else float("nan")
+    per_core = crowd * 1e3 / (RATE_HZ * cpu_ms) if ran else float("nan")
     control_alone = BenchRow(
         "scale", f"edge alone N={crowd}: controller update", a["control_p50_ms"],
         a["control_p95_ms"], a["processed"],

@@ -12,12 +12,14 @@ at :data:`HOLD_RATE_HZ` (participants' copies still answer their hands), and say
 are back; the NATS client reconnects by itself.
 
 Once a second it logs a status line and publishes the same as JSON on its own subject
-(:func:`~.subjects.edge_status_subject`); it stops on ``--seconds``, Ctrl-C or SIGTERM and
+(:func:`~.subjects.edge_status_subject`, from the NATS thread: it goes out even during a long
+frame); it stops on ``--seconds``, Ctrl-C or SIGTERM and
 publishes its final figures (:class:`EdgeSummary`).
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import signal
@@ -325,30 +327,36 @@ class Edge:
 
     # ---- the run -----------------------------------------------------------------------------
     def summary(self, final: bool = False) -> EdgeSummary:
-        if self.feed.stats is not self._stats:  # a new stream none of whose frames ran yet
-            self._count_afresh()
+        """The figures now (any thread: it only reads). A new stream the frame loop has not
+        begun counting yet has run no frame here."""
         s = self.feed.stats
         b = self.book
+        ran = s is self._stats
+        control, frames = (self.control_ms, self.frame_ms) if ran else ([], [])
 
         def pct(values: Sequence[float], q: float) -> float:
             return float(np.percentile(values, q)) if len(values) else float("nan")
 
         return EdgeSummary(
             self.user, s.received, s.restarts, s.lost, s.out_of_order, s.malformed, s.first_seq,
-            s.last_seq, self.processed, self.held, self.failed, self._participants,
-            self._seated, b.claimed, b.resumed, b.conflicts, s.hop_percentile(50),
-            s.hop_percentile(95), max(s.hop_ms, default=float("nan")), pct(self.control_ms, 50),
-            pct(self.control_ms, 95), pct(self.frame_ms, 50), pct(self.frame_ms, 95),
-            time.process_time() - self._cpu0, time.monotonic() - self._wall0,
+            s.last_seq, self.processed * ran, self.held * ran, self.failed * ran,
+            self._participants, self._seated, b.claimed, b.resumed, b.conflicts,
+            s.hop_percentile(50), s.hop_percentile(95), max(s.hop_ms, default=float("nan")),
+            pct(control, 50), pct(control, 95), pct(frames, 50), pct(frames, 95),
+            (time.process_time() - self._cpu0) * ran, (time.monotonic() - self._wall0) * ran,
             self.nats.connected, final,
         )  # fmt: skip
 
-    def _status(self, final: bool = False) -> None:
-        summary = self.summary(final)
-        if not final:
-            log.info("%s", summary.line())
+    def _publish_status(self, final: bool = False) -> None:
         if self.nats.connected:
-            self.nats.publish(edge_status_subject(self.user), summary.to_json())
+            self.nats.publish(edge_status_subject(self.user), self.summary(final).to_json())
+
+    async def _statuses(self) -> None:
+        """The status once a second from the NATS thread, so it goes out even while the frame
+        loop is inside a long frame (thousands joining on a loaded machine)."""
+        while True:
+            await asyncio.sleep(self.settings.status_interval)
+            self._publish_status()
 
     def stop(self) -> None:
         self._stop.set()
@@ -363,13 +371,14 @@ class Edge:
         next_status = time.monotonic() + self.settings.status_interval
         last: tuple[PerformerMessage, float] | None = None
         holding = False
-        self._status()  # "subscribed and serving": what a deployment waits for
+        self._publish_status()  # "subscribed and serving": what a deployment waits for
+        self.nats.submit(self._statuses())
         try:
             while not self._stop.is_set():
                 last, holding = self._step(last, holding)
                 now = time.monotonic()
                 if now >= next_status:
-                    self._status()
+                    log.info("%s", self.summary().line())
                     self.book.release_gone()
                     next_status = now + self.settings.status_interval
                 if seconds is not None and now - self._start >= seconds:
@@ -379,8 +388,10 @@ class Edge:
         finally:
             for sig, old in previous.items():
                 signal.signal(sig, old)
+            if self.feed.stats is not self._stats:  # a new stream none of whose frames ran
+                self._count_afresh()
             summary = self.summary(final=True)
-            self._status(final=True)
+            self._publish_status(final=True)
             self.close()
         return summary
 

@@ -82,7 +82,8 @@ class _Statuses:
 
         async def on_status(msg: Any) -> None:
             doc = json.loads(msg.data)
-            self.latest[doc["user"]] = doc
+            if not self.latest.get(doc["user"], {}).get("final"):
+                self.latest[doc["user"]] = doc
 
         nats.call(nats.client.subscribe("fanfive.edge.*.status", cb=on_status))
 
@@ -142,9 +143,11 @@ def run_deployment(
             summaries = []
             for u in users:
                 path = Path(tmp) / f"{u}.json"
-                if not path.is_file():
-                    raise InputError(f"bench scale: {u} did not stop in {STOP_TIMEOUT_S:g} s")
-                summaries.append(json.loads(path.read_text()))
+                if path.is_file():
+                    summaries.append(json.loads(path.read_text()))
+                else:  # killed inside a long frame: its last status (final false) stands
+                    log.warning("bench scale: %s did not stop in %g s", u, STOP_TIMEOUT_S)
+                    summaries.append(statuses.latest[u])
     run = DeploymentRun(
         edges, crowd, seconds, published, summaries, seat_s, time.monotonic() - start,
         os.getloadavg()[0],
