@@ -37,7 +37,7 @@ import numpy as np
 from fanfive.capture.errors import InputError
 from fanfive.control.controller.copies_controller import CopiesController, PerformerUnseen
 from fanfive.control.crowd.simulated import SimulatedCrowd
-from fanfive.control.live.outputs import AvatarCopiesOutput
+from fanfive.control.live.outputs import AvatarCopiesOutput, send_each
 from fanfive.control.live.pipeline import LiveResult
 from fanfive.control.live.session import parse_endpoint
 from fanfive.control.outputs.avatar_copies import AvatarCopiesSender
@@ -266,14 +266,7 @@ class Edge:
             t, frame.points, frame.points, pose, out.copies, out.events, hands,
             {"control": t2 - t1},
         )  # fmt: skip
-        for output in self.outputs:
-            try:
-                output.send(result)
-            except Exception as exc:
-                kind = f"{type(output).__name__}:{type(exc).__name__}"
-                if kind not in self._errors_seen:
-                    self._errors_seen.add(kind)
-                    log.warning("output %s failed: %s", type(output).__name__, exc)
+        send_each(self.outputs, result, self._errors_seen)
         self.control_ms.append(1e3 * (t2 - t1))
         self.frame_ms.append(1e3 * (time.perf_counter() - t0))
         return True

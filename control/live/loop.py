@@ -33,6 +33,7 @@ from fanfive.capture.sources.base import FrameSource
 
 from .latency import LatencyStats
 from .latest import LatestSlot
+from .outputs import send_each
 from .recording import SessionRecorder
 
 log = logging.getLogger(__name__)
@@ -164,14 +165,7 @@ class LiveLoop:
                     "frame %d failed (%s: %s); further %s are counted", frame.index, kind, exc, kind
                 )
             return
-        for out in self.outputs:
-            try:
-                out.send(result)
-            except Exception as exc:
-                kind = f"{type(out).__name__}:{type(exc).__name__}"
-                if kind not in self._errors_seen:
-                    self._errors_seen.add(kind)
-                    log.warning("output %s failed: %s", type(out).__name__, exc)
+        send_each(self.outputs, result, self._errors_seen)
         sent = self.clock()
         if self.recorder is not None:
             self.recorder.processed(number, frame.t, took, result.points, snapshot)

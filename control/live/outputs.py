@@ -7,8 +7,11 @@ calibration pose at the start) sends nothing to the pose outputs.
 
 from __future__ import annotations
 
+import logging
 from abc import ABC, abstractmethod
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from fanfive.control.outputs.avatar_copies import AvatarCopiesSender, avatar_copies_from
 from fanfive.control.outputs.avatars_file import AvatarsWriter
@@ -19,6 +22,8 @@ from fanfive.control.outputs.vrchat_osc import VrchatTrackerSender, trackers_fro
 
 from .pipeline import LiveResult
 from .session import SessionSettings
+
+log = logging.getLogger(__name__)
 
 
 class NetworkOutput(ABC):
@@ -102,3 +107,16 @@ def network_outputs(settings: SessionSettings) -> list[NetworkOutput]:
     if (e := settings.endpoint("avatars")) is not None:
         outputs.append(AvatarCopiesOutput(AvatarCopiesSender(e.host, e.port)))
     return outputs
+
+
+def send_each(outputs: Iterable[Any], result: Any, errors_seen: set[str]) -> None:
+    """``result`` to every output; one that fails is logged once per kind of failure (noted in
+    ``errors_seen``) and the others still get it."""
+    for out in outputs:
+        try:
+            out.send(result)
+        except Exception as exc:
+            kind = f"{type(out).__name__}:{type(exc).__name__}"
+            if kind not in errors_seen:
+                errors_seen.add(kind)
+                log.warning("output %s failed: %s", type(out).__name__, exc)
