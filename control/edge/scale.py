@@ -3,8 +3,9 @@ a broker (:func:`~.broker.start_broker`), ``fanfive edge`` processes with simula
 a recorded points file replayed through the live show's publisher (:mod:`~.replay`, so no
 capture competes for the cores).
 
-One run (:func:`run_deployment`): the edges start and subscribe; a warm-up publisher runs until
-every edge has seated its whole crowd (booths through the key-value bucket); then the measured
+One run (:func:`run_deployment`): the edges start, seat their crowds (booths through the
+key-value bucket) and subscribe; a warm-up publisher runs until every edge has run
+:data:`WARM_FRAMES` frames with its whole crowd; then the measured
 publisher (a new stream: the edges count afresh) runs for the show's seconds; the edges are
 stopped and their final figures read (:class:`~.edge.EdgeSummary`). Everything on loopback.
 """
@@ -34,6 +35,10 @@ log = logging.getLogger(__name__)
 
 SEAT_TIMEOUT_S = 900.0
 """Longest wait for the edges to start and seat their crowds."""
+WARM_FRAMES = 60
+"""Frames each edge runs with its whole crowd before the measured show: the first frames after
+thousands join plan every hand at once (seconds each on a loaded machine), not the show's
+steady state."""
 STOP_TIMEOUT_S = 180.0
 """Longest wait for an edge to stop (it finishes the frame it is in: seconds, for a frame in
 which thousands join on a loaded machine)."""
@@ -124,7 +129,12 @@ def run_deployment(
                     daemon=True,
                 )
                 warmup.start()
-                statuses.wait(users, lambda s: s["seated"] >= crowd, "seated", procs)
+                statuses.wait(
+                    users,
+                    lambda s: s["seated"] >= crowd and s["processed"] >= WARM_FRAMES,
+                    "seated and past the joins",
+                    procs,
+                )
                 warm.set()
                 warmup.join()
                 seat_s = time.monotonic() - seat0
