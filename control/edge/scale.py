@@ -5,9 +5,10 @@ capture competes for the cores).
 
 One run (:func:`run_deployment`): the edges start, seat their crowds (booths through the
 key-value bucket) and subscribe; a warm-up publisher runs until every edge has run
-:data:`WARM_FRAMES` frames with its whole crowd; then the measured
-publisher (a new stream: the edges count afresh) runs for the show's seconds; the edges are
-stopped and their final figures read (:class:`~.edge.EdgeSummary`). Everything on loopback.
+:data:`WARM_FRAMES` frames with its whole crowd (at most :data:`WARM_TIMEOUT_S`); then the
+measured publisher (a new stream: the edges count afresh) runs for the show's seconds; the
+edges are stopped and their final figures read (:class:`~.edge.EdgeSummary`). Everything on
+loopback.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ WARM_FRAMES = 60
 """Frames each edge runs with its whole crowd before the measured show: the first frames after
 thousands join plan every hand at once (seconds each on a loaded machine), not the show's
 steady state."""
+WARM_TIMEOUT_S = 60.0
+"""The longest warm-up: a machine that cannot run that many frames shows so in the show."""
 STOP_TIMEOUT_S = 180.0
 """Longest wait for an edge to stop (it finishes the frame it is in: seconds, for a frame in
 which thousands join on a loaded machine)."""
@@ -129,12 +132,12 @@ def run_deployment(
                     daemon=True,
                 )
                 warmup.start()
-                statuses.wait(
-                    users,
-                    lambda s: s["seated"] >= crowd and s["processed"] >= WARM_FRAMES,
-                    "seated and past the joins",
-                    procs,
-                )
+                statuses.wait(users, lambda s: s["seated"] >= crowd, "seated", procs)
+                warm_until = time.monotonic() + WARM_TIMEOUT_S
+                while time.monotonic() < warm_until and not all(
+                    statuses.latest[u]["processed"] >= WARM_FRAMES for u in users
+                ):
+                    time.sleep(0.2)
                 warm.set()
                 warmup.join()
                 seat_s = time.monotonic() - seat0
