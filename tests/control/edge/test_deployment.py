@@ -88,6 +88,9 @@ def test_broker_lost_mid_show_edges_hold_then_reconnect(
         broker.process.wait()
         time.sleep(2.0)
         broker = start_broker(deployment)  # and comes back, same port, same credentials
+        watch = StatusWatch(deployment)
+        watch.wait(["edge-1"])  # the edge has reconnected (its status comes through again)
+        watch.close()
         replay.publish(deployment.url, deployment.credentials("capture"), 3.0)
         time.sleep(0.5)
     finally:
