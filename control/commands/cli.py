@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 from fanfive.capture.errors import InputError, StreamError
 from fanfive.capture.file_names import is_utf8
 
+from . import edge as edge_commands
+
 if TYPE_CHECKING:
     from fanfive.pose.calibration.board import Board
 
@@ -689,6 +691,18 @@ def _live_options(p: argparse.ArgumentParser) -> None:
             metavar="HOST:PORT",
             help=f"{what}; off unless given; bare --{name} means {DEFAULT_ENDPOINTS[name]}",
         )
+    p.add_argument(
+        "--publish",
+        nargs="?",
+        const="nats://127.0.0.1:4222",
+        metavar="nats://HOST:PORT",
+        help="each frame's performer state to the edges through NATS (fanfive broker)",
+    )
+    p.add_argument(
+        "--publish-credentials",
+        metavar="TOML",
+        help="with --publish: the broker's capture credentials (default: its default dir's)",
+    )
 
 
 def _live(args: argparse.Namespace) -> str:
@@ -696,7 +710,12 @@ def _live(args: argparse.Namespace) -> str:
     from fanfive.control.live.show import run_show
 
     base = load_settings(args.config) if args.config else SessionSettings()
-    return run_show(merge(base, vars(args))).line()
+    settings = merge(base, vars(args))
+    if not settings.publish:
+        return run_show(settings).line()
+    from fanfive.control.edge.publisher import show_publisher
+
+    return run_show(settings, show_publisher).line()
 
 
 def _replay_options(p: argparse.ArgumentParser) -> None:
@@ -831,6 +850,18 @@ COMMANDS: tuple[Command, ...] = (
         "view", "a finished show's stage in the browser, with a timeline", _view_options, _view
     ),
     Command("demo", "the whole pipeline on the bundled synthetic recording", _demo_options, _demo),
+    Command(
+        "broker",
+        "run the NATS broker of a deployment (generated config and credentials)",
+        edge_commands.broker_options,
+        edge_commands.broker,
+    ),
+    Command(
+        "edge",
+        "serve participants from the performer's stream (an edge of fanfive broker)",
+        edge_commands.edge_options,
+        edge_commands.edge,
+    ),
 )
 """Every ``fanfive`` subcommand, in the order ``fanfive --help`` lists them."""
 
