@@ -14,6 +14,13 @@ straight line is fitted through those positions (weighted by gradient strength) 
 lines are intersected to give the corners. A second pass re-centres the profiles on the fitted
 lines. Everything is vectorised over markers, edges and samples: one ``cv2.remap`` per pass.
 
+The same profiles measure each edge's blur (:func:`refine_edges`): the spread (standard
+deviation) of the gradient across the edge, less a sharp edge's own spread in quadrature
+(it reads low beyond about 1.5 px, where the profile, kept inside the black border, cuts
+the blurred edge's tails). Motion blurs the
+edges across the motion and leaves those along it sharp, so the four figures also say which
+way a marker moved.
+
 Corners are in pixels, OpenCV's image frame (x right, y down, pixel centres at integers), in
 ArUco's order (clockwise from the marker's top-left as seen in the image).
 """
@@ -40,8 +47,25 @@ _NEXT = np.array([1, 2, 3, 0])
 _PREV = np.array([3, 0, 1, 2])
 
 
+ENCODING_GAMMA = 2.2
+"""The encoding curve webcams apply (sRGB's is close to a 2.2 power): ``linear=True`` undoes it
+before the edges are measured. Blur mixes light, not encoded grey levels: on encoded pixels the
+white side of a blurred edge looks wider, so a black square looks smaller (hence farther) by a
+fraction of its blur at every edge; the gradient centroid is unbiased only in linear light."""
+
+_LINEAR = ((np.arange(256) / 255.0) ** ENCODING_GAMMA * 255.0).astype(np.float32)
+
+
 def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int) -> np.ndarray:
-    """Sub-pixel corners of detected markers.
+    """Sub-pixel corners of detected markers (see :func:`refine_edges`)."""
+    return refine_edges(gray, corners, cells)[0]
+
+
+def refine_edges(
+    gray: np.ndarray, corners: np.ndarray, cells: int, linear: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel corners of detected markers and the blur of each of their edges; with
+    ``linear``, measured on the image with its encoding curve undone (:data:`ENCODING_GAMMA`).
 
     Args:
         gray: (H, W) uint8 grey image (``cv2.remap`` interpolates at 1/32 pixel whatever the
@@ -51,32 +75,43 @@ def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int) -> np.ndar
             a one-cell border); sets the profile length so that it stays inside the border.
 
     Returns:
-        (N, 4, 2) float64 refined corners; a marker whose refinement fails keeps its corners.
+        (N, 4, 2) float64 refined corners (a marker whose refinement fails keeps its
+        corners) and (N, 4) the blur of edge i (from corner i to corner i + 1): the standard
+        deviation of its blur across the edge, pixels; NaN where the refinement failed.
     """
     c0 = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
     n = len(c0)
     if n == 0:
-        return c0.copy()
+        return c0.copy(), np.zeros((0, 4))
     side = np.sqrt(((c0[:, _NEXT] - c0) ** 2).sum(axis=2)).mean(axis=1)  # (N,)
     cell = side / cells
     half_width = np.clip(0.75 * cell, 1.5, 6.0)  # (N,) profile half-length, pixels
+    if linear:
+        gray = cv2.LUT(gray, _LINEAR)
     c = c0
     ok = np.ones(n, dtype=bool)
+    spread = np.full((n, 4), np.nan)
     for _ in range(PASSES):
-        point, direction, good = _fit_edges(gray, c, half_width)
+        point, direction, good, spread = _fit_edges(gray, c, half_width)
         new = _intersect(point, direction)
         ok &= good & np.isfinite(new).all(axis=(1, 2))
         c = np.where(ok[:, None, None], new, c0)
     shift = np.sqrt(((c - c0) ** 2).sum(axis=2)).max(axis=1)
     ok &= shift <= MAX_SHIFT_CELLS * np.maximum(cell, 1.0) + 1.0
-    return np.where(ok[:, None, None], c, c0)
+    # A sharp edge's own spread: the pixel's footprint and the profile's spacing (uniform
+    # over one pixel and over one step: variance 1/12 each).
+    step = 2.0 * half_width / (PROFILE_POINTS - 1)
+    sharp = (1.0 + step**2) / 12.0
+    blur = np.sqrt(np.clip(spread**2 - sharp[:, None], 0.0, None))
+    return np.where(ok[:, None, None], c, c0), np.where(ok[:, None], blur, np.nan)
 
 
 def _fit_edges(
     img: np.ndarray, c: np.ndarray, half_width: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The four fitted edge lines, each a point and a direction (N, 4, 2), and whether all
-    four edges of a marker were measurable (N,)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The four fitted edge lines, each a point and a direction (N, 4, 2), whether all
+    four edges of a marker were measurable (N,), and each edge's gradient spread (N, 4),
+    pixels (the strength-weighted mean over its profiles of their standard deviations)."""
     a = c
     e = c[:, _NEXT] - a  # edge vectors (N, 4, 2)
     length = np.sqrt((e**2).sum(axis=2, keepdims=True))
@@ -109,7 +144,9 @@ def _fit_edges(
     slope = (w * dt * offset).sum(axis=2) / np.maximum((w * dt**2).sum(axis=2), 1e-12)
     point = a + tm[..., None] * e + om[..., None] * normal
     direction = e + slope[..., None] * normal
-    return point, direction, good
+    var = (g * (mid - offset[..., None]) ** 2).sum(axis=-1) / np.maximum(strength, 1e-9)
+    spread = np.sqrt((w * var).sum(axis=2) / sw)
+    return point, direction, good, spread
 
 
 def _intersect(point: np.ndarray, direction: np.ndarray) -> np.ndarray:

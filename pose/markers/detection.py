@@ -33,7 +33,8 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import N_POINTS, SixPoints
 
-from .corner_refinement import refine_corners
+from .blur_pose import edge_weights, refine_on_edges
+from .corner_refinement import refine_edges
 from .marker_set import MarkerSet
 
 REFINEMENTS: dict[str, int] = {
@@ -65,11 +66,18 @@ class Detections:
         rows: (K,) row of each marker in the marker set.
         corners: (K, 4, 2) corners in pixels, ArUco order (clockwise from the marker's
             top-left in the image).
+        blur: (K, 4) blur of edge i (corner i to i + 1), standard deviation across the edge
+            in pixels; NaN where not measured (OpenCV's refinements).
     """
 
     ids: np.ndarray
     rows: np.ndarray
     corners: np.ndarray
+    blur: np.ndarray | None = None
+
+    def edge_blur(self) -> np.ndarray:
+        """(K, 4) :attr:`blur`, NaN throughout when it was not measured."""
+        return np.full((len(self), 4), np.nan) if self.blur is None else self.blur
 
     def __len__(self) -> int:
         return int(self.ids.size)
@@ -78,7 +86,9 @@ class Detections:
 class MarkerDetector:
     """Finds a marker set's markers in an image; stateless between calls."""
 
-    def __init__(self, marker_set: MarkerSet, refinement: str = "fanfive") -> None:
+    def __init__(
+        self, marker_set: MarkerSet, refinement: str = "fanfive", linear: bool = False
+    ) -> None:
         if refinement not in REFINEMENTS:
             raise InputError(
                 f"--refinement: unknown corner refinement '{refinement}' "
@@ -86,6 +96,7 @@ class MarkerDetector:
             )
         self.marker_set = marker_set
         self.refinement = refinement
+        self.linear = linear
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = REFINEMENTS[refinement]
         dictionary = marker_set.cv_dictionary
@@ -103,9 +114,10 @@ class MarkerDetector:
         rows = self.marker_set.lookup(ids)
         keep = rows >= 0
         ids, rows, c = ids[keep], rows[keep], c[keep]
+        blur = np.full((len(ids), 4), np.nan)
         if self.refinement == "fanfive" and len(ids):
-            c = refine_corners(gray, c, self._cells)
-        return Detections(ids, rows, c)
+            c, blur = refine_edges(gray, c, self._cells, self.linear)
+        return Detections(ids, rows, c, blur)
 
 
 @dataclass(frozen=True)
@@ -133,8 +145,11 @@ def _square_object_points(size: float) -> np.ndarray:
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
 
 
-def marker_poses(detections: Detections, marker_set: MarkerSet, camera: CameraModel) -> MarkerPoses:
-    """Both ``SOLVEPNP_IPPE_SQUARE`` poses of each detected marker."""
+def marker_poses(
+    detections: Detections, marker_set: MarkerSet, camera: CameraModel, blur_aware: bool = False
+) -> MarkerPoses:
+    """Both ``SOLVEPNP_IPPE_SQUARE`` poses of each detected marker; with ``blur_aware``, each
+    refined on its edges weighted by their sharpness (:mod:`.blur_pose`)."""
     k = len(detections)
     rots = np.full((k, 2, 3, 3), np.nan)
     trans = np.full((k, 2, 3), np.nan)
@@ -155,6 +170,17 @@ def marker_poses(detections: Detections, marker_set: MarkerSet, camera: CameraMo
             errs[i, j] = float(np.asarray(rms).ravel()[j])
         if n == 1:
             rots[i, 1], trans[i, 1] = rots[i, 0], trans[i, 0]
+    if blur_aware and k:
+        weights = edge_weights(detections.edge_blur())
+        for i in range(k):
+            obj = _square_object_points(float(sizes[i]))
+            for j in range(2):
+                if np.all(np.isfinite(trans[i, j])):
+                    rots[i, j], trans[i, j], errs[i, j] = refine_on_edges(
+                        obj, detections.corners[i], weights[i], camera, rots[i, j], trans[i, j]
+                    )
+        swap = errs[:, 1] < errs[:, 0]
+        rots[swap], trans[swap], errs[swap] = rots[swap, ::-1], trans[swap, ::-1], errs[swap, ::-1]
     return MarkerPoses(detections, rots, trans, errs, sizes)
 
 
@@ -365,9 +391,15 @@ class MarkerTracker:
     measurement (for drawing it).
     """
 
-    def __init__(self, marker_set: MarkerSet | None = None, refinement: str = "fanfive") -> None:
+    def __init__(
+        self,
+        marker_set: MarkerSet | None = None,
+        refinement: str = "fanfive",
+        blur_aware: bool = True,
+    ) -> None:
         self.marker_set = MarkerSet.default() if marker_set is None else marker_set
-        self.detector = MarkerDetector(self.marker_set, refinement)
+        self.blur_aware = blur_aware
+        self.detector = MarkerDetector(self.marker_set, refinement, linear=blur_aware)
         self.resolver = AmbiguityResolver()
         self.last: TrackedFrame | None = None
 
@@ -377,7 +409,7 @@ class MarkerTracker:
 
     def measure(self, image: np.ndarray, camera: CameraModel, t: float) -> TrackedFrame:
         det = self.detector.detect(image)
-        poses = marker_poses(det, self.marker_set, camera)
+        poses = marker_poses(det, self.marker_set, camera, self.blur_aware)
         choice = self.resolver.choose(poses, t)
         points = fuse_points(poses, choice, self.marker_set, camera, t)
         self.last = TrackedFrame(points, poses, choice)
