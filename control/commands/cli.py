@@ -362,14 +362,36 @@ def _calibrate_world(args: argparse.Namespace) -> str:
 
 def _markers_accuracy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frames", type=int, default=20, help="frames per cell (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        help="random seed (default 0; with --family 1, the family seed held out from tuning)",
+    )
     p.add_argument("--quick", action="store_true", help="one marker size, 5 frames per cell")
+    p.add_argument(
+        "--family",
+        type=int,
+        metavar="N",
+        help="instead: N clips of the seeded webcam family, every method, bootstrap intervals",
+    )
+    p.add_argument("--jobs", type=int, default=1, help="with --family: processes (default 1)")
+    p.add_argument(
+        "--fast-clips",
+        type=int,
+        default=16,
+        help="with --family: clips of the 2 m/s fast-motion check (default 16, 0: none)",
+    )
 
 
 def _markers_accuracy(args: argparse.Namespace) -> str:
+    if args.family is not None:
+        from fanfive.pose.evaluation.markers_family import HELD_OUT_SEED, family_report
+
+        seed = HELD_OUT_SEED if args.seed is None else args.seed
+        return family_report(args.family, seed, args.jobs, args.fast_clips)
     from fanfive.pose.evaluation.markers import accuracy_report
 
-    return accuracy_report(args.frames, args.seed, args.quick)
+    return accuracy_report(args.frames, 0 if args.seed is None else args.seed, args.quick)
 
 
 def _filter_accuracy_options(p: argparse.ArgumentParser) -> None:

@@ -5,6 +5,9 @@ Every clip is measured by every method on the same decoded frames, in the same p
 
 * ``fanfive``: :class:`~fanfive.pose.markers.detection.MarkerTracker` over the clip's frames in
   order (its temporal state reset per clip), raw per-frame output;
+* ``fanfive-filtered``: that raw output through the ``markers`` preset of
+  :class:`~fanfive.pose.filter.point_filter.PointFilter` (reset per clip), what ``fanfive
+  track`` writes by default;
 * ``fanfive-plain``: the same stage without its blur-aware pose step (what fanfive did before
   issue 15);
 * ``opencv-none``, ``-subpix``, ``-contour``, ``-apriltag``: ``ArucoDetector`` with that
@@ -36,6 +39,7 @@ from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
 from fanfive.capture.synthetic.family.clip import Clip, render_clip
 from fanfive.capture.synthetic.family.scene import ClipSpec, sample_clip
+from fanfive.pose.filter.point_filter import PointFilter
 from fanfive.pose.markers.detection import (
     MarkerDetector,
     MarkerTracker,
@@ -47,7 +51,7 @@ from fanfive.pose.markers.marker_set import MarkerSet
 DISTANCE_BINS = (1.0, 2.0, 3.0, 4.0)
 SIZE_BINS = (0.06, 0.08, 0.10, 0.12)
 OPENCV_METHODS = ("opencv-none", "opencv-subpix", "opencv-contour", "opencv-apriltag")
-METHODS = ("fanfive", "fanfive-plain", *OPENCV_METHODS, "apriltag3")
+METHODS = ("fanfive", "fanfive-filtered", "fanfive-plain", *OPENCV_METHODS, "apriltag3")
 REFERENCE = "opencv-apriltag"
 BOOTSTRAP = 1000
 HELD_OUT_SEED = 1
@@ -78,11 +82,14 @@ def _opencv(refinement: str, ms: MarkerSet, camera: CameraModel) -> Runner:
     return run
 
 
-def _fanfive(ms: MarkerSet, camera: CameraModel, blur_aware: bool) -> Runner:
+def _fanfive(ms: MarkerSet, camera: CameraModel, blur_aware: bool, filtered: bool) -> Runner:
     tracker = MarkerTracker(ms, blur_aware=blur_aware)
+    point_filter = PointFilter("markers", camera=camera) if filtered else None
 
     def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         points = tracker.measure(gray, camera, t).points
+        if point_filter is not None:
+            points = point_filter.update(points)
         seen = np.flatnonzero(points.confidence > 0)
         return ms.ids[seen], camera.world_to_camera(points.positions[seen])
 
@@ -143,10 +150,8 @@ def measure_clip(clip: Clip, methods: tuple[str, ...] = METHODS) -> ClipResult:
     camera = clip.camera
     runners: dict[str, Runner] = {}
     for m in methods:
-        if m == "fanfive":
-            runners[m] = _fanfive(ms, camera, True)
-        elif m == "fanfive-plain":
-            runners[m] = _fanfive(ms, camera, False)
+        if m in ("fanfive", "fanfive-filtered", "fanfive-plain"):
+            runners[m] = _fanfive(ms, camera, m != "fanfive-plain", m == "fanfive-filtered")
         elif m in OPENCV_METHODS:
             runners[m] = _opencv(m.removeprefix("opencv-"), ms, camera)
         elif m == "apriltag3":
@@ -401,7 +406,8 @@ def fast_motion_spec(seed: int, index: int, readout_s: float = 0.0) -> ClipSpec:
     """A hand marker moving fast: clip ``index`` of family ``seed`` with four 0.10 m
     DICT_4X4_50 markers (fanfive's default set, ids 0-3) at 2.5 m (± 5 %), 1280x720 at 60 fps,
     each moving at 2 m/s in its own direction across the view, 10 ms exposure, flat paper
-    without glare or fingertip; light, noise, defocus and codec as drawn, renderer alternating; global shutter unless ``readout_s``."""
+    without glare or fingertip; light, noise, defocus and codec as drawn, renderer
+    alternating; global shutter unless ``readout_s``."""
     import dataclasses
 
     from fanfive.capture.synthetic.family.scene import Print
@@ -507,4 +513,98 @@ def format_bias(rows: list[BiasRow]) -> str:
             f"{r.method:<16} {r.samples:>5} {r.bias_mm:+9.2f} {_fmt_ci(r.bias_ci):>16} "
             f"{r.median_mm:9.2f} {100 * r.detection_rate:6.1f}"
         )
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class FilteredRow:
+    """Raw against filtered fanfive at one distance bin (all sizes): median and p95 (mm) and
+    the 95 % bootstrap intervals of filtered minus raw."""
+
+    distance: tuple[float, float]
+    raw: tuple[float, float]
+    filtered: tuple[float, float]
+    median_diff_ci: tuple[float, float]
+    p95_diff_ci: tuple[float, float]
+
+
+def filtered_rows(results: list[ClipResult], seed: int = 0) -> list[FilteredRow]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for d in range(3):
+        mine = [r for r in results if cell_of(r.spec)[0] == d and "fanfive-filtered" in r.errors]
+        if not mine:
+            continue
+        raw = [r.errors["fanfive"] * 1e3 for r in mine]
+        flt = [r.errors["fanfive-filtered"] * 1e3 for r in mine]
+        picks = rng.integers(0, len(mine), (BOOTSTRAP, len(mine)))
+        allp = np.arange(len(mine))
+        diffs = {
+            q: np.array([_stat(flt, p, q) - _stat(raw, p, q) for p in picks]) for q in (50, 95)
+        }
+        out.append(
+            FilteredRow(
+                (DISTANCE_BINS[d], DISTANCE_BINS[d + 1]),
+                (_stat(raw, allp, 50), _stat(raw, allp, 95)),
+                (_stat(flt, allp, 50), _stat(flt, allp, 95)),
+                _ci(diffs[50]),
+                _ci(diffs[95]),
+            )
+        )
+    return out
+
+
+def family_report(
+    clips: int, seed: int = HELD_OUT_SEED, jobs: int = 1, fast_clips: int = 16
+) -> str:
+    """``fanfive markers-accuracy --family N``: the cells, the filter on the same clips and its
+    response, and the fast-motion depth bias, with the run's time."""
+    from fanfive.pose.evaluation.filter_response import filter_response
+
+    if fast_clips < 0:
+        raise InputError("--fast-clips must be >= 0")
+    t0 = time.perf_counter()
+    results = measure_family(clips, seed, jobs=jobs)
+    rows = cell_rows(results, seed)
+    missing = apriltag3_missing()
+    cast = sum(r.spec.renderer == "raycast" for r in results)
+    lines = [
+        f"Webcam family seed {seed}, clips 0-{clips - 1} ({cast} ray cast, the rest warped); {len(results[0].spec.tracks)} markers x "
+        f"{results[0].spec.frames} frames a clip. Seed {HELD_OUT_SEED} is held out: the stage "
+        "was developed on seed 0. 3D error of detected marker centres; det %: detections of "
+        "markers wholly in view; 95 % intervals resample clips; 'lost' only where the interval "
+        "of the difference lies above 0.",
+        format_cells(rows),
+        *family_summary(rows),
+    ]
+    if missing:
+        lines.append(f"apriltag3 skipped: {missing}")
+    lines += [
+        "",
+        "Raw against filtered (markers preset, reset per clip), all sizes, mm:",
+        f"{'dist m':>7} {'raw median':>10} {'raw p95':>8} {'filt median':>11} {'filt p95':>8}"
+        f"  {'median diff CI':>16} {'p95 diff CI':>16}",
+    ]
+    for f in filtered_rows(results, seed):
+        lines.append(
+            f"{f.distance[0]:.0f}-{f.distance[1]:.0f}{'':>4} {f.raw[0]:10.2f} {f.raw[1]:8.2f} "
+            f"{f.filtered[0]:11.2f} {f.filtered[1]:8.2f}  {_fmt_ci(f.median_diff_ci):>16} "
+            f"{_fmt_ci(f.p95_diff_ci):>16}"
+        )
+    response = filter_response((1.5, 2.5, 3.5))
+    lines.append(
+        "markers preset response in this run (filter-accuracy's reach model): jitter cut at rest "
+        f"{min(r.jitter_cut for r in response):.1f}-{max(r.jitter_cut for r in response):.1f}x, "
+        f"lag {1e3 * min(r.lag_s for r in response):.0f}-"
+        f"{1e3 * max(r.lag_s for r in response):.0f} ms"
+    )
+    if fast_clips:
+        lines += [
+            "",
+            f"Fast motion: {fast_clips} clips of four 0.10 m markers at 2.5 m moving at 2 m/s "
+            "across the view, 10 ms exposure, 1280x720 60 fps, global shutter (depth bias: "
+            "median of measured minus true camera z):",
+            format_bias(fast_motion_bias(fast_clips, seed, jobs=jobs)),
+        ]
+    lines.append(f"run time {time.perf_counter() - t0:.0f} s")
     return "\n".join(lines)

@@ -16,7 +16,7 @@ Here, for every detected marker and each of its two IPPE solutions:
    rotation (and with it the depth) leans on the sharp edges, and the marker's apparent size
    across the blur, which the gradient centroids keep unbiased for a symmetric smear, sets
    the depth;
-3. the solutions' reprojection errors are recomputed, so the ambiguity choice and the fusion
+3. the solutions' reprojection errors are recomputed (RMS over the corners, pixels), so the ambiguity choice and the fusion
    weights (:mod:`.detection`) see the refined poses.
 
 Stateless: a function of one frame's detections.
@@ -46,46 +46,82 @@ def edge_weights(blur: np.ndarray) -> np.ndarray:
     return 1.0 / (EDGE_FLOOR_PX**2 + (BLUR_NOISE_RATIO * b) ** 2)
 
 
+def _skew(v: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) cross-product matrices of vectors (..., 3)."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    o = np.zeros_like(x)
+    return np.stack([o, -z, y, z, o, -x, -y, x, o], axis=-1).reshape(*v.shape[:-1], 3, 3)
+
+
+def _exp(w: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices of rotation vectors (..., 3) (Rodrigues' formula)."""
+    angle = np.linalg.norm(w, axis=-1)[..., None, None]
+    a = np.sinc(angle / np.pi)
+    b = 0.5 * np.sinc(0.5 * angle / np.pi) ** 2
+    k = _skew(w)
+    return np.eye(3) + a * k + b * (k @ k)
+
+
 def refine_on_edges(
     object_points: np.ndarray,
     corners: np.ndarray,
     weights: np.ndarray,
     camera: CameraModel,
-    rotation: np.ndarray,
-    translation: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """One marker's pose refined on its edge lines.
+    rotations: np.ndarray,
+    translations: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Poses of M markers refined on their edge lines, all at once.
 
     Args:
-        object_points: (4, 3) corners in the marker's frame, metres, ArUco order.
-        corners: (4, 2) measured corners, pixels (corner i and i + 1 span edge i).
-        weights: (4,) inverse variance of each edge's position, 1/px².
-        rotation, translation: the start (marker to camera axes; camera frame, metres).
+        object_points: (M, 4, 3) corners in each marker's frame, metres, ArUco order.
+        corners: (M, 4, 2) measured corners, pixels (corner i and i + 1 span edge i).
+        weights: (M, 4) inverse variance of each edge's position, 1/px².
+        rotations, translations: (M, 3, 3) and (M, 3), the starts (marker to camera axes;
+            camera frame, metres).
 
     Returns:
-        rotation, translation and the RMS corner reprojection error (pixels).
+        the refined rotations (M, 3, 3) and translations (M, 3); a marker whose refinement
+        leaves the front of the camera or diverges keeps its start.
+
+    The corners are undistorted first (the camera's lens model) and the fit runs on the
+    normalised image plane, residuals scaled by the focal length to pixels; each step
+    updates the rotation on the left, ``R <- Exp(dw) R``.
     """
-    edge = corners[_NEXT] - corners
-    normal = np.stack([-edge[:, 1], edge[:, 0]], axis=1)
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    m = len(corners)
+    if m == 0:
+        return rotations.copy(), translations.copy()
+    und = cv2.undistortPoints(
+        corners.reshape(-1, 1, 2).astype(np.float64), camera.matrix, camera.distortion
+    ).reshape(m, 4, 2)
+    f = 0.5 * (camera.fx + camera.fy)
+    edge = und[:, _NEXT] - und
+    normal = np.stack([-edge[..., 1], edge[..., 0]], axis=-1)
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
     # Residual rows: edge i at its corners i and i + 1.
     which = np.concatenate([np.arange(4), _NEXT])
     line = np.tile(np.arange(4), 2)
-    n = normal[line]  # (8, 2)
-    anchor = corners[line]
-    sw = np.sqrt(weights[line])
-    rvec = cv2.Rodrigues(rotation)[0]
-    tvec = np.asarray(translation, float).reshape(3, 1).copy()
+    n = normal[:, line]  # (M, 8, 2)
+    anchor = und[:, line]
+    sw = f * np.sqrt(weights[:, line])  # (M, 8)
+    obj = object_points[:, which]  # (M, 8, 3)
+    r_est, t_est = rotations.copy(), translations.copy()
     for _ in range(STEPS):
-        proj, jac = cv2.projectPoints(object_points, rvec, tvec, camera.matrix, camera.distortion)
-        p = proj.reshape(-1, 2)[which]
-        j = jac[:, :6].reshape(4, 2, 6)[which]  # (8, 2, 6)
-        r = sw * np.einsum("ki,ki->k", n, p - anchor)
-        jr = sw[:, None] * np.einsum("ki,kij->kj", n, j)
-        step = np.linalg.lstsq(jr, -r, rcond=None)[0]
-        rvec, tvec = rvec + step[:3, None], tvec + step[3:, None]
-    if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec)) and tvec[2, 0] > 0):
-        rvec, tvec = cv2.Rodrigues(rotation)[0], np.asarray(translation, float).reshape(3, 1)
-    proj, _ = cv2.projectPoints(object_points, rvec, tvec, camera.matrix, camera.distortion)
-    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - corners) ** 2, axis=1))))
-    return cv2.Rodrigues(rvec)[0], tvec.ravel(), rms
+        rp = np.einsum("mij,mkj->mki", r_est, obj)  # (M, 8, 3)
+        x = rp + t_est[:, None]
+        z = x[..., 2:3]
+        proj = x[..., :2] / z
+        # d(proj)/dX (M, 8, 2, 3)
+        dp = np.zeros((m, 8, 2, 3))
+        dp[..., 0, 0] = dp[..., 1, 1] = 1.0 / z[..., 0]
+        dp[..., :, 2] = -proj / z
+        dx = np.concatenate([-_skew(rp), np.broadcast_to(np.eye(3), (m, 8, 3, 3))], axis=-1)
+        j = sw[..., None] * np.einsum("mki,mkij->mkj", n, dp @ dx)  # (M, 8, 6)
+        r = sw * np.einsum("mki,mki->mk", n, proj - anchor)
+        jtj = np.einsum("mki,mkj->mij", j, j) + 1e-9 * np.eye(6)
+        step = -np.linalg.solve(jtj, np.einsum("mki,mk->mi", j, r)[..., None])[..., 0]
+        r_est = _exp(step[:, :3]) @ r_est
+        t_est = t_est + step[:, 3:]
+    bad = ~(np.isfinite(t_est).all(axis=1) & np.isfinite(r_est).all(axis=(1, 2)))
+    bad |= t_est[:, 2] <= 0
+    r_est[bad], t_est[bad] = rotations[bad], translations[bad]
+    return r_est, t_est

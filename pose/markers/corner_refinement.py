@@ -37,6 +37,8 @@ PROFILE_POINTS = 11
 EDGE_SPAN = (0.2, 0.8)
 """Fraction of the edge (from its first corner) the profiles cover; the ends are left out."""
 PASSES = 2
+GRADIENT_FLOOR = 0.1
+"""Fraction of a profile's steepest fall subtracted from every fall before the centroid."""
 MAX_SHIFT_CELLS = 0.6
 """A refined corner farther than this (in marker cells) from the detected one is rejected."""
 
@@ -128,7 +130,11 @@ def _fit_edges(
         img, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
     ).reshape(shape)
     # White outside to black border: the intensity falls going inward.
-    g = np.maximum(prof[..., :-1].astype(np.float64) - prof[..., 1:], 0.0)  # (N, 4, S, P-1)
+    fall = prof[..., :-1].astype(np.float64) - prof[..., 1:]  # (N, 4, S, P-1)
+    # Only the falls well above the noise: pixel noise clipped at zero would otherwise add
+    # weight where the noise is larger (the white side, in linear light).
+    floor = GRADIENT_FLOOR * fall.max(axis=-1, keepdims=True)
+    g = np.maximum(fall - floor, 0.0)
     mid = 0.5 * (s[..., 1:] + s[..., :-1])
     strength = g.sum(axis=-1)  # (N, 4, S)
     offset = (g * mid).sum(axis=-1) / np.maximum(strength, 1e-9)

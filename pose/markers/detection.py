@@ -146,7 +146,10 @@ def _square_object_points(size: float) -> np.ndarray:
 
 
 def marker_poses(
-    detections: Detections, marker_set: MarkerSet, camera: CameraModel, blur_aware: bool = False
+    detections: Detections,
+    marker_set: MarkerSet,
+    camera: CameraModel,
+    blur_aware: bool = False,
 ) -> MarkerPoses:
     """Both ``SOLVEPNP_IPPE_SQUARE`` poses of each detected marker; with ``blur_aware``, each
     refined on its edges weighted by their sharpness (:mod:`.blur_pose`)."""
@@ -171,14 +174,18 @@ def marker_poses(
         if n == 1:
             rots[i, 1], trans[i, 1] = rots[i, 0], trans[i, 0]
     if blur_aware and k:
-        weights = edge_weights(detections.edge_blur())
-        for i in range(k):
-            obj = _square_object_points(float(sizes[i]))
-            for j in range(2):
-                if np.all(np.isfinite(trans[i, j])):
-                    rots[i, j], trans[i, j], errs[i, j] = refine_on_edges(
-                        obj, detections.corners[i], weights[i], camera, rots[i, j], trans[i, j]
-                    )
+        obj = np.stack([_square_object_points(float(v)) for v in sizes])
+        ok = np.isfinite(trans).all(axis=2)  # (K, 2)
+        obj2 = np.repeat(obj, 2, axis=0)[ok.ravel()]
+        c2 = np.repeat(detections.corners, 2, axis=0)[ok.ravel()]
+        w2 = np.repeat(edge_weights(detections.edge_blur()), 2, axis=0)[ok.ravel()]
+        r2, t2 = refine_on_edges(obj2, c2, w2, camera, rots[ok], trans[ok])
+        rots[ok], trans[ok] = r2, t2
+        for (i, j), o, c, r, tv in zip(np.argwhere(ok), obj2, c2, r2, t2, strict=True):
+            proj, _ = cv2.projectPoints(
+                o, cv2.Rodrigues(r)[0], tv, camera.matrix, camera.distortion
+            )
+            errs[i, j] = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - c) ** 2, axis=1))))
         swap = errs[:, 1] < errs[:, 0]
         rots[swap], trans[swap], errs[swap] = rots[swap, ::-1], trans[swap, ::-1], errs[swap, ::-1]
     return MarkerPoses(detections, rots, trans, errs, sizes)
