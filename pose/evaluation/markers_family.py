@@ -3,13 +3,13 @@ beside bare OpenCV and the AprilTag 3 library, with bootstrap confidence interva
 
 Every clip is measured by every method on the same decoded frames, in the same process:
 
-* ``fanfive``: :class:`~fanfive.pose.markers.detection.MarkerTracker` over the clip's frames in
-  order (its temporal state reset per clip), raw per-frame output;
+* ``fanfive``: :class:`~fanfive.pose.markers.detection.MarkerTracker` with a webcam's encoding
+  curve (``encoding_gamma=2.2``) and its blur-aware pose, over the clip's frames in order (its
+  temporal state reset per clip), raw per-frame output;
 * ``fanfive-filtered``: that raw output through the ``markers`` preset of
   :class:`~fanfive.pose.filter.point_filter.PointFilter` (reset per clip), what ``fanfive
   track`` writes by default;
-* ``fanfive-plain``: the same stage without its blur-aware pose step (what fanfive did before
-  issue 15);
+* ``fanfive-plain``: the stage as before issue 15 (gamma 1, no blur-aware pose);
 * ``opencv-none``, ``-subpix``, ``-contour``, ``-apriltag``: ``ArucoDetector`` with that
   ``CORNER_REFINE_*``, then ``SOLVEPNP_IPPE_SQUARE``, the lower-error solution;
 * ``apriltag3``: on tag36h11 clips, the AprilTag 3 library (PyPI ``pupil-apriltags``, full
@@ -40,6 +40,7 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.synthetic.family.clip import Clip, render_clip
 from fanfive.capture.synthetic.family.scene import ClipSpec, sample_clip
 from fanfive.pose.filter.point_filter import PointFilter
+from fanfive.pose.markers.corner_refinement import WEBCAM_GAMMA
 from fanfive.pose.markers.detection import (
     MarkerDetector,
     MarkerTracker,
@@ -83,7 +84,8 @@ def _opencv(refinement: str, ms: MarkerSet, camera: CameraModel) -> Runner:
 
 
 def _fanfive(ms: MarkerSet, camera: CameraModel, blur_aware: bool, filtered: bool) -> Runner:
-    tracker = MarkerTracker(ms, blur_aware=blur_aware)
+    gamma = WEBCAM_GAMMA if blur_aware else 1.0
+    tracker = MarkerTracker(ms, blur_aware=blur_aware, encoding_gamma=gamma)
     point_filter = PointFilter("markers", camera=camera) if filtered else None
 
     def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -569,9 +571,9 @@ def family_report(
     missing = apriltag3_missing()
     cast = sum(r.spec.renderer == "raycast" for r in results)
     lines = [
-        f"Webcam family seed {seed}, clips 0-{clips - 1} ({cast} ray cast, the rest warped); {len(results[0].spec.tracks)} markers x "
-        f"{results[0].spec.frames} frames a clip. Seed {HELD_OUT_SEED} is held out: the stage "
-        "was developed on seed 0. 3D error of detected marker centres; det %: detections of "
+        f"Webcam family seed {seed}, clips 0-{clips - 1} ({cast} ray cast, the rest warped); "
+        f"{len(results[0].spec.tracks)} markers x {results[0].spec.frames} frames a clip. "
+        f"Seed {HELD_OUT_SEED} is held out: the stage was developed on seed 0. 3D error of detected marker centres; det %: detections of "
         "markers wholly in view; 95 % intervals resample clips; 'lost' only where the interval "
         "of the difference lies above 0.",
         format_cells(rows),

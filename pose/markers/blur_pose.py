@@ -16,8 +16,14 @@ Here, for every detected marker and each of its two IPPE solutions:
    rotation (and with it the depth) leans on the sharp edges, and the marker's apparent size
    across the blur, which the gradient centroids keep unbiased for a symmetric smear, sets
    the depth;
-3. the solutions' reprojection errors are recomputed (RMS over the corners, pixels), so the ambiguity choice and the fusion
-   weights (:mod:`.detection`) see the refined poses.
+3. the solutions' reprojection errors are recomputed (RMS over the corners, pixels), so the
+   ambiguity choice and the fusion weights (:mod:`.detection`) see the refined poses.
+
+What removed the blur's depth bias on the webcam family is measuring the edges in linear light
+(:data:`~.corner_refinement.WEBCAM_GAMMA`); this weighting changed little there (seed 0, 40
+clips: median / p95 9.7 / 43.1 mm with equal weights, 9.8 / 42.7 with these), and a rotation
+prior from the previous frame (tried: sigma 0.01 rad + 3 rad/s x age) changed nothing and cost
+time, so it is not here.
 
 Stateless: a function of one frame's detections.
 """

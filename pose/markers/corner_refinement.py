@@ -49,13 +49,13 @@ _NEXT = np.array([1, 2, 3, 0])
 _PREV = np.array([3, 0, 1, 2])
 
 
-ENCODING_GAMMA = 2.2
-"""The encoding curve webcams apply (sRGB's is close to a 2.2 power): ``linear=True`` undoes it
-before the edges are measured. Blur mixes light, not encoded grey levels: on encoded pixels the
-white side of a blurred edge looks wider, so a black square looks smaller (hence farther) by a
-fraction of its blur at every edge; the gradient centroid is unbiased only in linear light."""
-
-_LINEAR = ((np.arange(256) / 255.0) ** ENCODING_GAMMA * 255.0).astype(np.float32)
+WEBCAM_GAMMA = 2.2
+"""The encoding curve webcams apply (sRGB's is close to a 2.2 power). Blur mixes light, not
+encoded grey levels: on encoded pixels the white side of a blurred edge looks wider, so a black
+square looks smaller (hence farther) by a fraction of its blur at every edge; the gradient
+centroid is unbiased only in linear light, so :func:`refine_edges` undoes the curve first.
+fanfive's own renderer (:mod:`fanfive.capture.synthetic.renderer`) blurs encoded grey levels,
+as if its camera had none: gamma 1 there."""
 
 
 def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int) -> np.ndarray:
@@ -64,10 +64,11 @@ def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int) -> np.ndar
 
 
 def refine_edges(
-    gray: np.ndarray, corners: np.ndarray, cells: int, linear: bool = False
+    gray: np.ndarray, corners: np.ndarray, cells: int, gamma: float = 1.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Sub-pixel corners of detected markers and the blur of each of their edges; with
-    ``linear``, measured on the image with its encoding curve undone (:data:`ENCODING_GAMMA`).
+    """Sub-pixel corners of detected markers and the blur of each of their edges, measured on
+    the image with its encoding curve (a ``gamma`` power, :data:`WEBCAM_GAMMA` for a webcam)
+    undone.
 
     Args:
         gray: (H, W) uint8 grey image (``cv2.remap`` interpolates at 1/32 pixel whatever the
@@ -88,8 +89,8 @@ def refine_edges(
     side = np.sqrt(((c0[:, _NEXT] - c0) ** 2).sum(axis=2)).mean(axis=1)  # (N,)
     cell = side / cells
     half_width = np.clip(0.75 * cell, 1.5, 6.0)  # (N,) profile half-length, pixels
-    if linear:
-        gray = cv2.LUT(gray, _LINEAR)
+    if gamma != 1.0:
+        gray = cv2.LUT(gray, ((np.arange(256) / 255.0) ** gamma * 255.0).astype(np.float32))
     c = c0
     ok = np.ones(n, dtype=bool)
     spread = np.full((n, 4), np.nan)

@@ -22,6 +22,7 @@ Pipeline for one frame (every step but :class:`AmbiguityResolver` is a function 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -87,7 +88,7 @@ class MarkerDetector:
     """Finds a marker set's markers in an image; stateless between calls."""
 
     def __init__(
-        self, marker_set: MarkerSet, refinement: str = "fanfive", linear: bool = False
+        self, marker_set: MarkerSet, refinement: str = "fanfive", encoding_gamma: float = 1.0
     ) -> None:
         if refinement not in REFINEMENTS:
             raise InputError(
@@ -96,7 +97,9 @@ class MarkerDetector:
             )
         self.marker_set = marker_set
         self.refinement = refinement
-        self.linear = linear
+        if not (math.isfinite(encoding_gamma) and 0.2 <= encoding_gamma <= 5.0):
+            raise InputError(f"encoding gamma must be 0.2..5, got {encoding_gamma}")
+        self.encoding_gamma = encoding_gamma
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = REFINEMENTS[refinement]
         dictionary = marker_set.cv_dictionary
@@ -116,7 +119,7 @@ class MarkerDetector:
         ids, rows, c = ids[keep], rows[keep], c[keep]
         blur = np.full((len(ids), 4), np.nan)
         if self.refinement == "fanfive" and len(ids):
-            c, blur = refine_edges(gray, c, self._cells, self.linear)
+            c, blur = refine_edges(gray, c, self._cells, self.encoding_gamma)
         return Detections(ids, rows, c, blur)
 
 
@@ -394,6 +397,11 @@ class TrackedFrame:
 class MarkerTracker:
     """Frames to six measured points (unfiltered).
 
+    ``encoding_gamma``: the camera's encoding curve, undone before the marker edges are
+    measured (:data:`~.corner_refinement.WEBCAM_GAMMA` for a webcam; 1 for fanfive's own
+    renderer, which has none). ``blur_aware``: each marker's pose refined on its edges by
+    their sharpness (:mod:`.blur_pose`).
+
     Its only temporal state is the ambiguity resolver's; ``last`` keeps the newest
     measurement (for drawing it).
     """
@@ -403,10 +411,11 @@ class MarkerTracker:
         marker_set: MarkerSet | None = None,
         refinement: str = "fanfive",
         blur_aware: bool = True,
+        encoding_gamma: float = 1.0,
     ) -> None:
         self.marker_set = MarkerSet.default() if marker_set is None else marker_set
         self.blur_aware = blur_aware
-        self.detector = MarkerDetector(self.marker_set, refinement, linear=blur_aware)
+        self.detector = MarkerDetector(self.marker_set, refinement, encoding_gamma)
         self.resolver = AmbiguityResolver()
         self.last: TrackedFrame | None = None
 
