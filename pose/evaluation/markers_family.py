@@ -574,8 +574,9 @@ def family_report(
         f"Webcam family seed {seed}, clips 0-{clips - 1} ({cast} ray cast, the rest warped); "
         f"{len(results[0].spec.tracks)} markers x {results[0].spec.frames} frames a clip. "
         f"Seed {HELD_OUT_SEED} is held out: the stage was developed on seed 0. 3D error of "
-        "detected marker centres; det %: detections of markers wholly in view; 95 % intervals resample clips; 'lost' only where the interval "
-        "of the difference lies above 0.",
+        "detected marker centres; det %: detections of markers wholly in view; 95 % "
+        "intervals resample clips; 'lost' only where the interval of the difference lies "
+        "above 0.",
         format_cells(rows),
         *family_summary(rows),
     ]
