@@ -61,11 +61,23 @@ def _still_spec(speed: float = 0.0, readout: float = 0.0, exposure: float = 0.00
         rotation0=np.diag([1.0, -1.0, -1.0]) @ cv2.Rodrigues(np.array([0.12, 0.08, 0.4]))[0],
     )
     return dataclasses.replace(
-        base, width=640, height=480, hfov_deg=60.0, size=0.10, distance=1.2, dictionary="DICT_4X4_50",
-        tracks=(dataclasses.replace(track, marker_id=3),), prints=(flat,), defocus_px=0.0,
-        light_gradient=(0.0, 0.0), light_change=0.0, flicker=0.0, vignetting=0.0,
-        exposure_s=exposure, readout_s=readout,
-    )  # fmt: skip
+        base,
+        width=640,
+        height=480,
+        hfov_deg=60.0,
+        size=0.10,
+        distance=1.2,
+        dictionary="DICT_4X4_50",
+        tracks=(dataclasses.replace(track, marker_id=3),),
+        prints=(flat,),
+        defocus_px=0.0,
+        light_gradient=(0.0, 0.0),
+        light_change=0.0,
+        flicker=0.0,
+        vignetting=0.0,
+        exposure_s=exposure,
+        readout_s=readout,
+    )
 
 
 def _render(spec, renderer) -> np.ndarray:
