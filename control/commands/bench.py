@@ -349,7 +349,8 @@ def bench_markers(quick: bool) -> list[BenchRow]:
     Same frames for every row: four 1280x720 BGR renders of six 0.10 m markers at 2.5 m (blur
     1 px, noise 2 grey levels), cycled; ``detectMarkers`` converts them to grey itself, as the
     stage does. The stage is grey conversion, detection, fanfive's
-    corner refinement, IPPE poses, ambiguity choice and fusion to six world points. The cases
+    corner refinement, IPPE poses, the blur-aware refinement on the edges, ambiguity choice and
+    fusion to six world points; the webcam row also undoes a 2.2 encoding curve first. The cases
     are timed round-robin (one call of each per round, on the same frame) and each ratio is the
     median over rounds of the case's time over SUBPIX's in that round, so that load from other
     processes falls on all of them alike; APRILTAG, 100 times slower, is timed after them.
@@ -361,6 +362,7 @@ def bench_markers(quick: bool) -> list[BenchRow]:
 
     from fanfive.capture.camera_model import CameraModel
     from fanfive.pose.evaluation.markers import random_marker_poses, render_markers
+    from fanfive.pose.markers.corner_refinement import WEBCAM_GAMMA
     from fanfive.pose.markers.detection import REFINEMENTS, MarkerTracker
     from fanfive.pose.markers.marker_set import MarkerSet
 
@@ -379,12 +381,15 @@ def bench_markers(quick: bool) -> list[BenchRow]:
             params.cornerRefinementMethod = method
             detectors[name] = cv2.aruco.ArucoDetector(marker_set.cv_dictionary, params)
     tracker = MarkerTracker(marker_set)
+    webcam = MarkerTracker(marker_set, encoding_gamma=WEBCAM_GAMMA)
     stage = "fanfive stage: detect+refine+PnP+fusion"
+    webcam_stage = "fanfive stage, webcam gamma 2.2, blur-aware"
     calls: dict[str, Callable[[np.ndarray], object]] = {
         n: d.detectMarkers for n, d in detectors.items() if n != "apriltag"
     }
     calls[stage] = lambda image: tracker.measure(image, camera, 0.0)
-    times: dict[str, list[float]] = {name: [] for name in [*detectors, stage]}
+    calls[webcam_stage] = lambda image: webcam.measure(image, camera, 0.0)
+    times: dict[str, list[float]] = {name: [] for name in [*detectors, stage, webcam_stage]}
     for i in range(rounds + 1):
         # Each round calls every case once on the same frame, in turn first.
         names = list(calls)
@@ -418,7 +423,7 @@ def bench_markers(quick: bool) -> list[BenchRow]:
 
     rows = [measured(f"bare detectMarkers {n.upper()}", n) for n in detectors]
     rows[-1] = with_ratio(rows[-1], rows[1])  # APRILTAG, timed apart: ratio of medians
-    return [*rows, measured(stage, stage, "<= 2")]
+    return [*rows, measured(stage, stage, "<= 2"), measured(webcam_stage, webcam_stage, "<= 2")]
 
 
 STAGES["markers"] = bench_markers
