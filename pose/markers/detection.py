@@ -22,6 +22,7 @@ Pipeline for one frame (every step but :class:`AmbiguityResolver` is a function 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -33,7 +34,8 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import N_POINTS, SixPoints
 
-from .corner_refinement import refine_corners
+from .blur_pose import edge_weights, refine_on_edges
+from .corner_refinement import refine_edges
 from .marker_set import MarkerSet
 
 REFINEMENTS: dict[str, int] = {
@@ -65,11 +67,18 @@ class Detections:
         rows: (K,) row of each marker in the marker set.
         corners: (K, 4, 2) corners in pixels, ArUco order (clockwise from the marker's
             top-left in the image).
+        blur: (K, 4) blur of edge i (corner i to i + 1), standard deviation across the edge
+            in pixels; NaN where not measured (OpenCV's refinements).
     """
 
     ids: np.ndarray
     rows: np.ndarray
     corners: np.ndarray
+    blur: np.ndarray | None = None
+
+    def edge_blur(self) -> np.ndarray:
+        """(K, 4) :attr:`blur`, NaN throughout when it was not measured."""
+        return np.full((len(self), 4), np.nan) if self.blur is None else self.blur
 
     def __len__(self) -> int:
         return int(self.ids.size)
@@ -78,7 +87,9 @@ class Detections:
 class MarkerDetector:
     """Finds a marker set's markers in an image; stateless between calls."""
 
-    def __init__(self, marker_set: MarkerSet, refinement: str = "fanfive") -> None:
+    def __init__(
+        self, marker_set: MarkerSet, refinement: str = "fanfive", encoding_gamma: float = 1.0
+    ) -> None:
         if refinement not in REFINEMENTS:
             raise InputError(
                 f"--refinement: unknown corner refinement '{refinement}' "
@@ -86,6 +97,9 @@ class MarkerDetector:
             )
         self.marker_set = marker_set
         self.refinement = refinement
+        if not (math.isfinite(encoding_gamma) and 0.2 <= encoding_gamma <= 5.0):
+            raise InputError(f"encoding gamma must be 0.2..5, got {encoding_gamma}")
+        self.encoding_gamma = encoding_gamma
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = REFINEMENTS[refinement]
         dictionary = marker_set.cv_dictionary
@@ -103,9 +117,10 @@ class MarkerDetector:
         rows = self.marker_set.lookup(ids)
         keep = rows >= 0
         ids, rows, c = ids[keep], rows[keep], c[keep]
+        blur = np.full((len(ids), 4), np.nan)
         if self.refinement == "fanfive" and len(ids):
-            c = refine_corners(gray, c, self._cells)
-        return Detections(ids, rows, c)
+            c, blur = refine_edges(gray, c, self._cells, self.encoding_gamma)
+        return Detections(ids, rows, c, blur)
 
 
 @dataclass(frozen=True)
@@ -133,8 +148,14 @@ def _square_object_points(size: float) -> np.ndarray:
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
 
 
-def marker_poses(detections: Detections, marker_set: MarkerSet, camera: CameraModel) -> MarkerPoses:
-    """Both ``SOLVEPNP_IPPE_SQUARE`` poses of each detected marker."""
+def marker_poses(
+    detections: Detections,
+    marker_set: MarkerSet,
+    camera: CameraModel,
+    blur_aware: bool = False,
+) -> MarkerPoses:
+    """Both ``SOLVEPNP_IPPE_SQUARE`` poses of each detected marker; with ``blur_aware``, each
+    refined on its edges weighted by their sharpness (:mod:`.blur_pose`)."""
     k = len(detections)
     rots = np.full((k, 2, 3, 3), np.nan)
     trans = np.full((k, 2, 3), np.nan)
@@ -155,6 +176,21 @@ def marker_poses(detections: Detections, marker_set: MarkerSet, camera: CameraMo
             errs[i, j] = float(np.asarray(rms).ravel()[j])
         if n == 1:
             rots[i, 1], trans[i, 1] = rots[i, 0], trans[i, 0]
+    if blur_aware and k:
+        obj = np.stack([_square_object_points(float(v)) for v in sizes])
+        ok = np.isfinite(trans).all(axis=2)  # (K, 2)
+        obj2 = np.repeat(obj, 2, axis=0)[ok.ravel()]
+        c2 = np.repeat(detections.corners, 2, axis=0)[ok.ravel()]
+        w2 = np.repeat(edge_weights(detections.edge_blur()), 2, axis=0)[ok.ravel()]
+        r2, t2 = refine_on_edges(obj2, c2, w2, camera, rots[ok], trans[ok])
+        rots[ok], trans[ok] = r2, t2
+        for (i, j), o, c, r, tv in zip(np.argwhere(ok), obj2, c2, r2, t2, strict=True):
+            proj, _ = cv2.projectPoints(
+                o, cv2.Rodrigues(r)[0], tv, camera.matrix, camera.distortion
+            )
+            errs[i, j] = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - c) ** 2, axis=1))))
+        swap = errs[:, 1] < errs[:, 0]
+        rots[swap], trans[swap], errs[swap] = rots[swap, ::-1], trans[swap, ::-1], errs[swap, ::-1]
     return MarkerPoses(detections, rots, trans, errs, sizes)
 
 
@@ -361,13 +397,25 @@ class TrackedFrame:
 class MarkerTracker:
     """Frames to six measured points (unfiltered).
 
+    ``encoding_gamma``: the camera's encoding curve, undone before the marker edges are
+    measured (:data:`~.corner_refinement.WEBCAM_GAMMA` for a webcam; 1 for fanfive's own
+    renderer, which has none). ``blur_aware``: each marker's pose refined on its edges by
+    their sharpness (:mod:`.blur_pose`).
+
     Its only temporal state is the ambiguity resolver's; ``last`` keeps the newest
     measurement (for drawing it).
     """
 
-    def __init__(self, marker_set: MarkerSet | None = None, refinement: str = "fanfive") -> None:
+    def __init__(
+        self,
+        marker_set: MarkerSet | None = None,
+        refinement: str = "fanfive",
+        blur_aware: bool = True,
+        encoding_gamma: float = 1.0,
+    ) -> None:
         self.marker_set = MarkerSet.default() if marker_set is None else marker_set
-        self.detector = MarkerDetector(self.marker_set, refinement)
+        self.blur_aware = blur_aware
+        self.detector = MarkerDetector(self.marker_set, refinement, encoding_gamma)
         self.resolver = AmbiguityResolver()
         self.last: TrackedFrame | None = None
 
@@ -377,7 +425,7 @@ class MarkerTracker:
 
     def measure(self, image: np.ndarray, camera: CameraModel, t: float) -> TrackedFrame:
         det = self.detector.detect(image)
-        poses = marker_poses(det, self.marker_set, camera)
+        poses = marker_poses(det, self.marker_set, camera, self.blur_aware)
         choice = self.resolver.choose(poses, t)
         points = fuse_points(poses, choice, self.marker_set, camera, t)
         self.last = TrackedFrame(points, poses, choice)
