@@ -8,17 +8,20 @@ or more at that moment. Its time is where the distance crossed ``distance``; its
 relative speed of the effectors over that frame, metres per second (for a head-on approach,
 the closing speed). Exact for effectors moving at constant velocity over the frame. It is then
 disarmed (debounced) until the effectors are ``rearm_distance`` apart again and
-``refractory`` seconds have passed.
+``refractory`` seconds have passed. One compiled pass over the rows per frame
+(:func:`_contacts`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.errors import InputError
-from fanfive.control.participants.table import Membership, row_blocks
+from fanfive.control.participants.table import Membership
 
 
 @dataclass(frozen=True)
@@ -63,7 +66,8 @@ class ContactEvents:
 
     @classmethod
     def none(cls) -> ContactEvents:
-        return cls(np.zeros(0), (), (), np.zeros(0))
+        """No events (one shared instance: its arrays are empty)."""
+        return _NONE
 
     @classmethod
     def concat(cls, parts: list[ContactEvents]) -> ContactEvents:
@@ -78,6 +82,9 @@ class ContactEvents:
             np.concatenate([p.end for p in parts]),
             np.concatenate([p.count for p in parts]),
         )
+
+
+_NONE = ContactEvents(np.zeros(0), (), (), np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -140,59 +147,103 @@ class ContactDetector:
         if not dt > 0:
             self.relative[slice(None) if rows is None else rows] = a - b
             return ContactEvents.none()
-        if rows is None:
-            blocks: list[slice | np.ndarray] = list(row_blocks(len(a)))
-            parts = [self._rows(r, t, dt, a[r], b[r]) for r in blocks]
-        else:
-            parts = [self._rows(rows, t, dt, a, b)]
-        hits = [p for p in parts if p is not None]
-        if not hits:
+        index = _NO_INDEX if rows is None else np.ascontiguousarray(rows, dtype=np.intp)
+        th = self.thresholds
+        limits = np.array([th.distance, th.closing_speed, th.rearm_distance, th.refractory])
+        hit, when, speed = np.empty(len(a), np.intp), np.empty(len(a)), np.empty(len(a))
+        k = _contacts(
+            np.ascontiguousarray(a, dtype=float),
+            np.ascontiguousarray(b, dtype=float),
+            index,
+            t,
+            dt,
+            limits,
+            self.relative,
+            self.armed,
+            self.last_t,
+            hit,
+            when,
+            speed,
+        )
+        if not k:
             return ContactEvents.none()
-        rows = np.concatenate([h[0] for h in hits])
         return ContactEvents(
-            np.concatenate([h[1] for h in hits]),
-            tuple(ids[r] for r in rows),
-            (self.kind,) * len(rows),
-            np.concatenate([h[2] for h in hits]),
+            when[:k], tuple(ids[r] for r in hit[:k].tolist()), (self.kind,) * k, speed[:k]
         )
 
-    def _rows(
-        self, rows: slice | np.ndarray, t: float, dt: float, a: np.ndarray, b: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """Update ``rows`` (a block or indices); their hits as (row indices, times, speeds),
-        or None."""
-        th = self.thresholds
-        rel = a - b
-        prev = self.relative[rows].copy()
-        self.relative[rows] = rel
-        step = rel - prev
-        step2 = np.einsum("ij,ij->i", step, step)
-        along = np.einsum("ij,ij->i", prev, step)
-        prev2 = np.einsum("ij,ij->i", prev, prev)
+
+_NO_INDEX = np.zeros(0, dtype=np.intp)
+_POINTS = types.float64[:, ::1]
+_ROWS = types.float64[::1]
+
+
+@njit(
+    types.intp(
+        _POINTS,
+        _POINTS,
+        types.intp[::1],
+        types.float64,
+        types.float64,
+        _ROWS,
+        _POINTS,
+        types.boolean[::1],
+        _ROWS,
+        types.intp[::1],
+        _ROWS,
+        _ROWS,
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def _contacts(
+    a: np.ndarray,
+    b: np.ndarray,
+    index: np.ndarray,
+    t: float,
+    dt: float,
+    limits: np.ndarray,
+    relative: np.ndarray,
+    armed: np.ndarray,
+    last_t: np.ndarray,
+    hit: np.ndarray,
+    when: np.ndarray,
+    speed: np.ndarray,
+) -> int:
+    """One frame of the rows ``index`` (empty: every row; ``a``, ``b`` (k, 3) in that order):
+    the state updated, hits written to ``hit`` (rows), ``when`` and ``speed``; returns how many.
+    ``limits``: distance, closing speed, rearm distance, refractory."""
+    distance2, closing_speed = limits[0] ** 2, limits[1]
+    rearm2, refractory = limits[2] ** 2, limits[3]
+    every = index.shape[0] == 0
+    k = 0
+    for j in range(a.shape[0]):
+        r = j if every else index[j]
+        rx, ry, rz = a[j, 0] - b[j, 0], a[j, 1] - b[j, 1], a[j, 2] - b[j, 2]
+        px, py, pz = relative[r, 0], relative[r, 1], relative[r, 2]
+        relative[r, 0], relative[r, 1], relative[r, 2] = rx, ry, rz
+        sx, sy, sz = rx - px, ry - py, rz - pz
+        step2 = sx * sx + sy * sy + sz * sz
+        along = px * sx + py * sy + pz * sz
+        prev2 = px * px + py * py + pz * pz
         # Closest approach on the segment prev -> rel, and the squared distance at its end.
-        f = np.clip(-along / np.where(step2 > 0, step2, 1.0), 0.0, 1.0)
-        near = prev2 + f * (2 * along + f * step2) <= th.distance**2
-        far = prev2 + 2 * along + step2 > th.rearm_distance**2
-        armed, last_t = self.armed[rows], self.last_t[rows]
-        armed |= far & (t - last_t >= th.refractory)
-        self.armed[rows] = armed  # (a no-op for a block: armed is a view)
-        k = np.flatnonzero(armed & near)
-        if not k.size:
-            return None
+        f = min(max(-along / (step2 if step2 > 0 else 1.0), 0.0), 1.0)
+        near = prev2 + f * (2 * along + f * step2) <= distance2
+        far = prev2 + 2 * along + step2 > rearm2
+        if far and t - last_t[r] >= refractory:
+            armed[r] = True
+        if not (armed[r] and near):
+            continue
         # First crossing of the threshold: |prev + s step|^2 = distance^2 (s = 0 if inside).
-        p2 = prev2[k]
-        disc = np.maximum(along[k] ** 2 - step2[k] * (p2 - th.distance**2), 0.0)
-        s = np.where(p2 <= th.distance**2, 0.0, (-along[k] - np.sqrt(disc)) / step2[k])
-        at = prev[k] + s[:, None] * step[k]
-        closing = -np.einsum("ij,ij->i", at, step[k]) / (
-            np.maximum(np.sqrt(np.einsum("ij,ij->i", at, at)), 1e-12) * dt
+        disc = max(along**2 - step2 * (prev2 - distance2), 0.0)
+        s = 0.0 if prev2 <= distance2 else (-along - math.sqrt(disc)) / step2
+        ax, ay, az = px + s * sx, py + s * sy, pz + s * sz
+        closing = -(ax * sx + ay * sy + az * sz) / (
+            max(math.sqrt(ax * ax + ay * ay + az * az), 1e-12) * dt
         )
-        fire = closing >= th.closing_speed
-        if not np.any(fire):
-            return None
-        k, s = k[fire], s[fire]
-        when = t - dt + s * dt
-        hit = k + (rows.start or 0) if isinstance(rows, slice) else rows[k]
-        self.armed[hit] = False
-        self.last_t[hit] = when
-        return hit, when, np.sqrt(step2[k]) / dt
+        if closing >= closing_speed:
+            at = t - dt + s * dt
+            armed[r] = False
+            last_t[r] = at
+            hit[k], when[k], speed[k] = r, at, math.sqrt(step2) / dt
+            k += 1
+    return k

@@ -23,12 +23,14 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import HEAD, RIGHT_HAND, WAIST, SixPoints
-from fanfive.control.participants.table import Membership, row_blocks
+from fanfive.control.participants.table import Membership
 from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton, SkeletonPose
 
+from .angles import cos_sin_rows
 from .contact import ContactEvents
 
 if TYPE_CHECKING:  # performer_motion imports this module
@@ -133,21 +135,17 @@ class CopyFrames:
         if self.roots.shape != (n, 3):
             raise InputError(f"CopyFrames: roots must be ({n}, 3), got {self.roots.shape}")
         if self.cos is None or self.sin is None:
-            # float32 trigonometry (about 1e-7, i.e. 0.1 micrometre per metre): much faster.
-            yaw = np.asarray(self.yaw, dtype=np.float32)
-            object.__setattr__(self, "cos", np.cos(yaw).astype(float))
-            object.__setattr__(self, "sin", np.sin(yaw).astype(float))
+            yaw = np.ascontiguousarray(self.yaw, dtype=float)
+            cos, sin = np.empty(n), np.empty(n)
+            cos_sin_rows(yaw, cos, sin)
+            object.__setattr__(self, "cos", cos)
+            object.__setattr__(self, "sin", sin)
 
     def to_local(self, world: np.ndarray) -> np.ndarray:
         """World points (N, 3) into each copy's frame."""
-        out = np.empty((3, len(self.yaw)))
-        for b in row_blocks(len(self.yaw)):
-            r, c, s = self.roots[b], self.cos[b], self.sin[b]
-            dx, dz = world[b, 0] - r[:, 0], world[b, 2] - r[:, 2]
-            np.subtract(c * dx, s * dz, out=out[0, b])
-            np.subtract(world[b, 1], r[:, 1], out=out[1, b])
-            np.add(s * dx, c * dz, out=out[2, b])
-        return out.T
+        out = np.empty((len(self.yaw), 3))
+        _to_local(_rows3(self.roots), self._cos(), self._sin(), _rows3(world), out)
+        return out
 
     def subset(self, rows: Rows) -> CopyFrames:
         """The frames of ``rows`` only."""
@@ -157,16 +155,64 @@ class CopyFrames:
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
-        out = np.empty((3, len(self.yaw)))
-        shared = np.ndim(local) == 1
-        for b in row_blocks(len(self.yaw)):
-            r, c, s = self.roots[b], self.cos[b], self.sin[b]
-            p = local if shared else local[b]
-            x, y, z = p[..., 0], p[..., 1], p[..., 2]
-            np.add(r[:, 0], c * x + s * z, out=out[0, b])
-            np.add(r[:, 1], y, out=out[1, b])
-            np.add(r[:, 2], c * z - s * x, out=out[2, b])
-        return out.T
+        n = len(self.yaw)
+        out = np.empty((n, 3))
+        points = _rows3(local)
+        stride = 0 if np.ndim(local) == 1 else 1
+        _to_world(_rows3(self.roots), self._cos(), self._sin(), points, stride, out)
+        return out
+
+    def _cos(self) -> np.ndarray:
+        return np.ascontiguousarray(self.cos, dtype=float)
+
+    def _sin(self) -> np.ndarray:
+        return np.ascontiguousarray(self.sin, dtype=float)
+
+
+def _rows3(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float).reshape(-1, 3)
+
+
+_ROWS = types.float64[::1]
+_POINTS = types.float64[:, ::1]
+
+
+@njit(types.void(_POINTS, _ROWS, _ROWS, _POINTS, _POINTS), cache=True, error_model="numpy")
+def _to_local(
+    roots: np.ndarray, cos: np.ndarray, sin: np.ndarray, world: np.ndarray, out: np.ndarray
+) -> None:
+    # Flat views, indexed 3 i + axis: numba then vectorises the loop (not with [i, axis]).
+    r, w, o = roots.ravel(), world.ravel(), out.ravel()
+    for i in range(out.shape[0]):
+        c, s = cos[i], sin[i]
+        dx, dz = w[3 * i] - r[3 * i], w[3 * i + 2] - r[3 * i + 2]
+        o[3 * i] = c * dx - s * dz
+        o[3 * i + 1] = w[3 * i + 1] - r[3 * i + 1]
+        o[3 * i + 2] = s * dx + c * dz
+
+
+@njit(
+    types.void(_POINTS, _ROWS, _ROWS, _POINTS, types.intp, _POINTS),
+    cache=True,
+    error_model="numpy",
+)
+def _to_world(
+    roots: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    local: np.ndarray,
+    stride: int,
+    out: np.ndarray,
+) -> None:
+    """``stride`` 1: row i of ``local`` is copy i's; 0: its one row is every copy's."""
+    r, p, o = roots.ravel(), local.ravel(), out.ravel()
+    for i in range(out.shape[0]):
+        c, s = cos[i], sin[i]
+        j = 3 * i * stride
+        x, y, z = p[j], p[j + 1], p[j + 2]
+        o[3 * i] = r[3 * i] + (c * x + s * z)
+        o[3 * i + 1] = r[3 * i + 1] + y
+        o[3 * i + 2] = r[3 * i + 2] + (c * z - s * x)
 
 
 Rows = slice | np.ndarray

@@ -7,13 +7,14 @@ rotations follow (:class:`LimbPose`, computed on first access). Metres, copy and
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.errors import InputError
-from fanfive.control.participants.table import row_blocks
 from fanfive.pose.body import quaternion as quat
 from fanfive.pose.body.ik import solve_two_bone
 from fanfive.pose.body.skeleton import BONE, Skeleton
@@ -151,11 +152,34 @@ def within_reach(root: np.ndarray, target: np.ndarray, reach: float) -> np.ndarr
     """Where a two-bone limb from ``root`` ((3,) or (N, 3)) of ``reach`` metres gets to for
     ``target`` (N, 3): the target itself, or the point at ``reach`` on the line toward it
     (a straight limb). A new array."""
-    out = np.empty_like(target)
-    for b in row_blocks(len(target)):
-        r = root if np.ndim(root) == 1 else root[b]
-        d = target[b] - r
-        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-        scale = np.minimum(1.0, reach / np.maximum(dist, 1e-12))
-        np.add(r, d * scale[:, None], out=out[b])
+    targets = np.ascontiguousarray(target, dtype=float)
+    out = np.empty_like(targets)
+    roots = np.ascontiguousarray(root, dtype=float).reshape(-1, 3)
+    _within_reach(roots, 1 if len(roots) > 1 else 0, targets, float(reach), out)
     return out
+
+
+@njit(
+    types.void(
+        types.float64[:, ::1],
+        types.intp,
+        types.float64[:, ::1],
+        types.float64,
+        types.float64[:, ::1],
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def _within_reach(
+    root: np.ndarray, stride: int, target: np.ndarray, reach: float, out: np.ndarray
+) -> None:
+    """``stride`` 1: row i of ``root`` is target i's; 0: its one row is every target's."""
+    r, g, o = root.ravel(), target.ravel(), out.ravel()
+    for i in range(target.shape[0]):
+        j = 3 * i * stride
+        dx, dy, dz = g[3 * i] - r[j], g[3 * i + 1] - r[j + 1], g[3 * i + 2] - r[j + 2]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        scale = min(1.0, reach / max(dist, 1e-12))
+        o[3 * i] = r[j] + dx * scale
+        o[3 * i + 1] = r[j + 1] + dy * scale
+        o[3 * i + 2] = r[j + 2] + dz * scale

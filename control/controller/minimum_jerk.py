@@ -29,6 +29,7 @@ from typing import Literal
 
 import numpy as np
 import scipy.linalg
+from numba import njit, types
 
 from fanfive.capture.errors import InputError
 
@@ -44,7 +45,6 @@ _DURATION_RATIO = 1.15  # the ladder of plan durations tried when the quick boun
 _DURATION_STEPS = 24  # 0.4 s * 1.15^23: up to about 10 s
 _SPEED_SAMPLES = np.linspace(0.0, 1.0, 41)[1:]  # s where the checked plan's speed is sampled
 _SPEED_MARGIN = 0.99  # sampled peak kept this far under the limit (the peak between samples)
-_SEARCH_ROWS = 512  # rows per block of the duration search (temporaries of a few MB)
 
 Mode = Literal["feedback", "superposition", "constant_horizon"]
 Integrator = Literal["exact", "euler"]
@@ -192,19 +192,6 @@ def _matmul_blocks(matrix: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         np.matmul(matrix, x[:, cols], out=out[:, cols])
 
 
-def _plan_velocity(
-    e: np.ndarray, v: np.ndarray, a: np.ndarray, duration: np.ndarray, s: np.ndarray
-) -> np.ndarray:
-    """Velocity (m/s) of the minimum-jerk plan from (``e`` = position - goal, ``v``, ``a``) to
-    the goal at rest in ``duration`` seconds, at fractions ``s`` of it; all broadcast, the
-    axes of the vectors last. The plan is the sum of three overlapping parts: the rest-to-rest
-    move e E(s), the decay of the velocity v T V(s) and of the acceleration a T^2 A(s)."""
-    de = s * s * (-30.0 + s * (60.0 - 30.0 * s))
-    dv = 1.0 + s * s * (-18.0 + s * (32.0 - 15.0 * s))
-    da = s * (1.0 + s * (-4.5 + s * (6.0 - 2.5 * s)))
-    return e * (de / duration) + v * dv + a * (da * duration)
-
-
 def limited_durations(
     e: np.ndarray, v: np.ndarray, a: np.ndarray, duration: float, max_speed: float
 ) -> np.ndarray:
@@ -219,26 +206,116 @@ def limited_durations(
     longer durations (x1.15 each), the plan's speed sampled at 40 points, and take the first
     that stays under ``0.99 * max_speed`` (or, if none does, the one with the lowest peak).
     """
-    en = np.sqrt(np.einsum("ij,ij->i", e, e))
-    vn = np.sqrt(np.einsum("ij,ij->i", v, v))
-    an = np.sqrt(np.einsum("ij,ij->i", a, a))
-    bound = PEAK_SPEED_FACTOR * en / duration + _VELOCITY_GAIN * vn
-    bound += _ACCELERATION_GAIN * duration * an
-    out = np.full(len(e), float(duration))
-    slow = np.flatnonzero(bound > max_speed)
+    out = np.empty(len(e))
     ladder = duration * _DURATION_RATIO ** np.arange(_DURATION_STEPS)
-    s = _SPEED_SAMPLES[None, None, :, None]
-    t = ladder[None, :, None, None]
-    for start in range(0, slow.size, _SEARCH_ROWS):
-        rows = slow[start : start + _SEARCH_ROWS]
-        vel = _plan_velocity(
-            e[rows, None, None], v[rows, None, None], a[rows, None, None], t, s
-        )  # (rows, ladder, samples, 3)
-        peak = np.sqrt(np.einsum("rksi,rksi->rks", vel, vel)).max(axis=2)
-        ok = peak <= _SPEED_MARGIN * max_speed
-        pick = np.where(ok.any(axis=1), ok.argmax(axis=1), peak.argmin(axis=1))
-        out[rows] = ladder[pick]
+    _limited_durations(
+        _rows3(e), _rows3(v), _rows3(a), ladder, _SPEED_SAMPLES, float(max_speed), out
+    )
     return out
+
+
+def _rows3(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float).reshape(-1, 3)
+
+
+@njit(inline="always", error_model="numpy")
+def _plan_speed(e: np.ndarray, v: np.ndarray, a: np.ndarray, duration: float, s: float) -> float:
+    """Speed (m/s) of the minimum-jerk plan from (``e`` = position - goal, ``v``, ``a``), one
+    row's 3-vectors, to the goal at rest in ``duration`` seconds, at the fraction ``s`` of it.
+    The plan is the sum of three overlapping parts: the rest-to-rest move e E(s), the decay of
+    the velocity v T V(s) and of the acceleration a T^2 A(s); these are their derivatives."""
+    de = s * s * (-30.0 + s * (60.0 - 30.0 * s))
+    dv = 1.0 + s * s * (-18.0 + s * (32.0 - 15.0 * s))
+    da = s * (1.0 + s * (-4.5 + s * (6.0 - 2.5 * s)))
+    x = e[0] * (de / duration) + v[0] * dv + a[0] * (da * duration)
+    y = e[1] * (de / duration) + v[1] * dv + a[1] * (da * duration)
+    z = e[2] * (de / duration) + v[2] * dv + a[2] * (da * duration)
+    return math.sqrt(x * x + y * y + z * z)
+
+
+@njit(inline="always", error_model="numpy")
+def _norm(x: np.ndarray) -> float:
+    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+
+
+_POINTS = types.float64[:, ::1]
+_ROWS = types.float64[::1]
+_STATE = types.float64[:, :, ::1]
+
+
+@njit(
+    types.void(_POINTS, _POINTS, _POINTS, _ROWS, _ROWS, types.float64, _ROWS),
+    cache=True,
+    error_model="numpy",
+)
+def _limited_durations(
+    e: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    ladder: np.ndarray,
+    samples: np.ndarray,
+    max_speed: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`limited_durations` row by row: a ladder step fails at its first sample over the
+    margin; only a row no step clears computes every step's whole peak (for the lowest)."""
+    duration = ladder[0]
+    margin = _SPEED_MARGIN * max_speed
+    for i in range(e.shape[0]):
+        bound = PEAK_SPEED_FACTOR * _norm(e[i]) / duration + _VELOCITY_GAIN * _norm(v[i])
+        bound += _ACCELERATION_GAIN * duration * _norm(a[i])
+        out[i] = duration
+        if not bound > max_speed:
+            continue
+        pick = -1
+        for k in range(ladder.shape[0]):
+            clear = True
+            for s in samples:
+                if not _plan_speed(e[i], v[i], a[i], ladder[k], s) <= margin:
+                    clear = False
+                    break
+            if clear:
+                pick = k
+                break
+        if pick < 0:
+            lowest = math.inf
+            for k in range(ladder.shape[0]):
+                peak = 0.0
+                for s in samples:
+                    peak = max(peak, _plan_speed(e[i], v[i], a[i], ladder[k], s))
+                if peak < lowest:
+                    lowest, pick = peak, k
+        out[i] = ladder[pick]
+
+
+@njit(
+    types.void(_STATE, _STATE, types.intp[::1], _ROWS, types.float64),
+    cache=True,
+    error_model="numpy",
+)
+def _feedback_rows(
+    before: np.ndarray, after: np.ndarray, rows: np.ndarray, time_left: np.ndarray, h: float
+) -> None:
+    """:func:`feedback_step` of ``rows`` over ``h`` seconds, each with its own ``time_left``
+    (per row): (p, v, a) from ``before`` (5, N, 3: p, v, a, goal, ...) into ``after``."""
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        d = time_left[j]
+        for x in range(3):
+            goal = before[GOAL, r, x]
+            if not d > h:  # arrived
+                after[0, r, x], after[1, r, x], after[2, r, x] = goal, 0.0, 0.0
+                continue
+            s = h / d
+            e = before[0, r, x] - goal
+            vd = before[1, r, x] * d
+            ad = before[2, r, x] * (d * d)
+            c3 = -10.0 * e - 6.0 * vd - 1.5 * ad
+            c4 = 15.0 * e + 8.0 * vd + 1.5 * ad
+            c5 = -6.0 * e - 3.0 * vd - 0.5 * ad
+            after[0, r, x] = goal + (e + s * (vd + s * (0.5 * ad + s * (c3 + s * (c4 + s * c5)))))
+            after[1, r, x] = (vd + s * (ad + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))) / d
+            after[2, r, x] = (ad + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))) / (d * d)
 
 
 def _step_matrix(integrator: str, h: float, time_left: float) -> np.ndarray:
@@ -247,6 +324,28 @@ def _step_matrix(integrator: str, h: float, time_left: float) -> np.ndarray:
         return np.stack(feedback_step(_BASIS[0], _BASIS[1], _BASIS[2], 0.0, time_left, h))
     # The literal law divides by the time left: it is never taken shorter than the step itself.
     return np.stack(euler_step(_BASIS[0], _BASIS[1], _BASIS[2], 0.0, max(time_left, h), h))
+
+
+def _exact_step(h: float, d: float) -> np.ndarray:
+    """``_with_goal(_step_matrix("exact", h, d))`` in scalar arithmetic (the same operations
+    as :func:`feedback_step` on the basis, a few microseconds instead of a hundred)."""
+    if not d > h:
+        return _ARRIVED
+    s = h / d
+    cols = []
+    for e, vd, ad in ((1.0, 0.0, 0.0), (0.0, d, 0.0), (0.0, 0.0, d * d)):
+        c3 = -10.0 * e - 6.0 * vd - 1.5 * ad
+        c4 = 15.0 * e + 8.0 * vd + 1.5 * ad
+        c5 = -6.0 * e - 3.0 * vd - 0.5 * ad
+        cols.append(
+            (
+                e + s * (vd + s * (0.5 * ad + s * (c3 + s * (c4 + s * c5)))),
+                (vd + s * (ad + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))) / d,
+                (ad + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))) / (d * d),
+            )
+        )
+    (p0, v0, a0), (p1, v1, a1), (p2, v2, a2) = cols
+    return np.array([[p0, p1, p2, 1.0 - p0, 0.0], [v0, v1, v2, -v0, 0.0], [a0, a1, a2, -a0, 0.0]])
 
 
 def _with_goal(matrix: np.ndarray) -> np.ndarray:
@@ -258,6 +357,10 @@ def _with_goal(matrix: np.ndarray) -> np.ndarray:
     full[0, GOAL] += 1.0
     full[:, GOAL_CHANGE : GOAL_CHANGE + matrix.shape[1] - 3] = matrix[:, 3:]
     return full
+
+
+_HOLD_WITH_GOAL = _with_goal(_HOLD)
+_ARRIVED = _with_goal(np.zeros((3, 3)))
 
 
 def horizon_system(horizon: float) -> np.ndarray:
@@ -593,19 +696,19 @@ class MinimumJerkTracker:
         if h <= 0.0:
             return
         left = self._plan_end - now
-        slow = self._slow
-        if slow.size:  # rows with longer plans: the same exact step with their own time left
-            state = self._view("state")
-            time_left = self._plan_start + self._view("duration")[slow] - now
-            moved = feedback_step(
-                state[0, slow], state[1, slow], state[2, slow], state[GOAL, slow], time_left, h
-            )
         # No plan running (before the first, or after one ended): the hand stays at rest. The
         # exact step has arrived at (goal, 0, 0) already; the literal one stops where it is.
-        matrix = _step_matrix(self.integrator, h, left) if left > 0.0 else _HOLD
-        self._apply(_with_goal(matrix))
-        if slow.size:
-            self._view("state")[:3, slow] = moved
+        if left <= 0.0:
+            matrix = _HOLD_WITH_GOAL
+        elif self.integrator == "exact":
+            matrix = _exact_step(h, left)
+        else:
+            matrix = _with_goal(_step_matrix(self.integrator, h, left))
+        self._apply(matrix)
+        slow = self._slow
+        if slow.size:  # rows with longer plans: the same exact step with their own time left
+            time_left = self._plan_start + self._view("duration")[slow, 0] - now
+            _feedback_rows(self._rows["scratch"], self._rows["state"], slow, time_left, h)
 
     def _evaluate_superposition(self, t: float) -> None:
         d = self.duration_s

@@ -6,6 +6,11 @@ Angles are radians in the world frame (y up, left-handed): yaw about +y, positiv
 toward +x, so yaw ``a`` faces (sin a, 0, cos a); head pitch about the head's x axis, positive
 looking down. Each angle moves toward its goal by first-order smoothing with time constant
 ``tau`` (exact for any frame time) and at most ``max_speed * dt`` per frame.
+
+Per frame every copy is turned by one compiled pass over the rows (:func:`_turn`: the body's
+goal and step, its facing's cosine and sine, the head's goal and step), with the double-
+precision atan2 and sine / cosine of :mod:`.angles`; :func:`_approach` and :func:`wrap_angle` are
+the same steps on arrays.
 """
 
 from __future__ import annotations
@@ -14,10 +19,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.errors import InputError
-from fanfive.control.participants.table import Membership, row_blocks
+from fanfive.control.participants.table import Membership
 
+from .angles import atan2, round_half_even, sin_cos
 from .interaction import CopyFrames
 
 TAU = 2 * math.pi
@@ -57,11 +64,6 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return a - TAU * np.round(a / TAU)
 
 
-def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
-    # float32 trigonometry: about 1e-7 rad, and several times faster than float64 here.
-    return np.arctan2(y.astype(np.float32), x.astype(np.float32)).astype(float)
-
-
 def yaw_pitch_quaternion(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     """Quaternions (N, 4) (x, y, z, w) of pitch about x, then yaw about world y
     (scipy's ``Rotation.from_euler("YX", [yaw, pitch])``)."""
@@ -83,8 +85,124 @@ def _approach(
     err = goal - current
     if wrap:
         err = wrap_angle(err)
-    gain = 1.0 if tau == 0 else -math.expm1(-dt / tau)
-    return current + np.clip(err * gain, -max_speed * dt, max_speed * dt)
+    return current + np.clip(err * _gain(dt, tau), -max_speed * dt, max_speed * dt)
+
+
+def _gain(dt: float, tau: float) -> float:
+    """The share of the way to the goal first-order smoothing covers in ``dt`` seconds."""
+    return 1.0 if tau == 0 else -math.expm1(-dt / tau)
+
+
+@njit(inline="always", error_model="numpy")
+def _wrap(a: float) -> float:
+    return a - TAU * round_half_even(a / TAU)
+
+
+@njit(inline="always", error_model="numpy")
+def _clip(a: float, limit: float) -> float:
+    return min(max(a, -limit), limit)
+
+
+@njit(inline="always", error_model="numpy")
+def _head_goal(
+    yaw: float,
+    c: float,
+    s: float,
+    to: tuple[float, float, float],
+    offset: tuple[float, float, float],
+    yaw_limit: float,
+    pitch_limit: float,
+) -> tuple[float, float]:
+    """Head yaw relative to the body (facing ``yaw``, its cosine ``c`` and sine ``s``) and
+    pitch that look at ``to`` (from the root, world axes) from the copy's head at ``offset``
+    (its own frame), within the limits."""
+    lx, ly, lz = offset
+    hx = to[0] - (c * lx + s * lz)
+    hz = to[2] - (c * lz - s * lx)
+    rel = _clip(_wrap(atan2(hx, hz) - yaw), yaw_limit)
+    return rel, _clip(atan2(ly - to[1], math.sqrt(hx * hx + hz * hz)), pitch_limit)
+
+
+_ROWS = types.float64[::1]
+_POINTS = types.float64[:, ::1]
+_LIMITS = types.float64[::1]  # body gain, body step, head gain, head step, yaw and pitch limits
+
+
+@njit(
+    types.void(_POINTS, _POINTS, _POINTS, _ROWS, _LIMITS, _ROWS, _ROWS, _ROWS, _ROWS, _ROWS),
+    cache=True,
+    error_model="numpy",
+)
+def _turn(
+    roots: np.ndarray,
+    heads: np.ndarray,
+    gaze: np.ndarray,
+    offset: np.ndarray,
+    limits: np.ndarray,
+    body: np.ndarray,
+    head_yaw: np.ndarray,
+    head_pitch: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+) -> None:
+    """One frame of every row, in place: the body (``body``, wrapped) turned toward ``heads``,
+    its ``cos`` and ``sin``, then the head (``head_yaw``, ``head_pitch``) toward ``gaze``."""
+    body_gain, body_step, head_gain, head_step, yaw_limit, pitch_limit = (
+        limits[0],
+        limits[1],
+        limits[2],
+        limits[3],
+        limits[4],
+        limits[5],
+    )
+    lx, ly, lz = offset[0], offset[1], offset[2]
+    # Flat views indexed 3 i + axis, and four simple loops through two scratch rows: so numba
+    # vectorises each loop (it does not with [i, axis], nor all of it in one loop).
+    r, h, g = roots.ravel(), heads.ravel(), gaze.ravel()
+    n = body.shape[0]
+    goal, pitch = np.empty(n), np.empty(n)
+    for i in range(n):
+        goal[i] = atan2(h[3 * i] - r[3 * i], h[3 * i + 2] - r[3 * i + 2])
+    for i in range(n):
+        yaw = _wrap(body[i] + _clip(_wrap(goal[i] - body[i]) * body_gain, body_step))
+        body[i] = yaw
+        sin[i], cos[i] = sin_cos(yaw)
+    for i in range(n):
+        c, s = cos[i], sin[i]
+        hx = (g[3 * i] - r[3 * i]) - (c * lx + s * lz)
+        hz = (g[3 * i + 2] - r[3 * i + 2]) - (c * lz - s * lx)
+        goal[i] = atan2(hx, hz)
+        pitch[i] = atan2(ly - (g[3 * i + 1] - r[3 * i + 1]), math.sqrt(hx * hx + hz * hz))
+    for i in range(n):
+        rel = _clip(_wrap(goal[i] - body[i]), yaw_limit)
+        yaw_step = head_yaw[i] + _clip((rel - head_yaw[i]) * head_gain, head_step)
+        head_yaw[i] = _clip(yaw_step, yaw_limit)
+        goal_pitch = _clip(pitch[i], pitch_limit)
+        head_pitch[i] += _clip((goal_pitch - head_pitch[i]) * head_gain, head_step)
+
+
+@njit(
+    types.void(_POINTS, _POINTS, _ROWS, _LIMITS, _ROWS, _ROWS, _ROWS),
+    cache=True,
+    error_model="numpy",
+)
+def _face(
+    roots: np.ndarray,
+    heads: np.ndarray,
+    offset: np.ndarray,
+    limits: np.ndarray,
+    body: np.ndarray,
+    head_yaw: np.ndarray,
+    head_pitch: np.ndarray,
+) -> None:
+    """Rows facing ``heads`` from ``roots``, body and head, at once (joiners)."""
+    off = (offset[0], offset[1], offset[2])
+    for i in range(body.shape[0]):
+        to = (heads[i, 0] - roots[i, 0], heads[i, 1] - roots[i, 1], heads[i, 2] - roots[i, 2])
+        yaw = atan2(to[0], to[2])
+        s, c = sin_cos(yaw)
+        body[i] = yaw
+        head_yaw[i], head_pitch[i] = _head_goal(yaw, c, s, to, off, limits[4], limits[5])
 
 
 class OrientationController:
@@ -102,21 +220,18 @@ class OrientationController:
         self.head_yaw = np.zeros(0)
         self.head_pitch = np.zeros(0)
 
-    def _head_goal(
-        self, frames: CopyFrames, to_head: np.ndarray, head_offset: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Head yaw relative to the body and pitch that look at the participant's head, within
-        the limits; ``to_head`` (3, N) from root to participant's head, ``head_offset`` (3,)
-        the copy's head in its own frame."""
+    def _limits(self, dt: float) -> np.ndarray:
         lim = self.limits
-        c, s = frames.cos, frames.sin
-        lx, ly, lz = head_offset
-        hx = to_head[0] - (c * lx + s * lz)
-        hz = to_head[2] - (c * lz - s * lx)
-        yaw = _atan2(hx, hz)
-        pitch = _atan2(ly - to_head[1], np.sqrt(hx * hx + hz * hz))
-        rel = np.clip(wrap_angle(yaw - frames.yaw), -lim.head_yaw_limit, lim.head_yaw_limit)
-        return rel, np.clip(pitch, -lim.head_pitch_limit, lim.head_pitch_limit)
+        return np.array(
+            [
+                _gain(dt, lim.body_tau),
+                lim.body_max_speed * dt,
+                _gain(dt, lim.head_tau),
+                lim.head_max_speed * dt,
+                lim.head_yaw_limit,
+                lim.head_pitch_limit,
+            ]
+        )
 
     def apply(
         self,
@@ -127,12 +242,20 @@ class OrientationController:
     ) -> None:
         """Drop left rows, append joiners facing their participant: ``joined_roots`` and
         ``joined_heads`` (k, 3) world, ``head_offset`` (3,) the copy's head in its frame."""
-        to_head = (joined_heads - joined_roots).T
-        frames = CopyFrames(joined_roots, _atan2(to_head[0], to_head[2]))
-        rel, pitch = self._head_goal(frames, to_head, head_offset)
-        self.body_yaw = np.concatenate([self.body_yaw[change.keep], frames.yaw])
-        self.head_yaw = np.concatenate([self.head_yaw[change.keep], rel])
-        self.head_pitch = np.concatenate([self.head_pitch[change.keep], pitch])
+        k = len(joined_roots)
+        body, head_yaw, head_pitch = np.empty(k), np.empty(k), np.empty(k)
+        _face(
+            _points(joined_roots),
+            _points(joined_heads),
+            _offset(head_offset),
+            self._limits(0.0),
+            body,
+            head_yaw,
+            head_pitch,
+        )
+        self.body_yaw = np.concatenate([self.body_yaw[change.keep], body])
+        self.head_yaw = np.concatenate([self.head_yaw[change.keep], head_yaw])
+        self.head_pitch = np.concatenate([self.head_pitch[change.keep], head_pitch])
 
     def update(
         self,
@@ -147,40 +270,26 @@ class OrientationController:
         ``participant_head`` (N, 3) world, ``head_offset`` (3,) the copy's head in its frame.
         Returns the copies' facing frames after the turn."""
         n = len(roots)
-        body, cos, sin = np.empty(n), np.empty(n), np.empty(n)
-        for b in row_blocks(n):
-            look = None if gaze is None else gaze[b]
-            frames = self._update_rows(b, dt, roots[b], participant_head[b], look, head_offset)
-            body[b], cos[b], sin[b] = frames.yaw, frames.cos, frames.sin
-        return CopyFrames(roots, body, cos, sin)
+        cos, sin = np.empty(n), np.empty(n)
+        heads = _points(participant_head)
+        _turn(
+            _points(roots),
+            heads,
+            heads if gaze is None else _points(gaze),
+            _offset(head_offset),
+            self._limits(dt),
+            self.body_yaw,
+            self.head_yaw,
+            self.head_pitch,
+            cos,
+            sin,
+        )
+        return CopyFrames(roots, self.body_yaw.copy(), cos, sin)
 
-    def _update_rows(
-        self,
-        rows: slice,
-        dt: float,
-        roots: np.ndarray,
-        participant_head: np.ndarray,
-        gaze: np.ndarray | None,
-        head_offset: np.ndarray,
-    ) -> CopyFrames:
-        lim = self.limits
-        to_head = np.empty((3, len(roots)))
-        np.subtract(participant_head[:, 0], roots[:, 0], out=to_head[0])
-        np.subtract(participant_head[:, 1], roots[:, 1], out=to_head[1])
-        np.subtract(participant_head[:, 2], roots[:, 2], out=to_head[2])
-        goal = _atan2(to_head[0], to_head[2])
-        body = _approach(self.body_yaw[rows], goal, dt, lim.body_tau, lim.body_max_speed)
-        self.body_yaw[rows] = wrap_angle(body)
-        frames = CopyFrames(roots, self.body_yaw[rows])
-        if gaze is not None:
-            to_head = (gaze - roots).T
-        rel, pitch = self._head_goal(frames, to_head, head_offset)
-        self.head_yaw[rows] = np.clip(
-            _approach(self.head_yaw[rows], rel, dt, lim.head_tau, lim.head_max_speed, False),
-            -lim.head_yaw_limit,
-            lim.head_yaw_limit,
-        )
-        self.head_pitch[rows] = _approach(
-            self.head_pitch[rows], pitch, dt, lim.head_tau, lim.head_max_speed, False
-        )
-        return frames
+
+def _points(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float).reshape(-1, 3)
+
+
+def _offset(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float).reshape(3)

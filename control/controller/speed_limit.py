@@ -12,7 +12,8 @@ about its (fixed) root, a hand at horizontal distance r from the root moves at m
 is shortened to that length along the same direction (exact in copy frames, cheap: no frame
 conversions); the hand catches up in the next frames. It rarely acts (the tracker keeps the sum
 under the limit except when the performer-driven part is fast), and then the path it makes
-depends on the frame times, as any speed clamp does.
+depends on the frame times, as any speed clamp does. One compiled pass over the rows
+(:func:`_limit_rows`) clamps and keeps the last frame's hands and yaws.
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.errors import InputError
-from fanfive.control.participants.table import Membership, row_blocks
+from fanfive.control.participants.table import Membership
 
 
 class SpeedGuard:
@@ -53,32 +55,58 @@ class SpeedGuard:
     ) -> np.ndarray:
         """``hands`` (N, 3) in the copies' frames at ``t`` seconds, the copies facing ``yaw``
         (N,) radians, each step since the last frame no faster than the limit in the world;
-        ``performer_hand`` (3,) world frame. Returns ``hands`` itself when no row is too fast,
-        else a new array."""
+        ``performer_hand`` (3,) world frame. Rows too fast are shortened in ``hands`` itself,
+        which is returned."""
         dt = math.inf if self._t is None else t - self._t
-        own = (
-            0.0
-            if self._performer is None or not dt > 0
-            else float(np.linalg.norm(performer_hand - self._performer)) / dt
-        )
-        self._t, self._performer = t, np.array(performer_hand, dtype=float)
-        out = hands
-        if math.isfinite(dt) and dt > 0:
-            reach = max(self.max_speed, own) * dt
-            for b in row_blocks(len(hands)):
-                last = self.last[b]
-                step = hands[b] - last
-                turn = np.abs(yaw[b] - self.last_yaw[b])
-                turn = np.minimum(turn, 2 * math.pi - turn) * np.hypot(last[:, 0], last[:, 2])
-                length = np.sqrt(np.einsum("ij,ij->i", step, step))
-                allowed = np.maximum(reach - turn, 0.0)
-                over = np.flatnonzero(length > allowed)  # NaN (a joiner's first frame) is not
-                if over.size:
-                    if out is hands:
-                        out = np.array(hands)
-                    scale = allowed[over] / length[over]
-                    out[over + b.start] = last[over] + step[over] * scale[:, None]
-                    self.clamped += over.size
-        self.last = np.array(out)
-        self.last_yaw = np.array(yaw, dtype=float)
+        hand = np.array(performer_hand, dtype=float)
+        if self._performer is None or not dt > 0:
+            own = 0.0
+        else:
+            d = hand - self._performer
+            own = math.sqrt(d.dot(d)) / dt
+        self._t, self._performer = t, hand
+        out = np.ascontiguousarray(hands, dtype=float)
+        yaw = np.ascontiguousarray(yaw, dtype=float)
+        reach = max(self.max_speed, own) * dt if math.isfinite(dt) and dt > 0 else math.nan
+        self.clamped += _limit_rows(out, yaw, reach, self.last, self.last_yaw)
         return out
+
+
+@njit(
+    types.intp(
+        types.float64[:, ::1],
+        types.float64[::1],
+        types.float64,
+        types.float64[:, ::1],
+        types.float64[::1],
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def _limit_rows(
+    hands: np.ndarray, yaw: np.ndarray, reach: float, last: np.ndarray, last_yaw: np.ndarray
+) -> int:
+    """Shorten in ``hands`` every row's step from ``last`` longer than ``reach`` metres (NaN:
+    no clamp, the first frame) less its turn's sweep; then ``last``, ``last_yaw`` <- this
+    frame. Returns how many rows were shortened."""
+    clamped = 0
+    clamp = not math.isnan(reach)
+    h, p = hands.ravel(), last.ravel()
+    for i in range(yaw.shape[0]):
+        if clamp:
+            lx, ly, lz = p[3 * i], p[3 * i + 1], p[3 * i + 2]
+            sx, sy, sz = h[3 * i] - lx, h[3 * i + 1] - ly, h[3 * i + 2] - lz
+            turn = abs(yaw[i] - last_yaw[i])
+            # (sqrt, not math.hypot: numba's hypot is a slow libm call, ~100 ns)
+            turn = min(turn, 2 * math.pi - turn) * math.sqrt(lx * lx + lz * lz)
+            length = math.sqrt(sx * sx + sy * sy + sz * sz)
+            allowed = max(reach - turn, 0.0)
+            if length > allowed:  # NaN (a joiner's first frame) is not
+                scale = allowed / length
+                h[3 * i] = lx + sx * scale
+                h[3 * i + 1] = ly + sy * scale
+                h[3 * i + 2] = lz + sz * scale
+                clamped += 1
+        p[3 * i], p[3 * i + 1], p[3 * i + 2] = h[3 * i], h[3 * i + 1], h[3 * i + 2]
+        last_yaw[i] = yaw[i]
+    return clamped
