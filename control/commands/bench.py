@@ -661,15 +661,58 @@ MIXED_CROWD = "high_five=0.4,handshake=0.3,shoulder_tap=0.15,head_pat=0.15"
 """The mixed crowd of the controller bench (``--mix``)."""
 
 
+def time_pair(
+    a: Callable[[], object], b: Callable[[], object], repeat: int, warmup: int = 2
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Median and 95th-percentile wall times (ms) of ``a()`` and ``b()``, called alternately so
+    that both see the same load (on a shared machine the load drifts within seconds)."""
+    for _ in range(warmup):
+        a()
+        b()
+    times: tuple[list[float], list[float]] = ([], [])
+    for _ in range(repeat):
+        for fn, out in ((a, times[0]), (b, times[1])):
+            t0 = time.perf_counter()
+            fn()
+            out.append((time.perf_counter() - t0) * 1e3)
+    stats = []
+    for ts in times:
+        ts.sort()
+        stats.append((statistics.median(ts), ts[min(len(ts) - 1, int(0.95 * len(ts)))]))
+    return stats[0], stats[1]
+
+
+def paired_rows(
+    stage: str,
+    cases: tuple[str, str],
+    fns: tuple[Callable[[], object], Callable[[], object]],
+    repeat: int,
+    goal: str,
+) -> tuple[BenchRow, BenchRow]:
+    """Two rows timed alternately (:func:`time_pair`), the second as a ratio to the first."""
+    (ma, pa), (mb, pb) = time_pair(fns[0], fns[1], repeat)
+    first = BenchRow(stage, cases[0], ma, pa, repeat)
+    return first, with_ratio(BenchRow(stage, cases[1], mb, pb, repeat), first, goal)
+
+
+SETTLE_S = 2.0
+"""Show time the controller bench runs before timing: the crowd joins at t = 0 with every
+copy's hand where the performer's is, and the speed-limited reaches out of that take up to
+about 1.5 s (rows with longer plans); the "first second" row times that start."""
+
+
 def bench_controller(quick: bool) -> list[BenchRow]:
     """The whole per-frame controller update (placement, orientation, each participant's chosen
     interaction with the speed-limited minimum-jerk hands, arm reach, events) at 60 fps for 1 to
-    100,000 participants of a simulated crowd, everyone present (joins happen before timing):
-    high-five only, and a mixed crowd (:data:`MIXED_CROWD`) at 10,000 and 100,000; N=100,000 with
-    every output materialised (world hands and targets, head quaternions, elbows, arm bone
-    rotations). Beside them, in the same run, the bare minimum-jerk tracker (as
-    ``controller_mj``: default settings, no speed limit, targets held) at 1 and 100,000 rows, so
-    the update's cost over that core is a ratio of this run."""
+    100,000 participants of a simulated crowd, everyone present (they join at t = 0; timing
+    starts :data:`SETTLE_S` later): high-five only, and a mixed crowd (:data:`MIXED_CROWD`) at
+    10,000 and 100,000; N=100,000 with every output materialised (world hands and targets, head
+    quaternions, elbows, arm bone rotations); N=100,000 in the first second after they all
+    joined. Beside them, in the same run, the bare minimum-jerk tracker (as ``controller_mj``:
+    default settings, no speed limit, targets held) at 1 and 100,000 rows, so the update's cost
+    over that core is a ratio of this run. The rows whose ratio has a goal are timed in pairs,
+    frames alternating (:func:`time_pair`). Only ``update`` is timed: each frame's participants
+    sample is made beforehand."""
     import numpy as np
 
     from fanfive.capture.points import SixPoints
@@ -680,7 +723,7 @@ def bench_controller(quick: bool) -> list[BenchRow]:
     from fanfive.pose.body.skeleton import Skeleton
 
     repeat = 20 if quick else 100
-    goals = {10_000: "<= 2 ms", 100_000: "<= 20 ms"}
+    fps = 60.0
     # Standing 2.5 m from the camera facing it, right hand 0.3 m forward.
     positions = np.array(
         [
@@ -694,16 +737,25 @@ def bench_controller(quick: bool) -> list[BenchRow]:
     )
     performer = SixPoints(0.0, positions, np.full((6, 4), np.nan), np.ones(6))
 
-    def frames(n: int, outputs: bool, mix: str | None = None) -> Callable[[], object]:
+    def frames(
+        n: int,
+        outputs: bool = False,
+        mix: str | None = None,
+        settle_s: float = SETTLE_S,
+        calls: int = repeat,
+    ) -> Callable[[], object]:
         crowd = SimulatedCrowd(n, mix=parse_mix(mix) if mix else None)
-        samples = [crowd.sample(k / 60.0) for k in range(8)]
+        poses = [crowd.sample(k / fps) for k in range(8)]  # the crowd's motion, cycled
+        start = round(settle_s * fps)
+        count = start + calls + 2  # + the warm-up calls
+        samples = [poses[k % len(poses)].at(k / fps) for k in range(count + 1)]
         controller = CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
-        controller.update(0.0, performer, samples[0])
-        clock = iter(range(1, 10**9))
+        for sample in samples[: start + 1]:
+            controller.update(sample.t, performer, sample)
+        clock = iter(samples[start + 1 :])
 
         def step() -> object:
-            k = next(clock)
-            now = samples[k % len(samples)].at(k / 60.0)
+            now = next(clock)
             out = controller.update(now.t, performer, now).copies
             if outputs:
                 arm = out.limbs["right_arm"]
@@ -717,35 +769,56 @@ def bench_controller(quick: bool) -> list[BenchRow]:
         core = MinimumJerkTracker(rng.normal(size=(n, 3)))
         target = rng.normal(size=(n, 3))
         clock = iter(range(1, 10**9))
-        return lambda: core.update(next(clock) / 60.0, target)
+        return lambda: core.update(next(clock) / fps, target)
 
-    core_1 = row("controller", "tracker alone N=1", tracker(1), repeat)
-    core = row("controller", "tracker alone N=100000", tracker(100_000), repeat)
-    rows = [
-        row("controller", f"update N={n}", frames(n, False), repeat, goal=goals.get(n, ""))
-        for n in (1, 100, 10_000, 100_000)
-    ]
-    mixed = [
-        row("controller", f"update N={n} mixed", frames(n, False, MIXED_CROWD), repeat)
-        for n in (10_000, 100_000)
-    ]
+    name = "controller"
+    core_1, one = paired_rows(
+        name,
+        ("tracker alone N=1", "update N=1"),
+        (tracker(1), frames(1, calls=10 * repeat)),
+        10 * repeat,
+        "",
+    )
+    one = replace(one, goal="<= 0.25 ms (ratio: to the tracker alone)")
+    hundred = row(name, "update N=100", frames(100), repeat)
+    ten_k, mixed_10k = paired_rows(
+        name,
+        ("update N=10000", "update N=10000 mixed"),
+        (frames(10_000), frames(10_000, mix=MIXED_CROWD)),
+        repeat,
+        "<= 1.3 (high-five only)",
+    )
+    ten_k = replace(ten_k, goal="<= 2 ms")
+    core, hundred_k = paired_rows(
+        name,
+        ("tracker alone N=100000", "update N=100000"),
+        (tracker(100_000), frames(100_000)),
+        repeat,
+        "<= 3 (the tracker alone); <= 20 ms",
+    )
+    mixed_100k = row(name, "update N=100000 mixed", frames(100_000, mix=MIXED_CROWD), repeat)
+    joining = row(
+        name,
+        "update N=100000, the first second after all joined",
+        frames(100_000, settle_s=0.0, calls=round(fps) - 2),
+        round(fps) - 2,
+    )
     return [
         core_1,
-        with_ratio(rows[0], core_1, "<= 0.25 ms"),
-        rows[1],
-        rows[2],
-        with_ratio(rows[3], core, "<= 3 (the tracker alone); <= 20 ms"),
+        one,
+        hundred,
+        ten_k,
+        mixed_10k,
+        core,
+        hundred_k,
         with_ratio(
-            BenchRow(
-                "controller", "update N=100000 / N=10000", rows[3].ms, rows[3].p95_ms, rows[3].calls
-            ),
-            rows[2],
+            BenchRow(name, "update N=100000 / N=10000", hundred_k.ms, hundred_k.p95_ms, repeat),
+            ten_k,
             "~10 (linear)",
         ),
-        core,
-        with_ratio(mixed[0], rows[2], "<= 1.3 (high-five only)"),
-        with_ratio(mixed[1], mixed[0], "~10 (linear)"),
-        row("controller", "update+outputs N=100000", frames(100_000, True), repeat),
+        with_ratio(mixed_100k, mixed_10k, "~10 (linear)"),
+        joining,
+        row(name, "update+outputs N=100000", frames(100_000, outputs=True), repeat),
     ]
 
 

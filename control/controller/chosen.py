@@ -111,6 +111,7 @@ class ChosenInteractions(Interaction):
         self._groups: list[tuple[HandInteraction, Rows]] = []
         self._row_wire: np.ndarray | None = None
         self._uniform = False
+        self._codes: np.ndarray | None = None  # the choices the groups were made from
         self._ids: tuple[str, ...] = ()
         self._pending: list[ContactEvents] = []
 
@@ -136,7 +137,10 @@ class ChosenInteractions(Interaction):
         codes = participants.interaction
         if codes is None and len(self._now) == n and self._uniform:
             now = self._now  # everyone the default, as last frame: nothing to regroup
+        elif codes is not None and self._codes is not None and np.array_equal(codes, self._codes):
+            now = self._now  # the same choices as last frame: the same groups
         else:
+            self._codes = None if codes is None else codes.copy()
             if codes is None:
                 now = np.full(n, self._to_plugin[-1], dtype=np.int8)
             else:

@@ -72,6 +72,7 @@ class CopiesController:
         self.orientation = orientation or OrientationController()
         self.table = ParticipantTable(capacity)
         self._rigs = {limb: ArmRig.of(skeleton, limb) for limb in limbs}
+        self._rest = skeleton.rest_positions()
         self.reset()
 
     def reset(self) -> None:
@@ -87,7 +88,7 @@ class CopiesController:
     def _performer_frame(
         self, sample: SixPoints, pose: SkeletonPose | None
     ) -> tuple[PerformerFrame, bool]:
-        frame = PerformerFrame.from_six_points(sample, self.skeleton, pose)
+        frame = PerformerFrame.from_six_points(sample, self.skeleton, pose, self._rest)
         if frame.complete:
             self._performer = frame
             return frame, False

@@ -14,7 +14,10 @@ after such a movement starts the next stroke). Speed = closing speed at the firs
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit, types
 
 from fanfive.control.participants.table import Membership
 
@@ -101,64 +104,162 @@ class EpisodeDetector:
     ) -> ContactEvents:
         """Advance ``rows`` to ``t`` with their hands' ``distance`` (k,) metres to the target
         surface and, for strokes, the hand's coordinate along the stroke ``sweep`` (k,);
-        returns the episodes that ended."""
+        returns the episodes that ended. One compiled pass over the rows (:func:`_advance`)."""
         st = self.state
         dt = t - self._t
         self._t = t
-        idx = np.arange(len(st["open"]))[rows]
-        prev = st["distance"][idx]
-        st["distance"][idx] = distance
+        index = np.arange(len(st["open"]))[rows] if isinstance(rows, slice) else rows
+        index = np.ascontiguousarray(index, dtype=np.intp)
+        distance = np.ascontiguousarray(distance, dtype=float)
         if not dt > 0:
+            st["distance"][index] = distance
             return ContactEvents.none()
-        touching = st["touching"][idx]
-        seen = ~(np.isnan(prev) | np.isnan(distance))  # inf: far (not eligible to touch)
-        starts = seen & ~touching & (distance <= self.on)
-        ends = seen & touching & (distance > self.off)
-        t0 = t - dt
-        if starts.any():
-            k = np.flatnonzero(starts)
-            r = idx[k]
-            p, d = prev[k], distance[k]
-            with np.errstate(invalid="ignore"):
-                crossed = t0 + dt * (p - self.on) / np.maximum(p - d, 1e-12)
-            when = np.where(np.isinf(p), t, np.where(p > self.on, crossed, t0))
-            fresh = ~st["open"][r]
-            st["start"][r[fresh]] = when[fresh]
-            st["speed"][r[fresh]] = np.where(np.isinf(p[fresh]), 0.0, (p[fresh] - d[fresh]) / dt)
-            st["count"][r[fresh]] = 0
-            st["open"][r] = True
-            st["touching"][r] = True
-            if self.sweep_min is None:
-                st["count"][r] += 1
-            else:
-                st["sweep_from"][r] = sweep[k]  # type: ignore[index]
-                st["sweep_dir"][r] = 0
-        if self.sweep_min is not None and sweep is not None:
-            self._strokes(idx[touching & ~ends], sweep[touching & ~ends])
-        if ends.any():
-            k = np.flatnonzero(ends)
-            r = idx[k]
-            p, d = prev[k], distance[k]
-            with np.errstate(invalid="ignore"):
-                crossed = t0 + dt * (self.off - p) / np.maximum(d - p, 1e-12)
-            st["released"][r] = np.where(np.isinf(d), t0, crossed)
-            st["touching"][r] = False
-        done = idx[st["open"][idx] & ~st["touching"][idx] & (t - st["released"][idx] >= self.gap_s)]
-        if not done.size:
+        strokes = self.sweep_min is not None and sweep is not None
+        k = len(index)
+        done = np.empty(k, np.intp)
+        start, end, speed, count = np.empty(k), np.empty(k), np.empty(k), np.empty(k, np.int64)
+        limits = np.array(
+            [self.on, self.off, self.gap_s, np.nan if self.sweep_min is None else self.sweep_min]
+        )
+        found = _advance(
+            index,
+            distance,
+            np.ascontiguousarray(sweep, dtype=float) if strokes else _NO_SWEEP,
+            t,
+            dt,
+            limits,
+            *(st[name] for name in _FIELDS),
+            done,
+            start,
+            end,
+            speed,
+            count,
+        )
+        if not found:
             return ContactEvents.none()
-        events = self._events(done, st["released"][done].copy(), ids)
-        self.forget(done)
-        return events
+        return ContactEvents(
+            start[:found],
+            tuple(ids[i] for i in done[:found].tolist()),
+            (self.kind,) * found,
+            speed[:found],
+            end[:found],
+            count[:found],
+        )
 
-    def _strokes(self, r: np.ndarray, x: np.ndarray) -> None:
-        """Count strokes of rows ``r`` now at ``x`` along the stroke."""
-        st, m = self.state, float(self.sweep_min)  # type: ignore[arg-type]
-        ext, d = st["sweep_from"][r], st["sweep_dir"][r].astype(float)
-        moved = x - ext
-        first = (d == 0) & (np.abs(moved) >= m)
-        further = (d != 0) & (moved * d > 0)
-        back = (d != 0) & (-moved * d >= m)
-        new_dir = np.where(first, np.sign(moved), np.where(back, -d, d))
-        st["count"][r] += (first | back).astype(np.int64)
-        st["sweep_from"][r] = np.where(first | further | back, x, ext)
-        st["sweep_dir"][r] = new_dir.astype(np.int8)
+
+_NO_SWEEP = np.zeros(0)
+_F = types.float64[::1]
+_B = types.boolean[::1]
+
+
+@njit(
+    types.intp(
+        types.intp[::1],
+        _F,
+        _F,
+        types.float64,
+        types.float64,
+        _F,
+        _F,  # distance
+        _B,  # touching
+        _B,  # open
+        _F,  # start
+        _F,  # released
+        types.int64[::1],  # count
+        _F,  # speed
+        _F,  # sweep_from
+        types.int8[::1],  # sweep_dir
+        types.intp[::1],
+        _F,
+        _F,
+        _F,
+        types.int64[::1],
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def _advance(
+    index: np.ndarray,
+    distance: np.ndarray,
+    sweep: np.ndarray,
+    t: float,
+    dt: float,
+    limits: np.ndarray,
+    last: np.ndarray,
+    touching: np.ndarray,
+    open_: np.ndarray,
+    start: np.ndarray,
+    released: np.ndarray,
+    count: np.ndarray,
+    speed: np.ndarray,
+    sweep_from: np.ndarray,
+    sweep_dir: np.ndarray,
+    done: np.ndarray,
+    done_start: np.ndarray,
+    done_end: np.ndarray,
+    done_speed: np.ndarray,
+    done_count: np.ndarray,
+) -> int:
+    """One frame (``dt`` > 0) of the rows ``index`` with their ``distance`` (and ``sweep``, empty
+    when strokes are not counted), in the order of the module docstring; the episodes that
+    ended are written to ``done``... in row order; returns how many. ``limits``: on, off,
+    gap_s, sweep_min (NaN: count touches)."""
+    on, off, gap_s, sweep_min = limits[0], limits[1], limits[2], limits[3]
+    strokes = sweep.shape[0] > 0
+    per_touch = math.isnan(sweep_min)
+    t0 = t - dt
+    found = 0
+    for j in range(index.shape[0]):
+        r = index[j]
+        p, d = last[r], distance[j]
+        last[r] = d
+        was_touching = touching[r]
+        seen = not (math.isnan(p) or math.isnan(d))
+        if seen and not was_touching and d <= on:  # a touch starts
+            if math.isinf(p):
+                when = t
+            elif p > on:
+                when = t0 + dt * (p - on) / max(p - d, 1e-12)
+            else:
+                when = t0
+            if not open_[r]:
+                start[r] = when
+                speed[r] = 0.0 if math.isinf(p) else (p - d) / dt
+                count[r] = 0
+            open_[r] = True
+            touching[r] = True
+            if per_touch:
+                count[r] += 1
+            elif strokes:
+                sweep_from[r] = sweep[j]
+                sweep_dir[r] = 0
+        ends = seen and was_touching and d > off
+        if strokes and was_touching and not ends:
+            x, ext, sd = sweep[j], sweep_from[r], float(sweep_dir[r])
+            moved = x - ext
+            first = sd == 0 and abs(moved) >= sweep_min
+            further = sd != 0 and moved * sd > 0
+            back = sd != 0 and -moved * sd >= sweep_min
+            if first:
+                sweep_dir[r] = 1 if moved > 0 else (-1 if moved < 0 else 0)
+            elif back:
+                sweep_dir[r] = -sweep_dir[r]
+            if first or back:
+                count[r] += 1
+            if first or further or back:
+                sweep_from[r] = x
+        if ends:
+            if math.isinf(d):
+                released[r] = t0
+            else:
+                released[r] = t0 + dt * (off - p) / max(d - p, 1e-12)
+            touching[r] = False
+        if open_[r] and not touching[r] and t - released[r] >= gap_s:
+            done[found], done_start[found], done_end[found] = r, start[r], released[r]
+            done_speed[found], done_count[found] = speed[r], count[r]
+            found += 1
+            # forget(): the row starts fresh
+            last[r], touching[r], open_[r], start[r] = math.nan, False, False, math.nan
+            released[r], count[r], speed[r] = -math.inf, 0, math.nan
+            sweep_from[r], sweep_dir[r] = math.nan, 0
+    return found

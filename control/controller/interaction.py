@@ -69,15 +69,22 @@ class PerformerFrame:
     joints: np.ndarray
 
     def __post_init__(self) -> None:
-        shapes = ((self.origin, (3,)), (self.points, (6, 3)), (self.joints, (N_BONES, 3)))
-        if any(np.shape(a) != s for a, s in shapes):
+        if (
+            self.origin.shape != (3,)
+            or self.points.shape != (6, 3)
+            or self.joints.shape != (N_BONES, 3)
+        ):
             raise InputError(
                 f"PerformerFrame: origin must be (3,), points (6, 3), joints ({N_BONES}, 3)"
             )
 
     @classmethod
     def from_six_points(
-        cls, sample: SixPoints, skeleton: Skeleton, pose: SkeletonPose | None = None
+        cls,
+        sample: SixPoints,
+        skeleton: Skeleton,
+        pose: SkeletonPose | None = None,
+        rest: np.ndarray | None = None,
     ) -> PerformerFrame:
         """The body frame of a sample.
 
@@ -86,14 +93,16 @@ class PerformerFrame:
         under the waist (or the head when the waist is unseen), facing from the waist's
         rotation, else the head's (point rotations relative to the rest pose, which faces +z,
         as in :mod:`fanfive.pose.body.skeleton`), else :data:`PERFORMER_DEFAULT_YAW`; ``joints`` the
-        skeleton's rest pose standing at the waist.
+        skeleton's rest pose standing at the waist (``rest``: the skeleton's rest positions,
+        if the caller has them already).
         """
         p, q = sample.positions, sample.rotations
-        waist_seen = bool(np.all(np.isfinite(p[WAIST])))
+        waist = p[WAIST]
+        waist_seen = math.isfinite(waist[0]) and math.isfinite(waist[1]) and math.isfinite(waist[2])
         if pose is not None:
             anchor, facing = pose.root_position, [pose.local_rotations[0]]
         else:
-            anchor = p[WAIST] if waist_seen else p[HEAD]
+            anchor = waist if waist_seen else p[HEAD]
             facing = [q[k] for k in (WAIST, HEAD) if sample.confidence[k] > 0]
         origin = np.array([anchor[0], 0.0, anchor[2]])
         yaw = PERFORMER_DEFAULT_YAW
@@ -103,20 +112,51 @@ class PerformerFrame:
                 yaw = math.atan2(fx, fz)
                 break
         c, s = math.cos(yaw), -math.sin(yaw)
+        points = _turned(p, origin, c, s)
         if pose is None:
-            rest = skeleton.rest_positions()
-            hips = rotate_yaw(p[WAIST] - origin, c, s) if waist_seen else rest[BONE["Hips"]]
+            rest = skeleton.rest_positions() if rest is None else rest
+            hips = points[WAIST] if waist_seen else rest[BONE["Hips"]]
             joints = hips + rest - rest[BONE["Hips"]]
         else:
-            joints = rotate_yaw(pose.joint_positions - origin, c, s)
-        return cls(sample.t, origin, yaw, rotate_yaw(p - origin, c, s), joints)
+            joints = _turned(pose.joint_positions, origin, c, s)
+        return cls(sample.t, origin, yaw, points, joints)
 
     @property
     def complete(self) -> bool:
         """Whether the origin and the right hand are known (what every copy needs)."""
-        return bool(
-            np.all(np.isfinite(self.origin)) and np.all(np.isfinite(self.points[RIGHT_HAND]))
+        hand = self.points[RIGHT_HAND]
+        return math.isfinite(self.origin[0] + self.origin[2]) and math.isfinite(
+            hand[0] + hand[1] + hand[2]
         )
+
+
+def _turned(v: np.ndarray, origin: np.ndarray, cos: float, sin: float) -> np.ndarray:
+    """:func:`rotate_yaw` of ``v - origin`` ((k, 3) and (3,)) by one yaw: the same arithmetic
+    in one compiled call (a frame's performer is a few small arrays, where numpy's cost per
+    call is nearly all of the time)."""
+    out = np.empty(v.shape)
+    _turn_points(np.ascontiguousarray(v, dtype=float), origin, cos, sin, out)
+    return out
+
+
+@njit(
+    types.void(
+        types.float64[:, ::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.float64[:, ::1],
+    ),
+    cache=True,
+)
+def _turn_points(
+    v: np.ndarray, origin: np.ndarray, cos: float, sin: float, out: np.ndarray
+) -> None:
+    for i in range(v.shape[0]):
+        x, y, z = v[i, 0] - origin[0], v[i, 1] - origin[1], v[i, 2] - origin[2]
+        out[i, 0] = cos * x + sin * z
+        out[i, 1] = y
+        out[i, 2] = cos * z - sin * x
 
 
 @dataclass(frozen=True)

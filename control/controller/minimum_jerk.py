@@ -326,26 +326,25 @@ def _step_matrix(integrator: str, h: float, time_left: float) -> np.ndarray:
     return np.stack(euler_step(_BASIS[0], _BASIS[1], _BASIS[2], 0.0, max(time_left, h), h))
 
 
+@njit(types.float64[:, ::1](types.float64, types.float64), cache=True)
 def _exact_step(h: float, d: float) -> np.ndarray:
-    """``_with_goal(_step_matrix("exact", h, d))`` in scalar arithmetic (the same operations
-    as :func:`feedback_step` on the basis, a few microseconds instead of a hundred)."""
-    if not d > h:
-        return _ARRIVED
+    """``_with_goal(_step_matrix("exact", h, d))`` for a plan with ``d`` > ``h`` seconds left,
+    compiled: the same operations as :func:`feedback_step` on the basis (one call instead of a
+    hundred microseconds of numpy on 3-vectors)."""
     s = h / d
-    cols = []
-    for e, vd, ad in ((1.0, 0.0, 0.0), (0.0, d, 0.0), (0.0, 0.0, d * d)):
+    out = np.zeros((3, 5))
+    for j in range(3):
+        e, vd, ad = (1.0, 0.0, 0.0) if j == 0 else ((0.0, d, 0.0) if j == 1 else (0.0, 0.0, d * d))
         c3 = -10.0 * e - 6.0 * vd - 1.5 * ad
         c4 = 15.0 * e + 8.0 * vd + 1.5 * ad
         c5 = -6.0 * e - 3.0 * vd - 0.5 * ad
-        cols.append(
-            (
-                e + s * (vd + s * (0.5 * ad + s * (c3 + s * (c4 + s * c5)))),
-                (vd + s * (ad + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))) / d,
-                (ad + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))) / (d * d),
-            )
-        )
-    (p0, v0, a0), (p1, v1, a1), (p2, v2, a2) = cols
-    return np.array([[p0, p1, p2, 1.0 - p0, 0.0], [v0, v1, v2, -v0, 0.0], [a0, a1, a2, -a0, 0.0]])
+        out[0, j] = e + s * (vd + s * (0.5 * ad + s * (c3 + s * (c4 + s * c5))))
+        out[1, j] = (vd + s * (ad + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))) / d
+        out[2, j] = (ad + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))) / (d * d)
+    out[0, GOAL] = 1.0 - out[0, 0]
+    out[1, GOAL] = -out[1, 0]
+    out[2, GOAL] = -out[2, 0]
+    return out
 
 
 def _with_goal(matrix: np.ndarray) -> np.ndarray:
@@ -701,7 +700,7 @@ class MinimumJerkTracker:
         if left <= 0.0:
             matrix = _HOLD_WITH_GOAL
         elif self.integrator == "exact":
-            matrix = _exact_step(h, left)
+            matrix = _exact_step(h, left) if left > h else _ARRIVED
         else:
             matrix = _with_goal(_step_matrix(self.integrator, h, left))
         self._apply(matrix)

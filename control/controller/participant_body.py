@@ -6,12 +6,15 @@ A sent shoulder is used as it is. Otherwise it is estimated: :data:`SHOULDER_DRO
 head and :data:`SHOULDER_HALF_WIDTH_M` to the side, the side taken from the head's facing: its
 sent orientation (yaw only: a nod does not move the shoulders), else toward the participant's
 own copy (they are facing it to interact with it). World frame (y up, left-handed: facing
-(fx, 0, fz), the participant's left is (-fz, 0, fx)), metres; vectorised over rows.
+(fx, 0, fz), the participant's left is (-fz, 0, fx)), metres; one compiled pass over the rows.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit, types
 
 from .interaction import ParticipantRows, Rows
 
@@ -29,32 +32,80 @@ HEAD_FRONT_M = 0.04
 
 def facing(participants: ParticipantRows, rows: Rows) -> np.ndarray:
     """(k, 3) unit horizontal directions the participants of ``rows`` face, world frame."""
-    head = participants.head[rows]
-    toward = participants.roots[rows] - head
-    fx, fz = toward[:, 0], toward[:, 2]
-    if participants.head_rotation is not None:
-        x, y, z, w = participants.head_rotation[rows].T
-        qx, qz = 2 * (x * z + w * y), 1 - 2 * (x * x + y * y)
-        sent = np.isfinite(qx + qz) & (np.hypot(qx, qz) > 1e-6)
-        fx, fz = np.where(sent, qx, fx), np.where(sent, qz, fz)
-    norm = np.maximum(np.hypot(fx, fz), 1e-9)
-    return np.stack([fx / norm, np.zeros_like(fx), fz / norm], axis=1)
+    return _estimate(participants, rows, _FACING)
 
 
 def left_shoulder(participants: ParticipantRows, rows: Rows) -> np.ndarray:
     """(k, 3) the left shoulders of ``rows``: sent, else estimated (module docstring)."""
-    f = facing(participants, rows)
-    est = participants.head[rows] + SHOULDER_HALF_WIDTH_M * np.stack(
-        [-f[:, 2], np.full(len(f), -SHOULDER_DROP_M / SHOULDER_HALF_WIDTH_M), f[:, 0]], axis=1
-    )
-    if participants.left_shoulder is None:
-        return est
-    sent = participants.left_shoulder[rows]
-    return np.where(np.isfinite(sent).all(axis=1, keepdims=True), sent, est)
+    return _estimate(participants, rows, _LEFT_SHOULDER)
 
 
 def head_top(participants: ParticipantRows, rows: Rows) -> np.ndarray:
     """(k, 3) where a hand patting the head of ``rows`` rests, world frame."""
-    top = participants.head[rows] + HEAD_FRONT_M * facing(participants, rows)
-    top[:, 1] += HEAD_TOP_M
-    return top
+    return _estimate(participants, rows, _HEAD_TOP)
+
+
+_FACING, _LEFT_SHOULDER, _HEAD_TOP = 0, 1, 2
+_NONE = np.zeros((0, 4))
+
+
+def _estimate(participants: ParticipantRows, rows: Rows, what: int) -> np.ndarray:
+    index = np.arange(len(participants.head))[rows] if isinstance(rows, slice) else rows
+    out = np.empty((len(index), 3))
+    q, sent = participants.head_rotation, participants.left_shoulder
+    _points(
+        np.ascontiguousarray(participants.head, dtype=float),
+        np.ascontiguousarray(participants.roots, dtype=float),
+        _NONE if q is None else np.ascontiguousarray(q, dtype=float),
+        _NONE[:, :3] if sent is None or what != _LEFT_SHOULDER else np.ascontiguousarray(sent),
+        np.ascontiguousarray(index, dtype=np.intp),
+        what,
+        out,
+    )
+    return out
+
+
+_POINTS = types.float64[:, ::1]
+
+
+@njit(
+    types.void(_POINTS, _POINTS, _POINTS, _POINTS, types.intp[::1], types.intp, _POINTS),
+    cache=True,
+    error_model="numpy",
+)
+def _points(
+    head: np.ndarray,
+    roots: np.ndarray,
+    rotation: np.ndarray,
+    sent: np.ndarray,
+    index: np.ndarray,
+    what: int,
+    out: np.ndarray,
+) -> None:
+    """For each row of ``index``: its facing, left shoulder or head top (``what``) from the
+    heads, the copies' roots, the sent head rotations and shoulders (empty: none sent)."""
+    rotated, shoulders = rotation.shape[0] > 0, sent.shape[0] > 0
+    for j in range(index.shape[0]):
+        r = index[j]
+        hx, hy, hz = head[r, 0], head[r, 1], head[r, 2]
+        fx, fz = roots[r, 0] - hx, roots[r, 2] - hz
+        if rotated:
+            x, y, z, w = rotation[r, 0], rotation[r, 1], rotation[r, 2], rotation[r, 3]
+            qx, qz = 2 * (x * z + w * y), 1 - 2 * (x * x + y * y)
+            if math.isfinite(qx + qz) and math.sqrt(qx * qx + qz * qz) > 1e-6:
+                fx, fz = qx, qz
+        norm = max(math.sqrt(fx * fx + fz * fz), 1e-9)
+        fx, fz = fx / norm, fz / norm
+        if what == 0:
+            out[j, 0], out[j, 1], out[j, 2] = fx, 0.0, fz
+        elif what == 1:
+            if shoulders and math.isfinite(sent[r, 0] + sent[r, 1] + sent[r, 2]):
+                out[j, 0], out[j, 1], out[j, 2] = sent[r, 0], sent[r, 1], sent[r, 2]
+            else:
+                out[j, 0] = hx + SHOULDER_HALF_WIDTH_M * -fz
+                out[j, 1] = hy + SHOULDER_HALF_WIDTH_M * (-SHOULDER_DROP_M / SHOULDER_HALF_WIDTH_M)
+                out[j, 2] = hz + SHOULDER_HALF_WIDTH_M * fx
+        else:
+            out[j, 0] = hx + HEAD_FRONT_M * fx
+            out[j, 1] = (hy + HEAD_FRONT_M * 0.0) + HEAD_TOP_M
+            out[j, 2] = hz + HEAD_FRONT_M * fz

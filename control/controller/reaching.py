@@ -39,6 +39,8 @@ class ReachingInteraction(HandInteraction):
     def __init__(self) -> None:
         self.episodes = self.detector()
         self._target = np.zeros((0, 3))
+        self._world = np.zeros((0, 3))
+        self._world_of: ParticipantRows | None = None  # whose rows ``_world`` is of
         self._engaged = 0.0
         self.engaged = 0.0
         """The engagement smoothed as the hand is (what scales the offset)."""
@@ -71,6 +73,7 @@ class ReachingInteraction(HandInteraction):
     def reset(self) -> None:
         self.episodes.reset()
         self.engaged = 0.0
+        self._world_of = None
 
     def observe(self, ctx: FrameContext, signals: PerformerSignals) -> None:
         self.engaged = signals.engaged
@@ -85,11 +88,18 @@ class ReachingInteraction(HandInteraction):
         return self.episodes.close(rows, t, ids)
 
     def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
-        return self.target_world(participants, rows)
+        return self._target_world(participants, rows)
+
+    def _target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
+        """:meth:`target_world`, made once a frame (the gaze and the goal both need it)."""
+        if self._world_of is not participants:
+            self._world = self.target_world(participants, rows)
+            self._world_of = participants
+        return self._world
 
     def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
         assert ctx.participants is not None
-        world = self.target_world(ctx.participants, rows)
+        world = self._target_world(ctx.participants, rows)
         self._target = ctx.copies.subset(rows).to_local(world)
         self._engaged = engagement(ctx.performer)
         own = ctx.performer.points[RIGHT_HAND]
