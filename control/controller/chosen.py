@@ -34,7 +34,9 @@ from .interaction import (
     Interaction,
     ParticipantRows,
     Rows,
+    put_rows,
     rotate_yaw,
+    take_rows,
 )
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
 from .performer_motion import PerformerSmoother
@@ -154,8 +156,8 @@ class ChosenInteractions(Interaction):
         for plugin, rows in self._groups:
             seen = plugin.look_at(participants, rows)
             if seen is not None:
-                out = np.array(participants.head) if out is None else out
-                out[rows] = seen
+                out = np.array(participants.head, dtype=float) if out is None else out
+                put_rows(out, rows, seen)
         return out
 
     def apply(self, change: Membership, ctx: FrameContext) -> None:
@@ -212,17 +214,17 @@ class ChosenInteractions(Interaction):
             return plugin.compose(ctx, rows, tracked)
         goal = np.empty((n, 3))
         for plugin, rows in self._groups:
-            goal[rows] = plugin.goal(ctx, rows)
-        tracked = self.tracker.update(ctx.t, goal)
+            put_rows(goal, rows, plugin.goal(ctx, rows))
+        tracked = np.ascontiguousarray(self.tracker.update(ctx.t, goal))
         out = np.empty((n, 3))
         for plugin, rows in self._groups:
-            out[rows] = plugin.compose(ctx, rows, tracked[rows])
+            put_rows(out, rows, plugin.compose(ctx, rows, take_rows(tracked, rows)))
         return out
 
     def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
         parts, self._pending = self._pending, []
         for plugin, rows in self._groups:
-            parts.append(plugin.events(ctx, rows, reached[rows]))
+            parts.append(plugin.events(ctx, rows, take_rows(reached, rows)))
         return ContactEvents.concat(parts)
 
     def finish(self, t: float, ids: tuple[str, ...]) -> ContactEvents:

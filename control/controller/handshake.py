@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows
+from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows, take_rows
 from .performer_motion import PerformerSignals
 from .reaching import ReachingInteraction
 
@@ -61,7 +61,7 @@ class Handshake(ReachingInteraction):
         return None  # the face
 
     def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        return participants.right_hand[rows]
+        return take_rows(participants.right_hand, rows)
 
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([0.0, self._shake, 0.0])

@@ -15,7 +15,7 @@ from fanfive.capture.points import RIGHT_HAND
 from fanfive.control.participants.table import Membership
 
 from .contact import ContactDetector, ContactEvents, ContactThresholds
-from .interaction import FrameContext, HandInteraction, ParticipantRows, Rows
+from .interaction import FrameContext, HandInteraction, ParticipantRows, Rows, take_rows
 
 
 class HighFive(HandInteraction):
@@ -42,7 +42,7 @@ class HighFive(HandInteraction):
     def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
         # The tracker follows the participant's hand in all three axes; its z is then replaced
         # by the performer's.
-        return ctx.participant_right_hand_local[rows]
+        return take_rows(ctx.participant_right_hand_local, rows)
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
         local = np.array(tracked)
@@ -50,6 +50,6 @@ class HighFive(HandInteraction):
         return local
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
-        theirs = ctx.participant_right_hand_local[rows]
+        theirs = take_rows(ctx.participant_right_hand_local, rows)
         index = None if isinstance(rows, slice) else rows
         return self.contact.update(ctx.t, reached, theirs, ctx.ids, index)

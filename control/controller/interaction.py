@@ -191,7 +191,9 @@ class CopyFrames:
         """The frames of ``rows`` only."""
         if isinstance(rows, slice) and rows == slice(None):
             return self
-        return CopyFrames(self.roots[rows], self.yaw[rows], self.cos[rows], self.sin[rows])
+        return CopyFrames(
+            take_rows(self.roots, rows), self.yaw[rows], self.cos[rows], self.sin[rows]
+        )
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
@@ -257,7 +259,49 @@ def _to_world(
 
 Rows = slice | np.ndarray
 """Which rows a :class:`HandInteraction` serves this frame: ``slice(None)`` (every row) or an
-index array; per-row arrays are indexed with it."""
+index array; per-row arrays are indexed with it (points (N, 3) with :func:`take_rows` and
+:func:`put_rows`)."""
+
+
+def take_rows(points: np.ndarray, rows: Rows) -> np.ndarray:
+    """``points[rows]`` of points (N, 3): ``points`` itself for every row, else a new (k, 3)
+    array by a compiled gather (numpy's fancy indexing of rows takes about 4x longer)."""
+    if isinstance(rows, slice):
+        return points[rows]
+    out = np.empty((len(rows), 3))
+    _take_rows(_rows3(points), np.ascontiguousarray(rows, dtype=np.intp), out)
+    return out
+
+
+def put_rows(points: np.ndarray, rows: Rows, values: np.ndarray) -> None:
+    """``points[rows] = values`` for points (N, 3) (contiguous), values (k, 3)."""
+    if isinstance(rows, slice):
+        points[rows] = values
+        return
+    _put_rows(points, np.ascontiguousarray(rows, dtype=np.intp), _rows3(values))
+
+
+_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(
+    [
+        types.void(_POINTS, types.intp[::1], _POINTS),
+        types.void(_READ_ONLY_POINTS, types.intp[::1], _POINTS),
+    ],
+    cache=True,
+)
+def _take_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        out[j, 0], out[j, 1], out[j, 2] = points[r, 0], points[r, 1], points[r, 2]
+
+
+@njit(types.void(_POINTS, types.intp[::1], _POINTS), cache=True)
+def _put_rows(points: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        points[r, 0], points[r, 1], points[r, 2] = values[j, 0], values[j, 1], values[j, 2]
 
 
 @dataclass(frozen=True)
