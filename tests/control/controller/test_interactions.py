@@ -44,7 +44,11 @@ def root_of(kind: str) -> np.ndarray:
     return np.array([0.0, 0.0, head_of(kind)[2] - DISTANCE.get(kind, 0.40)])
 
 
-FACING_CAMERA = np.tile([0.0, 0.0, 0.0, 1.0], (6, 1))  # markers' identity faces the camera
+# Markers on a body facing the camera (-z): turned half a turn about y from the rest pose, which
+# faces +z. (With the identity here, as before, `--height`'s nominal mounting, which takes a
+# marker's rotation as its bone's own, read a performer facing away: the hand behind the
+# body, no reach, no interaction; the calibrated path measures the mounting and did not mind.)
+FACING_CAMERA = np.tile([0.0, 1.0, 0.0, 0.0], (6, 1))
 
 
 def performer(t: float, hand: np.ndarray, rotations: bool = False) -> SixPoints:
@@ -74,10 +78,13 @@ STROKES = ((2.3, 0.10), (2.9, -0.10), (3.5, 0.10))  # (time, sideways move) whil
 SHAKES = (2.6, 2.9, 3.2)
 
 
+REACH_END_S = 1.3  # the script's reach forward ends
+
+
 def script(kind: str, t: float) -> np.ndarray:
     """The performer's right hand (body frame) doing ``kind`` once: reach forward over
     0.5-1.3 s, the action, back to rest over 4.5-5.3 s."""
-    reach = point_to_point(REST_HAND, REACHED, 0.8, t - 0.5)
+    reach = point_to_point(REST_HAND, REACHED, REACH_END_S - 0.5, t - 0.5)
     # Withdrawing: back first, then down (lowering the hand first would tap once more).
     back = point_to_point(np.zeros(3), [0.0, 0.0, REST_HAND[2] - REACHED[2]], 0.4, t - 4.5)
     back += point_to_point(
@@ -231,15 +238,20 @@ def _read(path):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("calibration", [[], ["--height", "1.7"]], ids=["measured", "height"])
 @pytest.mark.parametrize("kind", ["shoulder_tap", "head_pat", "handshake"])
-def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str) -> None:
+def test_events_equal_the_contacts_counted_in_avatars_csv(
+    tmp_path, kind: str, calibration: list[str]
+) -> None:
     """Through the command: events.csv against the contacts of the copy's hand with its target,
-    counted by the test from avatars.csv and participants.csv geometry alone."""
+    counted by the test from avatars.csv and participants.csv geometry alone; the skeleton and
+    the markers' mounting measured from the script's still start (the user's default path), or
+    a given height with the markers at their nominal places."""
     perf, part = _write_inputs(tmp_path, kind)
     out = tmp_path / "out"
     args = ["highfive", "--performer", str(perf), "--participants", str(part), "--out", str(out)]
-    # the user's path: the skeleton and mounting measured from the script's still start
-    assert main([*args, "--distance", str(DISTANCE.get(kind, 0.40)), "-q"]) == 0
+    distance = ["--distance", str(DISTANCE.get(kind, 0.40))]
+    assert main([*args, *distance, *calibration, "-q"]) == 0
     rows = _read(out / "avatars.csv")
     assert {r["interaction"] for r in rows} == {kind}
     t = np.array([float(r["t"]) for r in rows])
@@ -262,6 +274,10 @@ def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str) -
         over = np.hypot(rel[:, 0], rel[:, 2]) <= 0.09
         d, on, off = np.where(over, np.abs(rel[:, 1]), np.inf), 0.02, 0.04
     touches = _crossings(t, d, on, off)
+    if kind != "handshake":
+        # A tap or a pat counts once the reach has arrived (reaching.TOUCH_FROM), not a brush
+        # on the way there (with --height's skeleton the hand grazes the head at 3.6 s).
+        touches = [c for c in touches if c[0] >= CALIBRATION_S + REACH_END_S]
     events = _read(out / "events.csv")
     assert [e["kind"] for e in events] == [kind]
     ev = events[0]
@@ -282,7 +298,7 @@ def test_events_equal_the_contacts_counted_in_avatars_csv(tmp_path, kind: str) -
             elif direction and (ext - v) * direction >= 0.03:
                 strokes, direction, ext = strokes + 1, -direction, v
         # against the geometry; the script's own three strokes are checked with the script's
-        # skeleton in test_taps_and_strokes_match_the_script (this calibrated one strokes once more)
+        # skeleton in test_taps_and_strokes_match_the_script (a calibrated one may stroke more)
         assert int(ev["count"]) == strokes >= len(STROKES)
     else:
         assert int(ev["count"]) == 1
