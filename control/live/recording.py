@@ -75,8 +75,12 @@ from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import PointsWriter, SixPoints
-from fanfive.control.participants.file import PARTICIPANT_COLUMNS, participant_rows
-from fanfive.control.participants.table import ParticipantsSample
+from fanfive.control.participants.file import (
+    INTERACTION_COLUMN,
+    PARTICIPANT_COLUMNS,
+    participant_rows,
+)
+from fanfive.control.participants.table import INTERACTION_KINDS, ParticipantsSample
 
 from .recording_video import (
     TIMESTAMPS_NAME,
@@ -289,7 +293,9 @@ class SessionRecorder:
             self._clock = new_csv("clock.csv", ("session_clock", "t"))
             self._processed = new_csv("processed.csv", ("frame", "t", "taken"))
             self._messages = new_csv("messages.csv", ("t", "address", "args"))
-            self._participants = new_csv("participants.csv", PARTICIPANT_COLUMNS)
+            self._participants = new_csv(
+                "participants.csv", (*PARTICIPANT_COLUMNS, INTERACTION_COLUMN)
+            )
             self._points = PointsWriter(self.dir / "points.csv")
             created.append(self.dir / "points.csv")
         except FileExistsError as exc:
@@ -398,7 +404,7 @@ class SessionRecorder:
         def write() -> None:
             self._write_clock()
             if participants is not None and len(participants.ids):
-                self._participants.rows(participant_rows(t, participants))
+                self._participants.rows(_with_choices(t, participants))
             self._processed.rows([(-1 if number is None else number, repr(t), repr(taken))])
             with _writing(self._points.path):
                 self._points.write(points)
@@ -554,3 +560,16 @@ class SessionRecorder:
             cost,
             behind,
         )
+
+
+def _with_choices(t: float, sample: ParticipantsSample) -> Iterator[tuple[object, ...]]:
+    """The participants-file rows of ``sample`` stamped ``t`` with each one's chosen
+    interaction (empty: none chosen, the controller's default), so a replay or ``fanfive
+    highfive --participants`` of the recording does what each participant chose."""
+    codes = sample.interaction
+    kinds = (
+        [INTERACTION_KINDS[c] if c >= 0 else "" for c in codes.tolist()]
+        if codes is not None
+        else [""] * len(sample.ids)
+    )
+    return ((*row, kind) for row, kind in zip(participant_rows(t, sample), kinds, strict=True))

@@ -9,7 +9,7 @@ import logging
 import os
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import BinaryIO
 
@@ -31,7 +31,7 @@ from fanfive.control.live.recording import (
 )
 from fanfive.control.live.recording_video import ENCODER_THREADS
 from fanfive.control.participants.file import read_participants_csv
-from fanfive.control.participants.table import ParticipantsSample
+from fanfive.control.participants.table import INTERACTION_KINDS, ParticipantsSample
 
 from video_files import decoded_index, write_video
 
@@ -89,6 +89,27 @@ def test_every_file_shares_the_frames_time_base(tmp_path):
     assert r.processed_taken == pytest.approx([0.62])
     assert [s.t for s in read_participants_csv(d / "participants.csv").samples] == [0.6]
     assert r.frame_times == {0: 0.5, 1: 0.6, 2: 0.7}
+
+
+def test_the_participants_file_keeps_each_ones_interaction(tmp_path):
+    """participants.csv of a recording carries each participant's choice (none: empty), as the
+    participants file does, so a replay or fanfive highfive of it does what each one chose."""
+    rec = SessionRecorder(tmp_path / "rec", CAMERA, "")
+    rec.frame(noisy_frame(0, 0.5), 1000.5)
+    two = ParticipantsSample(
+        1000.5,
+        ("p1", "p2"),
+        [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]],
+        [[0.3, 1.0, 1.8], [1.3, 1.0, 1.8]],
+        interaction=np.array([INTERACTION_KINDS.index("head_pat"), -1], np.int8),
+    )
+    rec.processed(0, 0.5, 1000.5, SixPoints.unseen(0.5), two)
+    rec.processed(None, 0.6, 1000.6, SixPoints.unseen(0.6), two.at(1000.6))
+    rec.processed(None, 0.7, 1000.7, SixPoints.unseen(0.7), replace(two, interaction=None))
+    rec.close()
+    samples = read_participants_csv(tmp_path / "rec" / "participants.csv").samples
+    choices = [None if s.interaction is None else s.interaction.tolist() for s in samples]
+    assert choices == [[3, -1], [3, -1], None]
 
 
 @dataclass
