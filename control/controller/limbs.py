@@ -175,11 +175,15 @@ def _within_reach(
 ) -> None:
     """``stride`` 1: row i of ``root`` is target i's; 0: its one row is every target's."""
     r, g, o = root.ravel(), target.ravel(), out.ravel()
+    if stride == 0:  # one root (the usual case): a loop numba vectorises
+        rx, ry, rz = r[0], r[1], r[2]
+        for i in range(target.shape[0]):
+            dx, dy, dz = g[3 * i] - rx, g[3 * i + 1] - ry, g[3 * i + 2] - rz
+            scale = min(1.0, reach / max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12))
+            o[3 * i], o[3 * i + 1], o[3 * i + 2] = rx + dx * scale, ry + dy * scale, rz + dz * scale
+        return
     for i in range(target.shape[0]):
-        j = 3 * i * stride
-        dx, dy, dz = g[3 * i] - r[j], g[3 * i + 1] - r[j + 1], g[3 * i + 2] - r[j + 2]
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-        scale = min(1.0, reach / max(dist, 1e-12))
-        o[3 * i] = r[j] + dx * scale
-        o[3 * i + 1] = r[j + 1] + dy * scale
-        o[3 * i + 2] = r[j + 2] + dz * scale
+        j = 3 * i
+        dx, dy, dz = g[j] - r[j], g[j + 1] - r[j + 1], g[j + 2] - r[j + 2]
+        scale = min(1.0, reach / max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12))
+        o[j], o[j + 1], o[j + 2] = r[j] + dx * scale, r[j + 1] + dy * scale, r[j + 2] + dz * scale
