@@ -34,7 +34,9 @@ from .interaction import (
     Interaction,
     ParticipantRows,
     Rows,
+    put_rows,
     rotate_yaw,
+    take_rows,
 )
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
 from .performer_motion import PerformerSmoother
@@ -111,6 +113,7 @@ class ChosenInteractions(Interaction):
         self._groups: list[tuple[HandInteraction, Rows]] = []
         self._row_wire: np.ndarray | None = None
         self._uniform = False
+        self._codes: np.ndarray | None = None  # the choices the groups were made from
         self._ids: tuple[str, ...] = ()
         self._pending: list[ContactEvents] = []
 
@@ -136,7 +139,10 @@ class ChosenInteractions(Interaction):
         codes = participants.interaction
         if codes is None and len(self._now) == n and self._uniform:
             now = self._now  # everyone the default, as last frame: nothing to regroup
+        elif codes is not None and self._codes is not None and np.array_equal(codes, self._codes):
+            now = self._now  # the same choices as last frame: the same groups
         else:
+            self._codes = None if codes is None else codes.copy()
             if codes is None:
                 now = np.full(n, self._to_plugin[-1], dtype=np.int8)
             else:
@@ -150,8 +156,8 @@ class ChosenInteractions(Interaction):
         for plugin, rows in self._groups:
             seen = plugin.look_at(participants, rows)
             if seen is not None:
-                out = np.array(participants.head) if out is None else out
-                out[rows] = seen
+                out = np.array(participants.head, dtype=float) if out is None else out
+                put_rows(out, rows, seen)
         return out
 
     def apply(self, change: Membership, ctx: FrameContext) -> None:
@@ -208,17 +214,17 @@ class ChosenInteractions(Interaction):
             return plugin.compose(ctx, rows, tracked)
         goal = np.empty((n, 3))
         for plugin, rows in self._groups:
-            goal[rows] = plugin.goal(ctx, rows)
-        tracked = self.tracker.update(ctx.t, goal)
+            put_rows(goal, rows, plugin.goal(ctx, rows))
+        tracked = np.ascontiguousarray(self.tracker.update(ctx.t, goal))
         out = np.empty((n, 3))
         for plugin, rows in self._groups:
-            out[rows] = plugin.compose(ctx, rows, tracked[rows])
+            put_rows(out, rows, plugin.compose(ctx, rows, take_rows(tracked, rows)))
         return out
 
     def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
         parts, self._pending = self._pending, []
         for plugin, rows in self._groups:
-            parts.append(plugin.events(ctx, rows, reached[rows]))
+            parts.append(plugin.events(ctx, rows, take_rows(reached, rows)))
         return ContactEvents.concat(parts)
 
     def finish(self, t: float, ids: tuple[str, ...]) -> ContactEvents:

@@ -23,12 +23,14 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import HEAD, RIGHT_HAND, WAIST, SixPoints
-from fanfive.control.participants.table import Membership, row_blocks
+from fanfive.control.participants.table import Membership
 from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton, SkeletonPose
 
+from .angles import cos_sin_rows
 from .contact import ContactEvents
 
 if TYPE_CHECKING:  # performer_motion imports this module
@@ -67,15 +69,22 @@ class PerformerFrame:
     joints: np.ndarray
 
     def __post_init__(self) -> None:
-        shapes = ((self.origin, (3,)), (self.points, (6, 3)), (self.joints, (N_BONES, 3)))
-        if any(np.shape(a) != s for a, s in shapes):
+        if (
+            self.origin.shape != (3,)
+            or self.points.shape != (6, 3)
+            or self.joints.shape != (N_BONES, 3)
+        ):
             raise InputError(
                 f"PerformerFrame: origin must be (3,), points (6, 3), joints ({N_BONES}, 3)"
             )
 
     @classmethod
     def from_six_points(
-        cls, sample: SixPoints, skeleton: Skeleton, pose: SkeletonPose | None = None
+        cls,
+        sample: SixPoints,
+        skeleton: Skeleton,
+        pose: SkeletonPose | None = None,
+        rest: np.ndarray | None = None,
     ) -> PerformerFrame:
         """The body frame of a sample.
 
@@ -84,14 +93,16 @@ class PerformerFrame:
         under the waist (or the head when the waist is unseen), facing from the waist's
         rotation, else the head's (point rotations relative to the rest pose, which faces +z,
         as in :mod:`fanfive.pose.body.skeleton`), else :data:`PERFORMER_DEFAULT_YAW`; ``joints`` the
-        skeleton's rest pose standing at the waist.
+        skeleton's rest pose standing at the waist (``rest``: the skeleton's rest positions,
+        if the caller has them already).
         """
         p, q = sample.positions, sample.rotations
-        waist_seen = bool(np.all(np.isfinite(p[WAIST])))
+        waist = p[WAIST]
+        waist_seen = math.isfinite(waist[0]) and math.isfinite(waist[1]) and math.isfinite(waist[2])
         if pose is not None:
             anchor, facing = pose.root_position, [pose.local_rotations[0]]
         else:
-            anchor = p[WAIST] if waist_seen else p[HEAD]
+            anchor = waist if waist_seen else p[HEAD]
             facing = [q[k] for k in (WAIST, HEAD) if sample.confidence[k] > 0]
         origin = np.array([anchor[0], 0.0, anchor[2]])
         yaw = PERFORMER_DEFAULT_YAW
@@ -101,20 +112,51 @@ class PerformerFrame:
                 yaw = math.atan2(fx, fz)
                 break
         c, s = math.cos(yaw), -math.sin(yaw)
+        points = _turned(p, origin, c, s)
         if pose is None:
-            rest = skeleton.rest_positions()
-            hips = rotate_yaw(p[WAIST] - origin, c, s) if waist_seen else rest[BONE["Hips"]]
+            rest = skeleton.rest_positions() if rest is None else rest
+            hips = points[WAIST] if waist_seen else rest[BONE["Hips"]]
             joints = hips + rest - rest[BONE["Hips"]]
         else:
-            joints = rotate_yaw(pose.joint_positions - origin, c, s)
-        return cls(sample.t, origin, yaw, rotate_yaw(p - origin, c, s), joints)
+            joints = _turned(pose.joint_positions, origin, c, s)
+        return cls(sample.t, origin, yaw, points, joints)
 
     @property
     def complete(self) -> bool:
         """Whether the origin and the right hand are known (what every copy needs)."""
-        return bool(
-            np.all(np.isfinite(self.origin)) and np.all(np.isfinite(self.points[RIGHT_HAND]))
+        hand = self.points[RIGHT_HAND]
+        return math.isfinite(self.origin[0] + self.origin[2]) and math.isfinite(
+            hand[0] + hand[1] + hand[2]
         )
+
+
+def _turned(v: np.ndarray, origin: np.ndarray, cos: float, sin: float) -> np.ndarray:
+    """:func:`rotate_yaw` of ``v - origin`` ((k, 3) and (3,)) by one yaw: the same arithmetic
+    in one compiled call (a frame's performer is a few small arrays, where numpy's cost per
+    call is nearly all of the time)."""
+    out = np.empty(v.shape)
+    _turn_points(np.ascontiguousarray(v, dtype=float), origin, cos, sin, out)
+    return out
+
+
+@njit(
+    types.void(
+        types.float64[:, ::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.float64[:, ::1],
+    ),
+    cache=True,
+)
+def _turn_points(
+    v: np.ndarray, origin: np.ndarray, cos: float, sin: float, out: np.ndarray
+) -> None:
+    for i in range(v.shape[0]):
+        x, y, z = v[i, 0] - origin[0], v[i, 1] - origin[1], v[i, 2] - origin[2]
+        out[i, 0] = cos * x + sin * z
+        out[i, 1] = y
+        out[i, 2] = cos * z - sin * x
 
 
 @dataclass(frozen=True)
@@ -133,45 +175,133 @@ class CopyFrames:
         if self.roots.shape != (n, 3):
             raise InputError(f"CopyFrames: roots must be ({n}, 3), got {self.roots.shape}")
         if self.cos is None or self.sin is None:
-            # float32 trigonometry (about 1e-7, i.e. 0.1 micrometre per metre): much faster.
-            yaw = np.asarray(self.yaw, dtype=np.float32)
-            object.__setattr__(self, "cos", np.cos(yaw).astype(float))
-            object.__setattr__(self, "sin", np.sin(yaw).astype(float))
+            yaw = np.ascontiguousarray(self.yaw, dtype=float)
+            cos, sin = np.empty(n), np.empty(n)
+            cos_sin_rows(yaw, cos, sin)
+            object.__setattr__(self, "cos", cos)
+            object.__setattr__(self, "sin", sin)
 
     def to_local(self, world: np.ndarray) -> np.ndarray:
         """World points (N, 3) into each copy's frame."""
-        out = np.empty((3, len(self.yaw)))
-        for b in row_blocks(len(self.yaw)):
-            r, c, s = self.roots[b], self.cos[b], self.sin[b]
-            dx, dz = world[b, 0] - r[:, 0], world[b, 2] - r[:, 2]
-            np.subtract(c * dx, s * dz, out=out[0, b])
-            np.subtract(world[b, 1], r[:, 1], out=out[1, b])
-            np.add(s * dx, c * dz, out=out[2, b])
-        return out.T
+        out = np.empty((len(self.yaw), 3))
+        _to_local(_rows3(self.roots), self._cos(), self._sin(), _rows3(world), out)
+        return out
 
     def subset(self, rows: Rows) -> CopyFrames:
         """The frames of ``rows`` only."""
         if isinstance(rows, slice) and rows == slice(None):
             return self
-        return CopyFrames(self.roots[rows], self.yaw[rows], self.cos[rows], self.sin[rows])
+        return CopyFrames(
+            take_rows(self.roots, rows), self.yaw[rows], self.cos[rows], self.sin[rows]
+        )
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
-        out = np.empty((3, len(self.yaw)))
-        shared = np.ndim(local) == 1
-        for b in row_blocks(len(self.yaw)):
-            r, c, s = self.roots[b], self.cos[b], self.sin[b]
-            p = local if shared else local[b]
-            x, y, z = p[..., 0], p[..., 1], p[..., 2]
-            np.add(r[:, 0], c * x + s * z, out=out[0, b])
-            np.add(r[:, 1], y, out=out[1, b])
-            np.add(r[:, 2], c * z - s * x, out=out[2, b])
-        return out.T
+        n = len(self.yaw)
+        out = np.empty((n, 3))
+        points = _rows3(local)
+        stride = 0 if np.ndim(local) == 1 else 1
+        _to_world(_rows3(self.roots), self._cos(), self._sin(), points, stride, out)
+        return out
+
+    def _cos(self) -> np.ndarray:
+        return np.ascontiguousarray(self.cos, dtype=float)
+
+    def _sin(self) -> np.ndarray:
+        return np.ascontiguousarray(self.sin, dtype=float)
+
+
+def _rows3(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float).reshape(-1, 3)
+
+
+_ROWS = types.float64[::1]
+_POINTS = types.float64[:, ::1]
+
+
+@njit(types.void(_POINTS, _ROWS, _ROWS, _POINTS, _POINTS), cache=True, error_model="numpy")
+def _to_local(
+    roots: np.ndarray, cos: np.ndarray, sin: np.ndarray, world: np.ndarray, out: np.ndarray
+) -> None:
+    # Flat views, indexed 3 i + axis: numba then vectorises the loop (not with [i, axis]).
+    r, w, o = roots.ravel(), world.ravel(), out.ravel()
+    for i in range(out.shape[0]):
+        c, s = cos[i], sin[i]
+        dx, dz = w[3 * i] - r[3 * i], w[3 * i + 2] - r[3 * i + 2]
+        o[3 * i] = c * dx - s * dz
+        o[3 * i + 1] = w[3 * i + 1] - r[3 * i + 1]
+        o[3 * i + 2] = s * dx + c * dz
+
+
+@njit(
+    types.void(_POINTS, _ROWS, _ROWS, _POINTS, types.intp, _POINTS),
+    cache=True,
+    error_model="numpy",
+)
+def _to_world(
+    roots: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    local: np.ndarray,
+    stride: int,
+    out: np.ndarray,
+) -> None:
+    """``stride`` 1: row i of ``local`` is copy i's; 0: its one row is every copy's."""
+    r, p, o = roots.ravel(), local.ravel(), out.ravel()
+    for i in range(out.shape[0]):
+        c, s = cos[i], sin[i]
+        j = 3 * i * stride
+        x, y, z = p[j], p[j + 1], p[j + 2]
+        o[3 * i] = r[3 * i] + (c * x + s * z)
+        o[3 * i + 1] = r[3 * i + 1] + y
+        o[3 * i + 2] = r[3 * i + 2] + (c * z - s * x)
 
 
 Rows = slice | np.ndarray
 """Which rows a :class:`HandInteraction` serves this frame: ``slice(None)`` (every row) or an
-index array; per-row arrays are indexed with it."""
+index array; per-row arrays are indexed with it (points (N, 3) with :func:`take_rows` and
+:func:`put_rows`)."""
+
+
+def take_rows(points: np.ndarray, rows: Rows) -> np.ndarray:
+    """``points[rows]`` of points (N, 3): ``points`` itself for every row, else a new (k, 3)
+    array by a compiled gather (numpy's fancy indexing of rows takes about 4x longer)."""
+    if isinstance(rows, slice):
+        return points[rows]
+    out = np.empty((len(rows), 3))
+    _take_rows(_rows3(points), np.ascontiguousarray(rows, dtype=np.intp), out)
+    return out
+
+
+def put_rows(points: np.ndarray, rows: Rows, values: np.ndarray) -> None:
+    """``points[rows] = values`` for points (N, 3) (contiguous), values (k, 3)."""
+    if isinstance(rows, slice):
+        points[rows] = values
+        return
+    _put_rows(points, np.ascontiguousarray(rows, dtype=np.intp), _rows3(values))
+
+
+_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(
+    [
+        types.void(_POINTS, types.intp[::1], _POINTS),
+        types.void(_READ_ONLY_POINTS, types.intp[::1], _POINTS),
+    ],
+    cache=True,
+)
+def _take_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        out[j, 0], out[j, 1], out[j, 2] = points[r, 0], points[r, 1], points[r, 2]
+
+
+@njit(types.void(_POINTS, types.intp[::1], _POINTS), cache=True)
+def _put_rows(points: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        points[r, 0], points[r, 1], points[r, 2] = values[j, 0], values[j, 1], values[j, 2]
 
 
 @dataclass(frozen=True)
