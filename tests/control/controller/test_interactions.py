@@ -311,7 +311,8 @@ def test_events_equal_the_contacts_counted_in_avatars_csv(
         assert int(ev["count"]) == len(touches) == 1
     counted = strokes if kind == "head_pat" else len(touches)
     figure(
-        f"{kind} through fanfive highfive {' '.join(calibration) or '(calibrated)'}: events.csv count {ev['count']}, counted from "
+        f"{kind} through fanfive highfive {' '.join(calibration) or '(calibrated)'}: "
+        f"events.csv count {ev['count']}, counted from "
         f"avatars.csv {counted} ({'strokes' if kind == 'head_pat' else 'contacts'})"
     )
 
