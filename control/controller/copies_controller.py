@@ -116,6 +116,12 @@ class CopiesController:
         t = float(t)
         if self._t is not None and t < self._t:
             raise InputError(f"controller: time went backwards from {self._t} to {t}")
+        spots = self.placement.capacity
+        if spots is not None and len(participants.ids) > spots:
+            # Refused before anything changes: the frame fails, the next one is served.
+            raise InputError(
+                f"booths: {len(participants.ids)} participants present but only {spots} booths"
+            )
         perf, stale = self._performer_frame(performer, pose)
         dt = 0.0 if self._t is None else t - self._t
         self._t = t

@@ -37,6 +37,8 @@ class Placement(ABC):
     """Row-aligned copy spots: ``roots`` (N, 3) floor points, metres, world frame."""
 
     roots: np.ndarray
+    capacity: int | None = None
+    """The most copies placed at once (``None``: no limit)."""
 
     @abstractmethod
     def apply(self, change: Membership, joined_heads: np.ndarray) -> None:
@@ -94,6 +96,7 @@ class BoothPlacement(Placement):
         if s.ndim != 2 or s.shape[1] != 3 or s.shape[0] == 0:
             raise InputError(f"booth slots must have shape (S, 3) with S >= 1, got {s.shape}")
         self.slots = s
+        self.capacity = len(s)
         self._tree = cKDTree(s[:, [0, 2]])
         self.reset()
 

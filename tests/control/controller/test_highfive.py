@@ -23,7 +23,7 @@ from fanfive.control.controller.orientation import (
     OrientationLimits,
     yaw_pitch_quaternion,
 )
-from fanfive.control.controller.placement import InFrontPlacement
+from fanfive.control.controller.placement import BoothPlacement, InFrontPlacement, grid_slots
 from fanfive.control.crowd.simulated import SimulatedCrowd
 from fanfive.control.outputs.avatar_copies import avatar_copies_from
 from fanfive.control.participants.table import Membership, ParticipantsSample, ParticipantTable
@@ -414,3 +414,22 @@ def test_orientation_limits_are_checked() -> None:
         OrientationLimits(head_yaw_limit=math.radians(120))
     with pytest.raises(InputError, match="body_max_speed"):
         OrientationLimits(body_max_speed=0.0)
+
+
+def test_more_participants_than_booths_fails_that_frame_only() -> None:
+    """A frame with more participants than booths is refused before anything changes: the
+    next frame, with as many as there are booths, is served with one copy per participant."""
+    from fanfive.pose.body.skeleton import Skeleton
+
+    ctl = CopiesController(BoothPlacement(grid_slots(2)), Skeleton.from_height(1.7))
+
+    def crowd(t: float, ids: tuple[str, ...]) -> ParticipantsSample:
+        heads = np.array([[0.5 * k, 1.6, 4.0] for k in range(len(ids))])
+        return ParticipantsSample(t, ids, heads, heads - [0.0, 0.4, 0.3])
+
+    ctl.update(0.0, performer(0.0, 0.1), crowd(0.0, ("a",)))
+    with pytest.raises(InputError, match="only 2 booths"):
+        ctl.update(1 / 30, performer(1 / 30, 0.1), crowd(1 / 30, ("a", "b", "c")))
+    out = ctl.update(2 / 30, performer(2 / 30, 0.1), crowd(2 / 30, ("a", "b"))).copies
+    assert out.ids == ("a", "b") and out.roots.shape == (2, 3) and out.right_hand.shape == (2, 3)
+    assert len({tuple(r) for r in out.roots.tolist()}) == 2
