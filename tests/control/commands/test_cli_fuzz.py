@@ -108,6 +108,8 @@ def _bases(i: Inputs, out: Path) -> list[list[str]]:
         ["track", str(i.video), "--camera", str(i.camera), "--out", str(out / "p.csv")],
         ["track", str(i.video), "--out", str(out / "r.csv"), "--raw", "--refinement", "subpix"],
         ["board", "--out", str(out / "board.png"), "--dpi", "30"],
+        ["markers", "--out", str(out / "m.pdf"), "--size", "0.05", "--paper", "letter"],
+        ["markers", "--out", str(out / "m.png"), "--dpi", "40", "--ids", "0,1,2,3,4,5"],
         ["calibrate", str(i.video), "--out", str(out / "c.yaml"), "--max-views", "4"],
         ["calibrate-world", "--camera", str(i.camera), "--height", "1.3",
          "--out", str(out / "w.yaml")],
