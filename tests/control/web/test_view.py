@@ -154,7 +154,10 @@ def test_the_stage_at_5_s_shows_the_demos_40_copies(tab, demo):
     shot = screenshot_dir(demo) / "stage.png"
     page.wait_for_timeout(2000)
     page.screenshot(path=str(shot), timeout=WAIT_MS)
-    assert _orange_blobs(shot) == 40
+    # The websocket frames above are the exact count; the picture only shows the copies drawn
+    # (two overlapping copies merge into one blob and a copy cut by the panel splits: 37-41
+    # seen in runs of this test on a loaded machine).
+    assert abs(_orange_blobs(shot) - 40) <= 3
 
 
 def test_the_picker_shows_one_participants_own_view(tab, demo):
