@@ -22,14 +22,12 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-import signal
 import sys
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -40,6 +38,7 @@ from fanfive.control.crowd.simulated import SimulatedCrowd
 from fanfive.control.live.outputs import AvatarCopiesOutput, send_each
 from fanfive.control.live.pipeline import LiveResult
 from fanfive.control.live.session import parse_endpoint
+from fanfive.control.live.stop_signals import restore_signals, stop_on_signals
 from fanfive.control.outputs.avatar_copies import AvatarCopiesSender
 from fanfive.control.participants.osc import DEFAULT_MAX_PARTICIPANTS
 from fanfive.control.serving.transport import ParticipantServing, serve_participants
@@ -359,7 +358,7 @@ class Edge:
         # The frame loop holds the GIL for up to the default 5 ms at a time, which the NATS
         # thread would add to every frame's measured hop; 0.5 ms keeps receipt prompt.
         sys.setswitchinterval(SWITCH_INTERVAL_S)
-        previous = self._install_signal_handlers()
+        previous = stop_on_signals(self._stop)
         seconds = self.settings.seconds or None
         next_status = time.monotonic() + self.settings.status_interval
         last: tuple[PerformerMessage, float] | None = None
@@ -379,8 +378,7 @@ class Edge:
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:
-            for sig, old in previous.items():
-                signal.signal(sig, old)
+            restore_signals(previous)
             if self.feed.stats is not self._stats:  # a new stream none of whose frames ran
                 self._count_afresh()
             summary = self.summary(final=True)
@@ -397,16 +395,6 @@ class Edge:
         if self.serving is not None:
             self.serving.close()
         self.nats.close()
-
-    def _install_signal_handlers(self) -> dict[int, Any]:
-        if threading.current_thread() is not threading.main_thread():
-            return {}
-
-        def handler(signum: int, frame: FrameType | None) -> None:
-            log.info("signal %d: stopping", signum)
-            self._stop.set()
-
-        return {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
 
 
 def run_edge(settings: EdgeSettings, summary_file: str | Path | None = None) -> EdgeSummary:

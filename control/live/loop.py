@@ -18,12 +18,10 @@ queued in it.
 from __future__ import annotations
 
 import logging
-import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from types import FrameType
 from typing import Any, Protocol
 
 from fanfive.capture.errors import InputError, StreamError
@@ -35,6 +33,7 @@ from .latency import LatencyStats
 from .latest import LatestSlot
 from .outputs import send_each
 from .recording import SessionRecorder
+from .stop_signals import restore_signals, stop_on_signals
 
 log = logging.getLogger(__name__)
 
@@ -194,7 +193,7 @@ class LiveLoop:
 
     def run(self) -> LiveSummary:
         """Run until the source ends, the time is up, ``stop()``, Ctrl-C or SIGTERM."""
-        previous = self._install_signal_handlers()
+        previous = stop_on_signals(self._stop)
         capture = threading.Thread(target=self._capture, name="capture", daemon=True)
         start = self.clock()
         next_status = start + self.status_interval
@@ -226,7 +225,7 @@ class LiveLoop:
                 self.recorder.close()
             for out in self.outputs:
                 out.close()
-            self._restore_signal_handlers(previous)
+            restore_signals(previous)
         return self.summary()
 
     def summary(self) -> LiveSummary:
@@ -240,22 +239,3 @@ class LiveLoop:
             latency_p95_ms=1e3 * s.percentile("capture->send", 95),
             stage_p50_ms={k: 1e3 * s.percentile(k, 50) for k in s.stages()},
         )
-
-    # ---- signals ------------------------------------------------------------------------------
-    def _install_signal_handlers(self) -> dict[int, Any]:
-        if threading.current_thread() is not threading.main_thread():
-            return {}
-
-        def handler(signum: int, frame: FrameType | None) -> None:
-            log.info("signal %d: stopping", signum)
-            self._stop.set()
-
-        previous: dict[int, Any] = {}
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            previous[sig] = signal.signal(sig, handler)
-        return previous
-
-    @staticmethod
-    def _restore_signal_handlers(previous: dict[int, Any]) -> None:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
