@@ -1219,7 +1219,6 @@ def bench_web(quick: bool) -> list[BenchRow]:
     from fanfive.control.web.load import (
         ClientsPlan,
         copy_digests,
-        cpu_seconds,
         run_clients,
         run_osc_senders,
     )
@@ -1260,11 +1259,9 @@ def bench_web(quick: bool) -> list[BenchRow]:
             sent.clear()
             plan = ClientsPlan(web.port, n, WEB_WINDOW_S)
             process, report = run_clients(plan)
-            polls: list[tuple[float, float, float, frozenset[str]]] = []
+            polls = [_table_poll(table, web._process.pid)]
             while not report.poll(0.05):
-                now = time.monotonic()
-                present = frozenset(table.snapshot(now).ids)
-                polls.append((now, cpu_seconds(web._process.pid), time.process_time(), present))
+                polls.append(_table_poll(table, web._process.pid))
             (a, b), records = report.recv()
             process.join(timeout=10)
             inside = [p for p in polls if a <= p[0] <= b]
@@ -1302,6 +1299,11 @@ def bench_web(quick: bool) -> list[BenchRow]:
                     )
                 )
             first = records[0]
+            # a loaded machine may drop the client after the others have finished: keep looking
+            deadline = time.monotonic() + 10
+            while first.pid in polls[-1][3] and time.monotonic() < deadline:
+                time.sleep(0.05)
+                polls.append(_table_poll(table, web._process.pid))
             gone = [t for t, _, _, ids in polls if t >= first.closed_at and first.pid not in ids]
             left = (gone[0] - first.closed_at) * 1e3 if gone and first.pid else float("nan")
             rows.append(
@@ -1323,6 +1325,15 @@ def bench_web(quick: bool) -> list[BenchRow]:
         show.join(timeout=30)
         listener.close()
     return rows
+
+
+def _table_poll(table: Any, web_pid: int) -> tuple[float, float, float, frozenset[str]]:
+    """One look at the run: (monotonic s, the web process's CPU s, this process's CPU s, the
+    participant ids the table holds now)."""
+    from fanfive.control.web.load import cpu_seconds
+
+    now = time.monotonic()
+    return now, cpu_seconds(web_pid), time.process_time(), frozenset(table.snapshot(now).ids)
 
 
 def _input_load_row(
