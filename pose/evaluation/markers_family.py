@@ -8,7 +8,10 @@ Every clip is measured by every method on the same decoded frames, in the same p
   temporal state reset per clip), raw per-frame output;
 * ``fanfive-filtered``: that raw output through the ``markers`` preset of
   :class:`~fanfive.pose.filter.point_filter.PointFilter` (reset per clip), what ``fanfive
-  track`` writes by default;
+  track`` writes by default, scored on the frames where the marker was measured (as ``fanfive
+  demo`` and ``filter-accuracy`` score it: raw has no error to compare on the others);
+* ``fanfive-bridged``: the same filter's output on the frames it bridged (a marker in view
+  but not measured: predicted or held), scored on its own;
 * ``fanfive-plain``: the stage as before issue 15 (gamma 1, no blur-aware pose);
 * ``opencv-none``, ``-subpix``, ``-contour``, ``-apriltag``: ``ArucoDetector`` with that
   ``CORNER_REFINE_*``, then ``SOLVEPNP_IPPE_SQUARE``, the lower-error solution;
@@ -53,6 +56,8 @@ DISTANCE_BINS = (1.0, 2.0, 3.0, 4.0)
 SIZE_BINS = (0.06, 0.08, 0.10, 0.12)
 OPENCV_METHODS = ("opencv-none", "opencv-subpix", "opencv-contour", "opencv-apriltag")
 METHODS = ("fanfive", "fanfive-filtered", "fanfive-plain", *OPENCV_METHODS, "apriltag3")
+BRIDGED = "fanfive-bridged"
+"""Not a method of its own: ``fanfive-filtered``'s output on the frames it bridged."""
 REFERENCE = "opencv-apriltag"
 BOOTSTRAP = 1000
 HELD_OUT_SEED = 1
@@ -68,17 +73,19 @@ def apriltag3_missing() -> str:
     return ""
 
 
-Runner = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray]]
-"""A grey frame and its time to (detected ids, (n, 3) marker centres, OpenCV camera frame)."""
+Runner = Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+"""A grey frame and its time to (detected ids, (n, 3) marker centres, OpenCV camera frame, and
+(n,) whether each was bridged by a filter rather than measured)."""
 
 
 def _opencv(refinement: str, ms: MarkerSet, camera: CameraModel) -> Runner:
     detector = MarkerDetector(ms, refinement)
 
-    def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         poses = marker_poses(detector.detect(gray), ms, camera)
         choice = best_solution(poses)
-        return poses.detections.ids, poses.translations[np.arange(len(choice)), choice]
+        k = len(choice)
+        return poses.detections.ids, poses.translations[np.arange(k), choice], np.zeros(k, bool)
 
     return run
 
@@ -88,12 +95,13 @@ def _fanfive(ms: MarkerSet, camera: CameraModel, blur_aware: bool, filtered: boo
     tracker = MarkerTracker(ms, blur_aware=blur_aware, encoding_gamma=gamma)
     point_filter = PointFilter("markers", camera=camera) if filtered else None
 
-    def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         points = tracker.measure(gray, camera, t).points
+        measured = points.confidence > 0
         if point_filter is not None:
             points = point_filter.update(points)
         seen = np.flatnonzero(points.confidence > 0)
-        return ms.ids[seen], camera.world_to_camera(points.positions[seen])
+        return ms.ids[seen], camera.world_to_camera(points.positions[seen]), ~measured[seen]
 
     return run
 
@@ -111,13 +119,13 @@ def _apriltag3(size: float, camera: CameraModel) -> Runner:
     detector = _APRILTAG3[0]
     params = (camera.fx, camera.fy, camera.cx, camera.cy)
 
-    def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def run(gray: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         found = detector.detect(  # type: ignore[attr-defined]
             gray, estimate_tag_pose=True, camera_params=params, tag_size=size
         )
         ids = np.array([d.tag_id for d in found], dtype=int)
         centres = np.array([np.asarray(d.pose_t).ravel() for d in found]).reshape(-1, 3)
-        return ids, centres
+        return ids, centres, np.zeros(len(ids), bool)
 
     return run
 
@@ -162,9 +170,10 @@ def measure_clip(clip: Clip, methods: tuple[str, ...] = METHODS) -> ClipResult:
         else:
             raise InputError(f"markers-accuracy: unknown method {m!r}")
     names = list(runners)
-    errors: dict[str, list[float]] = {m: [] for m in names}
-    depth: dict[str, list[float]] = {m: [] for m in names}
-    speeds: dict[str, list[float]] = {m: [] for m in names}
+    scored = names + ([BRIDGED] if "fanfive-filtered" in names else [])
+    errors: dict[str, list[float]] = {m: [] for m in scored}
+    depth: dict[str, list[float]] = {m: [] for m in scored}
+    speeds: dict[str, list[float]] = {m: [] for m in scored}
     found = dict.fromkeys(names, 0)
     times: dict[str, list[float]] = {m: [] for m in names}
     dt = 1e-3
@@ -181,16 +190,18 @@ def measure_clip(clip: Clip, methods: tuple[str, ...] = METHODS) -> ClipResult:
         t = float(clip.times[f])
         for m in names[f % len(names) :] + names[: f % len(names)]:
             t0 = time.perf_counter()
-            ids, centres = runners[m](gray, t)
+            ids, centres, bridged = runners[m](gray, t)
             times[m].append(time.perf_counter() - t0)
             col = np.array([np.flatnonzero(clip.ids == i)[0] if i in clip.ids else -1 for i in ids])
             keep = col >= 0
-            col, centres = col[keep].astype(int), centres[keep]
-            truth = clip.centres[f, col]
-            errors[m] += np.linalg.norm(centres - truth, axis=1).tolist()
-            depth[m] += (centres[:, 2] - truth[:, 2]).tolist()
-            speeds[m] += speed[f, col].tolist()
+            col, centres, bridged = col[keep].astype(int), centres[keep], bridged[keep]
             found[m] += int(clip.in_view[f, col].sum())
+            for name, rows in ((m, ~bridged), (BRIDGED, bridged)):
+                if rows.any():
+                    truth = clip.centres[f, col[rows]]
+                    errors[name] += np.linalg.norm(centres[rows] - truth, axis=1).tolist()
+                    depth[name] += (centres[rows, 2] - truth[:, 2]).tolist()
+                    speeds[name] += speed[f, col[rows]].tolist()
     ref = np.array(times["opencv-subpix"]) if "opencv-subpix" in times else None
     return ClipResult(
         spec,
@@ -520,14 +531,17 @@ def format_bias(rows: list[BiasRow]) -> str:
 
 @dataclass(frozen=True)
 class FilteredRow:
-    """Raw against filtered fanfive at one distance bin (all sizes): median and p95 (mm) and
-    the 95 % bootstrap intervals of filtered minus raw."""
+    """Raw against filtered fanfive at one distance bin (all sizes), on the frames where the
+    marker was measured: median and p95 (mm) and the 95 % bootstrap intervals of filtered minus
+    raw; and the filter's output on the frames it bridged: how many, median and p95 (mm)."""
 
     distance: tuple[float, float]
     raw: tuple[float, float]
     filtered: tuple[float, float]
     median_diff_ci: tuple[float, float]
     p95_diff_ci: tuple[float, float]
+    bridged: int
+    bridged_mm: tuple[float, float]
 
 
 def filtered_rows(results: list[ClipResult], seed: int = 0) -> list[FilteredRow]:
@@ -544,6 +558,7 @@ def filtered_rows(results: list[ClipResult], seed: int = 0) -> list[FilteredRow]
         diffs = {
             q: np.array([_stat(flt, p, q) - _stat(raw, p, q) for p in picks]) for q in (50, 95)
         }
+        bridged = [r.errors.get(BRIDGED, np.zeros(0)) * 1e3 for r in mine]
         out.append(
             FilteredRow(
                 (DISTANCE_BINS[d], DISTANCE_BINS[d + 1]),
@@ -551,6 +566,8 @@ def filtered_rows(results: list[ClipResult], seed: int = 0) -> list[FilteredRow]
                 (_stat(flt, allp, 50), _stat(flt, allp, 95)),
                 _ci(diffs[50]),
                 _ci(diffs[95]),
+                int(sum(b.size for b in bridged)),
+                (_stat(bridged, allp, 50), _stat(bridged, allp, 95)),
             )
         )
     return out
@@ -584,15 +601,18 @@ def family_report(
         lines.append(f"apriltag3 skipped: {missing}")
     lines += [
         "",
-        "Raw against filtered (markers preset, reset per clip), all sizes, mm:",
+        "Raw against filtered (markers preset, reset per clip), all sizes, mm, on the frames "
+        "where the marker was measured; beside them the filter's output on the frames it "
+        "bridged (in view, not measured):",
         f"{'dist m':>7} {'raw median':>10} {'raw p95':>8} {'filt median':>11} {'filt p95':>8}"
-        f"  {'median diff CI':>16} {'p95 diff CI':>16}",
+        f"  {'median diff CI':>16} {'p95 diff CI':>16} {'bridged n':>9} {'median':>7} {'p95':>7}",
     ]
     for f in filtered_rows(results, seed):
         lines.append(
             f"{f.distance[0]:.0f}-{f.distance[1]:.0f}{'':>4} {f.raw[0]:10.2f} {f.raw[1]:8.2f} "
             f"{f.filtered[0]:11.2f} {f.filtered[1]:8.2f}  {_fmt_ci(f.median_diff_ci):>16} "
-            f"{_fmt_ci(f.p95_diff_ci):>16}"
+            f"{_fmt_ci(f.p95_diff_ci):>16} {f.bridged:>9} {f.bridged_mm[0]:7.1f} "
+            f"{f.bridged_mm[1]:7.1f}"
         )
     response = filter_response((1.5, 2.5, 3.5))
     lines.append(
