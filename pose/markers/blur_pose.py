@@ -35,6 +35,8 @@ import numpy as np
 
 from fanfive.capture.camera_model import CameraModel
 
+from .blur_pose_kernel import refine_on_edges_kernel
+
 EDGE_FLOOR_PX = 0.05
 """Position noise of a sharp edge's fitted line, pixels."""
 BLUR_NOISE_RATIO = 0.1
@@ -75,6 +77,7 @@ def refine_on_edges(
     camera: CameraModel,
     rotations: np.ndarray,
     translations: np.ndarray,
+    compiled: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Poses of M markers refined on their edge lines, all at once.
 
@@ -91,7 +94,8 @@ def refine_on_edges(
 
     The corners are undistorted first (the camera's lens model) and the fit runs on the
     normalised image plane, residuals scaled by the focal length to pixels; each step
-    updates the rotation on the left, ``R <- Exp(dw) R``.
+    updates the rotation on the left, ``R <- Exp(dw) R``. ``compiled`` runs the steps as the
+    numba kernel (:mod:`.blur_pose_kernel`); False runs the numpy body below, its reference.
     """
     m = len(corners)
     if m == 0:
@@ -100,6 +104,17 @@ def refine_on_edges(
         corners.reshape(-1, 1, 2).astype(np.float64), camera.matrix, camera.distortion
     ).reshape(m, 4, 2)
     f = 0.5 * (camera.fx + camera.fy)
+    if compiled:
+        r_est, t_est = refine_on_edges_kernel(
+            np.ascontiguousarray(object_points, dtype=np.float64),
+            np.ascontiguousarray(und),
+            np.ascontiguousarray(weights, dtype=np.float64),
+            float(f),
+            np.ascontiguousarray(rotations, dtype=np.float64),
+            np.ascontiguousarray(translations, dtype=np.float64),
+            STEPS,
+        )
+        return _keep_sane(r_est, t_est, rotations, translations)
     edge = und[:, _NEXT] - und
     normal = np.stack([-edge[..., 1], edge[..., 0]], axis=-1)
     normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
@@ -127,7 +142,35 @@ def refine_on_edges(
         step = -np.linalg.solve(jtj, np.einsum("mki,mk->mi", j, r)[..., None])[..., 0]
         r_est = _exp(step[:, :3]) @ r_est
         t_est = t_est + step[:, 3:]
+    return _keep_sane(r_est, t_est, rotations, translations)
+
+
+def _keep_sane(
+    r_est: np.ndarray, t_est: np.ndarray, rotations: np.ndarray, translations: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The refined poses, each that diverged or left the front of the camera replaced by its
+    start."""
     bad = ~(np.isfinite(t_est).all(axis=1) & np.isfinite(r_est).all(axis=(1, 2)))
     bad |= t_est[:, 2] <= 0
     r_est[bad], t_est[bad] = rotations[bad], translations[bad]
     return r_est, t_est
+
+
+def reprojection_rms(
+    object_points: np.ndarray,
+    corners: np.ndarray,
+    camera: CameraModel,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+) -> np.ndarray:
+    """(M,) RMS distance (pixels) of M markers' projected corners (poses ``rotations`` (M, 3, 3),
+    ``translations`` (M, 3); ``object_points`` (M, 4, 3)) from their ``corners`` (M, 4, 2), with
+    the camera's lens model, in one ``cv2.projectPoints`` call."""
+    if len(corners) == 0:
+        return np.zeros(0)
+    cam_points = np.einsum("mij,mkj->mki", rotations, object_points) + translations[:, None]
+    proj, _ = cv2.projectPoints(
+        cam_points.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), camera.matrix, camera.distortion
+    )
+    d = proj.reshape(corners.shape) - corners
+    return np.sqrt((d**2).sum(axis=-1).mean(axis=-1))

@@ -12,7 +12,7 @@ profiles are sampled across the edge; the sub-pixel edge position on each profil
 centroid of the white-to-black gradient, which is unbiased for any symmetric blur; a
 straight line is fitted through those positions (weighted by gradient strength) and adjacent
 lines are intersected to give the corners. A second pass re-centres the profiles on the fitted
-lines. Everything is vectorised over markers, edges and samples: one ``cv2.remap`` per pass.
+lines. Everything is vectorised over markers, edges and samples: one bilinear gather per pass.
 
 The same profiles measure each edge's blur (:func:`refine_edges`): the spread (standard
 deviation) of the gradient across the edge, less a sharp edge's own spread in quadrature
@@ -27,7 +27,6 @@ ArUco's order (clockwise from the marker's top-left as seen in the image).
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 SAMPLES_PER_EDGE = 12
@@ -71,8 +70,8 @@ def refine_edges(
     undone.
 
     Args:
-        gray: (H, W) uint8 grey image (``cv2.remap`` interpolates at 1/32 pixel whatever the
-            type, and a grey level of rounding is far below a marker edge's contrast).
+        gray: (H, W) uint8 grey image (a grey level of rounding is far below a marker edge's
+            contrast).
         corners: (N, 4, 2) detected corners in pixels, ArUco order.
         cells: cells across a marker including its black border (6 for a 4x4 dictionary with
             a one-cell border); sets the profile length so that it stays inside the border.
@@ -89,13 +88,12 @@ def refine_edges(
     side = np.sqrt(((c0[:, _NEXT] - c0) ** 2).sum(axis=2)).mean(axis=1)  # (N,)
     cell = side / cells
     half_width = np.clip(0.75 * cell, 1.5, 6.0)  # (N,) profile half-length, pixels
-    if gamma != 1.0:
-        gray = cv2.LUT(gray, ((np.arange(256) / 255.0) ** gamma * 255.0).astype(np.float32))
+    linear = (np.arange(256) / 255.0) ** gamma * 255.0
     c = c0
     ok = np.ones(n, dtype=bool)
     spread = np.full((n, 4), np.nan)
     for _ in range(PASSES):
-        point, direction, good, spread = _fit_edges(gray, c, half_width)
+        point, direction, good, spread = _fit_edges(gray, linear, c, half_width)
         new = _intersect(point, direction)
         ok &= good & np.isfinite(new).all(axis=(1, 2))
         c = np.where(ok[:, None, None], new, c0)
@@ -109,8 +107,25 @@ def refine_edges(
     return np.where(ok[:, None, None], c, c0), np.where(ok[:, None], blur, np.nan)
 
 
+def _bilinear(img: np.ndarray, linear: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``img`` (H, W) uint8 sampled at pixel coordinates ``x``, ``y`` (any shape) by bilinear
+    interpolation of its grey levels mapped through ``linear`` (256,) (the encoding curve
+    undone), the border replicated. Only the samples' neighbours go through the curve, not the
+    whole image (a LUT over a 1280x720 frame cost as much as the rest of the refinement)."""
+    h, w = img.shape
+    x = np.clip(x, 0.0, w - 1.0)
+    y = np.clip(y, 0.0, h - 1.0)
+    x0 = np.minimum(x.astype(np.intp), w - 2) if w > 1 else np.zeros(x.shape, np.intp)
+    y0 = np.minimum(y.astype(np.intp), h - 2) if h > 1 else np.zeros(y.shape, np.intp)
+    fx, fy = x - x0, y - y0
+    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+    top = linear[img[y0, x0]] * (1 - fx) + linear[img[y0, x1]] * fx
+    bottom = linear[img[y1, x0]] * (1 - fx) + linear[img[y1, x1]] * fx
+    return top * (1 - fy) + bottom * fy
+
+
 def _fit_edges(
-    img: np.ndarray, c: np.ndarray, half_width: np.ndarray
+    img: np.ndarray, linear: np.ndarray, c: np.ndarray, half_width: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The four fitted edge lines, each a point and a direction (N, 4, 2), whether all
     four edges of a marker were measurable (N,), and each edge's gradient spread (N, 4),
@@ -125,13 +140,9 @@ def _fit_edges(
     base = a[:, :, None, :] + _T[:, None] * e[:, :, None, :]  # (N, 4, S, 2)
     s = half_width[:, None, None, None] * _U  # (N, 1, 1, P) offsets along the inward normal
     pts = base[..., None, :] + s[..., None] * normal[:, :, None, None, :]  # (N, 4, S, P, 2)
-    shape = pts.shape[:-1]
-    flat = pts.reshape(-1, shape[-1], 2).astype(np.float32)
-    prof = cv2.remap(
-        img, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-    ).reshape(shape)
+    prof = _bilinear(img, linear, pts[..., 0], pts[..., 1])  # (N, 4, S, P)
     # White outside to black border: the intensity falls going inward.
-    fall = prof[..., :-1].astype(np.float64) - prof[..., 1:]  # (N, 4, S, P-1)
+    fall = prof[..., :-1] - prof[..., 1:]  # (N, 4, S, P-1)
     # Only the falls well above the noise: pixel noise clipped at zero would otherwise add
     # weight where the noise is larger (the white side, in linear light).
     floor = GRADIENT_FLOOR * fall.max(axis=-1, keepdims=True)

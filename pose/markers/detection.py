@@ -34,7 +34,7 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.points import N_POINTS, SixPoints
 
-from .blur_pose import edge_weights, refine_on_edges
+from .blur_pose import edge_weights, refine_on_edges, reprojection_rms
 from .corner_refinement import refine_edges
 from .marker_set import MarkerSet
 
@@ -184,11 +184,7 @@ def marker_poses(
         w2 = np.repeat(edge_weights(detections.edge_blur()), 2, axis=0)[ok.ravel()]
         r2, t2 = refine_on_edges(obj2, c2, w2, camera, rots[ok], trans[ok])
         rots[ok], trans[ok] = r2, t2
-        for (i, j), o, c, r, tv in zip(np.argwhere(ok), obj2, c2, r2, t2, strict=True):
-            proj, _ = cv2.projectPoints(
-                o, cv2.Rodrigues(r)[0], tv, camera.matrix, camera.distortion
-            )
-            errs[i, j] = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - c) ** 2, axis=1))))
+        errs[ok] = reprojection_rms(obj2, c2, camera, r2, t2)
         swap = errs[:, 1] < errs[:, 0]
         rots[swap], trans[swap], errs[swap] = rots[swap, ::-1], trans[swap, ::-1], errs[swap, ::-1]
     return MarkerPoses(detections, rots, trans, errs, sizes)
