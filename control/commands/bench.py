@@ -350,9 +350,9 @@ def bench_markers(quick: bool) -> list[BenchRow]:
     1 px, noise 2 grey levels), cycled; ``detectMarkers`` converts them to grey itself, as the
     stage does. The stage is grey conversion, detection, fanfive's
     corner refinement, IPPE poses, the blur-aware refinement on the edges, ambiguity choice and
-    fusion to six world points; the webcam row also undoes a 2.2 encoding curve first. The cases
-    are timed round-robin (one call of each per round, on the same frame) and each ratio is the
-    median over rounds of the case's time over SUBPIX's in that round, so that load from other
+    fusion to six world points; the webcam row also undoes the webcam encoding curve first. The
+    cases are timed round-robin (one call of each per round, on the same frame) and each ratio is
+    the median over rounds of the case's time over SUBPIX's in that round, so that load from other
     processes falls on all of them alike; APRILTAG, 100 times slower, is timed after them.
     """
     import math
@@ -383,7 +383,7 @@ def bench_markers(quick: bool) -> list[BenchRow]:
     tracker = MarkerTracker(marker_set)
     webcam = MarkerTracker(marker_set, encoding_gamma=WEBCAM_GAMMA)
     stage = "fanfive stage: detect+refine+PnP+fusion"
-    webcam_stage = "fanfive stage, webcam gamma 2.2, blur-aware"
+    webcam_stage = f"fanfive stage, webcam gamma {WEBCAM_GAMMA}, blur-aware"
     calls: dict[str, Callable[[np.ndarray], object]] = {
         n: d.detectMarkers for n, d in detectors.items() if n != "apriltag"
     }

@@ -274,6 +274,14 @@ def _track_options(p: argparse.ArgumentParser) -> None:
         default="fanfive",
         help="corner refinement: fanfive (default), none, subpix, contour, apriltag",
     )
+    p.add_argument("--encoding-gamma", type=float, metavar="G", help=ENCODING_GAMMA_HELP)
+
+
+ENCODING_GAMMA_HELP = (
+    "the camera's encoding curve, undone before marker edges are measured (default 2.1: "
+    "webcams encode close to sRGB's 2.2, see the README; 1 for the synthetic source; give 1 "
+    "for a video fanfive's renderer wrote, or a measured value for your camera)"
+)
 
 
 def _track(args: argparse.Namespace) -> str:
@@ -289,8 +297,9 @@ def _track(args: argparse.Namespace) -> str:
     from fanfive.pose.tracking.markers import track_markers
 
     return track_markers(
-        args.source, args.out, args.camera, args.markers, args.annotated, args.raw, args.refinement
-    ).report()
+        args.source, args.out, args.camera, args.markers, args.annotated, args.raw,
+        args.refinement, encoding_gamma=args.encoding_gamma,
+    ).report()  # fmt: skip
 
 
 def _board_source_options(p: argparse.ArgumentParser) -> None:
@@ -664,6 +673,7 @@ def _live_options(p: argparse.ArgumentParser) -> None:
         "--camera", metavar="YAML", help="camera.yaml (default: a level camera 1.2 m up)"
     )
     p.add_argument("--markers", metavar="TOML", help="marker set (default: DICT_4X4_50 ids 0-5)")
+    p.add_argument("--encoding-gamma", type=float, metavar="G", help=ENCODING_GAMMA_HELP)
     p.add_argument(
         "--method",
         choices=("markers", "model"),

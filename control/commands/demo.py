@@ -119,10 +119,13 @@ def run_demo(
         raise InputError(f"--out {out}: cannot create ({exc.strerror})") from None
     start = time.perf_counter()
     video, camera = str(rec / "video.mp4"), rec / "camera.yaml"
-    raw_run = track_markers(video, out / "points_raw.csv", camera=camera, raw=True)
+    # The recording is fanfive's own rendering: no encoding curve to undo.
+    raw_run = track_markers(
+        video, out / "points_raw.csv", camera=camera, raw=True, encoding_gamma=1.0
+    )
     track_markers(
         video, out / "points.csv", camera=camera, annotated=out / "annotated.mp4",
-        progress=progress,
+        progress=progress, encoding_gamma=1.0,
     )  # fmt: skip
     truth = read_points_csv(rec / "truth.csv")
     visible = read_visibility(rec / "visibility.csv") >= VISIBLE

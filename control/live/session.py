@@ -7,6 +7,8 @@ except ``source``)::
     source = "webcam:0"            # or a video path, "oak", "synthetic:seconds=30"
     camera = "camera.yaml"
     markers = "markers.toml"       # marker set (marker method)
+    encoding_gamma = 2.1           # the camera's encoding curve (marker method); 0 or absent:
+                                   # 2.1, close to a webcam's sRGB (1 for "synthetic")
     method = "markers"             # or "model"
     filter = "markers"             # filter preset
     seconds = 0                    # stop after this long; 0 runs until stopped
@@ -90,6 +92,7 @@ class SessionSettings:
     source: str = ""
     camera: str = ""
     markers: str = ""
+    encoding_gamma: float = 0.0
     method: str = "markers"
     filter: str = ""
     seconds: float = 0.0
@@ -117,6 +120,10 @@ class SessionSettings:
             raise InputError(f"method: '{self.method}' is not 'markers' or 'model'")
         if self.placement not in ("booths", "in_front"):
             raise InputError(f"placement: '{self.placement}' is not 'booths' or 'in_front'")
+        if self.encoding_gamma and not 0.2 <= self.encoding_gamma <= 5.0:
+            raise InputError(
+                f"encoding_gamma: must be 0.2..5 (or 0: the default), got {self.encoding_gamma}"
+            )
         if self.max_participants < 1:
             raise InputError(f"max_participants: must be >= 1, got {self.max_participants}")
         for name in ("seconds", "height", "crowd"):

@@ -68,11 +68,13 @@ def _measure(
             return np.column_stack([model.hints.positions, model.hints.confidence])
 
         return model.measure, model.reset, hints
+    from fanfive.pose.markers.corner_refinement import encoding_gamma_for
     from fanfive.pose.markers.detection import MarkerTracker
     from fanfive.pose.markers.marker_set import MarkerSet
 
     markers = MarkerSet.load(settings.markers) if settings.markers else MarkerSet.default()
-    tracker = MarkerTracker(markers)
+    gamma = encoding_gamma_for(settings.source, settings.encoding_gamma)
+    tracker = MarkerTracker(markers, encoding_gamma=gamma)
     return tracker, tracker.reset, None
 
 

@@ -4,8 +4,8 @@ beside bare OpenCV and the AprilTag 3 library, with bootstrap confidence interva
 Every clip is measured by every method on the same decoded frames, in the same process:
 
 * ``fanfive``: :class:`~fanfive.pose.markers.detection.MarkerTracker` with a webcam's encoding
-  curve (``encoding_gamma=2.2``) and its blur-aware pose, over the clip's frames in order (its
-  temporal state reset per clip), raw per-frame output;
+  curve (``encoding_gamma=WEBCAM_GAMMA``, 2.1) and its blur-aware pose, over the clip's frames
+  in order (its temporal state reset per clip), raw per-frame output;
 * ``fanfive-filtered``: that raw output through the ``markers`` preset of
   :class:`~fanfive.pose.filter.point_filter.PointFilter` (reset per clip), what ``fanfive
   track`` writes by default, scored on the frames where the marker was measured (as ``fanfive

@@ -48,13 +48,36 @@ _NEXT = np.array([1, 2, 3, 0])
 _PREV = np.array([3, 0, 1, 2])
 
 
-WEBCAM_GAMMA = 2.2
-"""The encoding curve webcams apply (sRGB's is close to a 2.2 power). Blur mixes light, not
-encoded grey levels: on encoded pixels the white side of a blurred edge looks wider, so a black
-square looks smaller (hence farther) by a fraction of its blur at every edge; the gradient
-centroid is unbiased only in linear light, so :func:`refine_edges` undoes the curve first.
+WEBCAM_GAMMA = 2.1
+"""The encoding curve assumed for a camera (``--encoding-gamma`` sets the camera's own). Blur
+mixes light, not encoded grey levels: on encoded pixels the white side of a blurred edge looks
+wider, so a black square looks smaller (hence farther) by a fraction of its blur at every edge;
+the gradient centroid is unbiased only in linear light, so :func:`refine_edges` undoes the
+curve first. A curve undone too strongly makes the square look larger (nearer) instead, and
+the error grows with the blur: fast motion shows it most.
+
+Why 2.1: webcams encode close to sRGB (about a 2.2 power), and the webcam family draws each
+camera's power from 1.8 to 2.4. On the family's held-out seed 1 (40 clips, the stage's raw
+output), 2.0 / 2.1 / 2.2 / 2.4 read 5.6 / 5.6 / 6.1 / 8.2 mm median, 29.4 / 28.0 / 28.3 / 30.8
+mm p95, depth bias +0.9 / -0.9 / -2.8 / -6.2 mm (each clip's own power: 5.1 / 25.7, -2.5):
+overestimating the curve costs more than underestimating it, so the default sits at the
+range's centre, a little under sRGB's. On the fast-motion clips (2 m/s, 10 ms exposure)
+2.1 keeps the depth bias within 10 mm on both seeds measured (-9.6 and +6.4 mm, against
+-16.6 and +0.7 with 2.2), each clip's own power +2.1 and +2.5.
+
 fanfive's own renderer (:mod:`fanfive.capture.synthetic.renderer`) blurs encoded grey levels,
 as if its camera had none: gamma 1 there."""
+
+
+def encoding_gamma_for(source: str, given: float | None = None) -> float:
+    """The encoding gamma to undo for frames from ``source`` (a ``fanfive`` SOURCE string):
+    ``given`` when given and not 0 (``--encoding-gamma``), else 1 for the ``synthetic``
+    renderer (it has no curve) and :data:`WEBCAM_GAMMA` for every other source (a camera, or a
+    video a camera recorded). A video that fanfive's renderer wrote needs
+    ``--encoding-gamma 1``."""
+    if given:
+        return float(given)
+    return 1.0 if source.split(":", 1)[0] == "synthetic" else WEBCAM_GAMMA
 
 
 def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int) -> np.ndarray:

@@ -98,7 +98,7 @@ class MarkerDetector:
         self.marker_set = marker_set
         self.refinement = refinement
         if not (math.isfinite(encoding_gamma) and 0.2 <= encoding_gamma <= 5.0):
-            raise InputError(f"encoding gamma must be 0.2..5, got {encoding_gamma}")
+            raise InputError(f"--encoding-gamma: must be 0.2..5, got {encoding_gamma}")
         self.encoding_gamma = encoding_gamma
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = REFINEMENTS[refinement]

@@ -48,6 +48,7 @@ from fanfive.capture.points import (
 from fanfive.capture.sources.base import FrameSource, open_source
 from fanfive.capture.sources.video import DamagedVideo
 from fanfive.pose.filter.point_filter import PointFilter
+from fanfive.pose.markers.corner_refinement import encoding_gamma_for
 from fanfive.pose.markers.detection import MarkerTracker, draw_tracked
 from fanfive.pose.markers.marker_set import MarkerSet
 
@@ -296,11 +297,14 @@ def track_markers(
     refinement: str = "fanfive",
     preset: str = "markers",
     progress: bool | None = None,
+    encoding_gamma: float | None = None,
 ) -> TrackSummary:
-    """Track the markers of every frame of ``source`` and write ``out`` (points CSV)."""
+    """Track the markers of every frame of ``source`` and write ``out`` (points CSV).
+    ``encoding_gamma``: the camera's encoding curve (default: :func:`encoding_gamma_for`)."""
     cam = CameraModel.load(camera) if camera is not None else None
     marker_set = MarkerSet.load(markers) if markers is not None else MarkerSet.default()
-    tracker = MarkerTracker(marker_set, refinement)
+    gamma = encoding_gamma_for(source, encoding_gamma)
+    tracker = MarkerTracker(marker_set, refinement, encoding_gamma=gamma)
 
     def draw(frame: Frame) -> np.ndarray:
         assert tracker.last is not None

@@ -193,6 +193,7 @@ def test_bad_session_file_is_one_line_error(tmp_path):
         ("sorce = 'webcam:0'\n", "sorce"),
         ("seconds = 'ten'\n", "seconds"),
         ("crowd = -1\n", "crowd"),
+        ("encoding_gamma = 9.0\n", "encoding_gamma"),
     ],
 )
 def test_session_file_errors_name_the_key(tmp_path, text, key):
