@@ -12,7 +12,7 @@ profiles are sampled across the edge; the sub-pixel edge position on each profil
 centroid of the white-to-black gradient, which is unbiased for any symmetric blur; a
 straight line is fitted through those positions (weighted by gradient strength) and adjacent
 lines are intersected to give the corners. A second pass re-centres the profiles on the fitted
-lines. Everything is vectorised over markers, edges and samples: one bilinear gather per pass.
+lines. Everything is vectorised over markers, edges and samples: one bilinear sampling per pass.
 
 The same profiles measure each edge's blur (:func:`refine_edges`): the spread (standard
 deviation) of the gradient across the edge, less a sharp edge's own spread in quadrature
@@ -27,6 +27,7 @@ ArUco's order (clockwise from the marker's top-left as seen in the image).
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 SAMPLES_PER_EDGE = 12
@@ -111,7 +112,7 @@ def refine_edges(
     side = np.sqrt(((c0[:, _NEXT] - c0) ** 2).sum(axis=2)).mean(axis=1)  # (N,)
     cell = side / cells
     half_width = np.clip(0.75 * cell, 1.5, 6.0)  # (N,) profile half-length, pixels
-    linear = (np.arange(256) / 255.0) ** gamma * 255.0
+    linear = None if gamma == 1.0 else (np.arange(256) / 255.0) ** gamma * 255.0
     c = c0
     ok = np.ones(n, dtype=bool)
     spread = np.full((n, 4), np.nan)
@@ -130,11 +131,25 @@ def refine_edges(
     return np.where(ok[:, None, None], c, c0), np.where(ok[:, None], blur, np.nan)
 
 
+def _sample(img: np.ndarray, linear: np.ndarray | None, pts: np.ndarray) -> np.ndarray:
+    """``img`` (H, W) uint8 at pixel coordinates ``pts`` (..., 2), bilinear, the border
+    replicated: with no curve (``linear`` None) by ``cv2.remap`` on the grey levels as they are
+    (rounded to whole levels, as the stage always measured fanfive's own renders); else each
+    sample's four neighbours mapped through ``linear`` (256,) (the curve undone) and then
+    interpolated, so that only they go through the curve, not the whole frame (a LUT over a
+    1280x720 frame cost as much as the rest of the refinement)."""
+    if linear is None:
+        flat = pts.reshape(-1, pts.shape[-2], 2).astype(np.float32)
+        prof = cv2.remap(
+            img, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        return prof.reshape(pts.shape[:-1]).astype(np.float64)
+    return _bilinear(img, linear, pts[..., 0], pts[..., 1])
+
+
 def _bilinear(img: np.ndarray, linear: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """``img`` (H, W) uint8 sampled at pixel coordinates ``x``, ``y`` (any shape) by bilinear
-    interpolation of its grey levels mapped through ``linear`` (256,) (the encoding curve
-    undone), the border replicated. Only the samples' neighbours go through the curve, not the
-    whole image (a LUT over a 1280x720 frame cost as much as the rest of the refinement)."""
+    """``img`` (H, W) uint8 at pixel coordinates ``x``, ``y`` (any shape), its grey levels
+    mapped through ``linear`` (256,) before the bilinear interpolation, the border replicated."""
     h, w = img.shape
     x = np.clip(x, 0.0, w - 1.0)
     y = np.clip(y, 0.0, h - 1.0)
@@ -148,7 +163,7 @@ def _bilinear(img: np.ndarray, linear: np.ndarray, x: np.ndarray, y: np.ndarray)
 
 
 def _fit_edges(
-    img: np.ndarray, linear: np.ndarray, c: np.ndarray, half_width: np.ndarray
+    img: np.ndarray, linear: np.ndarray | None, c: np.ndarray, half_width: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The four fitted edge lines, each a point and a direction (N, 4, 2), whether all
     four edges of a marker were measurable (N,), and each edge's gradient spread (N, 4),
@@ -163,7 +178,7 @@ def _fit_edges(
     base = a[:, :, None, :] + _T[:, None] * e[:, :, None, :]  # (N, 4, S, 2)
     s = half_width[:, None, None, None] * _U  # (N, 1, 1, P) offsets along the inward normal
     pts = base[..., None, :] + s[..., None] * normal[:, :, None, None, :]  # (N, 4, S, P, 2)
-    prof = _bilinear(img, linear, pts[..., 0], pts[..., 1])  # (N, 4, S, P)
+    prof = _sample(img, linear, pts)  # (N, 4, S, P)
     # White outside to black border: the intensity falls going inward.
     fall = prof[..., :-1] - prof[..., 1:]  # (N, 4, S, P-1)
     # Only the falls well above the noise: pixel noise clipped at zero would otherwise add
