@@ -38,7 +38,13 @@ EDGE_SPAN = (0.2, 0.8)
 """Fraction of the edge (from its first corner) the profiles cover; the ends are left out."""
 PASSES = 2
 GRADIENT_FLOOR = 0.1
-"""Fraction of a profile's steepest fall subtracted from every fall before the centroid."""
+"""Fraction of a profile's steepest fall subtracted from every fall before the centroid.
+Trade-off, measured (raw median error; demo: ``fixtures/demo``, fanfive's renderer, mp4v; family:
+held-out seed 1, 40 clips, gamma 2.1): 0 / 0.03 / 0.1 read the demo's head 1.45 / 1.17 / 2.27 mm
+and its feet 1.56-1.69 / 1.20-1.27 / 1.00-1.11 mm, the family 6.6 / 6.0 / 5.6 mm (1-2 m: 6.6 /
+5.7 / 4.3). This floor is what moved the demo's head from 1.5 to 2.3 mm (not the blur-aware
+pose: without it, with and without that pose, the head reads 1.46 mm); it stays for the
+webcam-like family, whose noise on the white side it keeps out of the centroid."""
 MAX_SHIFT_CELLS = 0.6
 """A refined corner farther than this (in marker cells) from the detected one is rejected."""
 
