@@ -150,7 +150,8 @@ def bench_osc(quick: bool) -> list[BenchRow]:
     from fanfive.control.outputs.vmc import HUMAN_BODY_BONES, VmcSender
     from fanfive.control.outputs.vmt import VmtSender
     from fanfive.control.outputs.vrchat_osc import VRCHAT_TRACKERS, VrchatTrackerSender
-    from fanfive.control.participants.osc import HEAD, RIGHT_HAND, LiveParticipants
+    from fanfive.control.participants.inputs import HEAD, RIGHT_HAND
+    from fanfive.control.participants.live_table import LiveParticipants
 
     repeat = 100 if quick else 1000
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -1212,7 +1213,8 @@ def bench_web(quick: bool) -> list[BenchRow]:
     from fanfive.control.live.loop import LiveLoop
     from fanfive.control.live.session import SessionSettings
     from fanfive.control.live.show import build_pipeline
-    from fanfive.control.participants.osc import LiveParticipants, ParticipantsListener
+    from fanfive.control.participants.live_table import LiveParticipants
+    from fanfive.control.participants.osc import ParticipantsListener
     from fanfive.control.serving.transport import TableFeed
     from fanfive.control.web.body import copy_joints
     from fanfive.control.web.bridge import WEB_PREFIX, WebParticipants

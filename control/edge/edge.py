@@ -40,7 +40,7 @@ from fanfive.control.live.pipeline import LiveResult
 from fanfive.control.live.session import parse_endpoint
 from fanfive.control.live.stop_signals import restore_signals, stop_on_signals
 from fanfive.control.outputs.avatar_copies import AvatarCopiesSender
-from fanfive.control.participants.osc import DEFAULT_MAX_PARTICIPANTS
+from fanfive.control.participants.live_table import DEFAULT_MAX_PARTICIPANTS
 from fanfive.control.serving.transport import ParticipantServing, serve_participants
 
 from .booths import (

@@ -204,6 +204,10 @@ def _lower_priority() -> None:
         pass
 
 
+_Message = tuple[float, str, Sequence[object]]
+"""A participant message: session clock seconds, address, args."""
+
+
 class _FileOutput(Protocol):
     def send(self, result: Any) -> None: ...
     def close(self) -> None: ...
@@ -269,7 +273,7 @@ class SessionRecorder:
         self._clock_written = False
         self._files_open = True
         self._last_written_t: float | None = None
-        self._early: list[tuple[float, str, Sequence[object]]] = []
+        self._early: list[_Message] = []
         self._attached: list[RecordedOutput] = []
         self._encode_seconds: list[float] = []  # per frame, for the closing summary
         created: list[Path] = []
@@ -413,15 +417,23 @@ class SessionRecorder:
 
     def message(self, clock: float, address: str, args: Sequence[object]) -> None:
         """A participant message received at session ``clock`` seconds."""
-        self._write(lambda: self._message(clock, address, args))
+        self.messages([(clock, address, args)])
 
-    def _message(self, clock: float, address: str, args: Sequence[object]) -> None:
+    def messages(self, messages: Iterable[_Message]) -> None:
+        """Participant messages, each ``(session clock seconds, address, args)`` as
+        :meth:`message` takes them, written at once."""
+        self._write(lambda: self._message_rows(list(messages)))
+
+    def _message_rows(self, messages: list[_Message]) -> None:
         if self._first is None:
-            self._early.append((clock, address, args))
+            self._early.extend(messages)
             return
         self._write_clock()
-        t = clock - (self._first[0] - self._first[1])
-        self._messages.rows([(repr(t), address, json.dumps(list(args), allow_nan=True))])
+        offset = self._first[0] - self._first[1]
+        self._messages.rows(
+            (repr(clock - offset), address, json.dumps(list(args), allow_nan=True))
+            for clock, address, args in messages
+        )
 
     def _write_clock(self) -> None:
         """``clock.csv``'s row, and the messages that came before the first frame (once)."""
@@ -430,8 +442,7 @@ class SessionRecorder:
         self._clock_written = True
         self._clock.rows([(repr(self._first[0]), repr(self._first[1]))])
         early, self._early = self._early, []
-        for message in early:
-            self._message(*message)
+        self._message_rows(early)
 
     def attach(self, output: _FileOutput) -> RecordedOutput:
         """``output`` (writing into :attr:`dir`) as part of the recording."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +32,8 @@ from fanfive.capture.sources.base import FrameSource, is_url, open_source
 from fanfive.control.controller.placement import Placement, placement_for, ring_slots
 from fanfive.control.crowd.simulated import CROWD_SPACING_M, SimulatedCrowd
 from fanfive.control.participants.file import read_participants_csv
-from fanfive.control.participants.osc import KIND_NAMES, LiveParticipants
+from fanfive.control.participants.inputs import InputBatch
+from fanfive.control.participants.live_table import LiveParticipants
 from fanfive.control.participants.table import ParticipantsSample
 from fanfive.control.serving.transport import serve_participants
 from fanfive.pose.body.body_calibration import WINDOW_S, BodyCalibration
@@ -124,10 +125,9 @@ class RecordedTable(LiveParticipants):
         self.recorder, self.clock = recorder, clock
         super().__init__()
 
-    def update(self, kind: int, pid: str, xyz: Sequence[float], now: float) -> str:
-        name = KIND_NAMES[kind]
-        self.recorder.message(now, name, [pid, *map(float, xyz)])
-        return super().update(kind, pid, xyz, now)
+    def apply(self, batch: InputBatch) -> np.ndarray:
+        self.recorder.messages(batch.messages())
+        return super().apply(batch)
 
     def leave(self, pid: str) -> bool:
         self.recorder.message(self.clock(), "leave", [pid])

@@ -1,5 +1,5 @@
-"""Participants in: an OSC listener taking each participant's head and right hand, and the
-thread-safe participant table the per-frame loop reads.
+"""Participants in over OSC: a listener taking each participant's head and right hand into the
+shared :class:`~fanfive.control.participants.live_table.LiveParticipants` table.
 
 Default listen address 127.0.0.1:39600 (``--listen HOST:PORT``); binds 127.0.0.1 unless told.
 
@@ -19,9 +19,10 @@ Numbers may be OSC ``f``, ``d``, ``i`` or ``h`` (booleans are not numbers). An i
 characters from ``A-Z a-z 0-9 _ . -`` (:data:`PARTICIPANT_ID`), so it can be part of an OSC
 address (:mod:`fanfive.control.outputs.avatar_copies` puts it in one).
 
-Life of a participant: it joins with its first accepted message; it leaves on
-``/fanfive/participant/leave`` or when no message of it was accepted for ``timeout_s`` (2 s).
-The per-frame loop reads :meth:`ParticipantsListener.snapshot`, a
+Life of a participant (the table's rules, :mod:`~fanfive.control.participants.live_table`): it
+joins with its first accepted message; it leaves on ``/fanfive/participant/leave`` or when no
+message of it was accepted for ``timeout_s`` (2 s). The per-frame loop reads
+:meth:`ParticipantsListener.snapshot`, a
 :class:`fanfive.control.participants.table.ParticipantsSample` of the participants whose head and
 right hand have both arrived (the latest of each), in the order they joined; consecutive
 snapshots with the same participants share one ``ids`` tuple (the controller's fast path).
@@ -38,27 +39,50 @@ A message must re-encode to exactly its own bytes (python-osc would silently zer
 truncated float). OSC time tags are ignored (a message applies on arrival; a far-future time
 tag cannot stall the listener). Addresses match exactly (no OSC pattern matching, so
 ``/fanfive/participant/*`` matches nothing).
+
+Where the work is done: receiving, decoding and validating run in the listener's own process
+(started with ``spawn``), never on the show's interpreter, where each message's Python work
+would compete with tracking (64 participants at 60 Hz took a show from 28 to 7.9 fps). That
+process stamps each datagram on arrival with ``time.monotonic`` (one clock for every process
+of a machine: the show's session clock) and sends the show an
+:class:`~fanfive.control.participants.inputs.InputBatch` of the accepted messages at most every
+:data:`BATCH_S`; a thread of the show applies each batch to the table in one call.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import multiprocessing
 import re
 import socket
 import threading
 import time
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
+from multiprocessing.connection import Connection, wait
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pythonosc import dispatcher, osc_packet, osc_server
+from pythonosc import osc_bundle, osc_message, osc_packet
 from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.parsing import osc_types
 
 from fanfive.capture.errors import InputError
 
+from .inputs import (
+    HEAD,
+    INTERACTION,
+    LEAVE,
+    LEFT_SHOULDER,
+    RIGHT_HAND,
+    RIGHT_SHOULDER,
+    VALUES,
+    InputBatch,
+)
 from .table import INTERACTION_KINDS, ParticipantsSample
+
+if TYPE_CHECKING:
+    from .live_table import LiveParticipants
 
 DEFAULT_LISTEN_HOST = "127.0.0.1"
 DEFAULT_LISTEN_PORT = 39600
@@ -69,30 +93,29 @@ ADDRESS_LEFT_SHOULDER = "/fanfive/participant/left_shoulder"
 ADDRESS_RIGHT_SHOULDER = "/fanfive/participant/right_shoulder"
 ADDRESS_INTERACTION = "/fanfive/participant/interaction"
 PARTICIPANT_ID = re.compile(r"[A-Za-z0-9_.\-]{1,64}", re.ASCII)
-DEFAULT_MAX_PARTICIPANTS = 64
-DEFAULT_MAX_RATE_HZ = 240.0
-DEFAULT_TIMEOUT_S = 2.0
 DEFAULT_MAX_ABS_M = 100.0
-BURST_S = 0.25
 RECEIVE_BUFFER_BYTES = 1 << 20
 """Socket receive buffer asked for (the kernel may grant less), to ride out bursts."""
-HEAD, RIGHT_HAND, LEFT_SHOULDER, RIGHT_SHOULDER, INTERACTION = 0, 1, 2, 3, 4
-KIND_NAMES = ("head", "right_hand", "left_shoulder", "right_shoulder", "interaction")
-"""What each kind of message carries, by kind index (as the recording names it)."""
+MAX_PACKET_BYTES = 65535
+BATCH_S = 0.02
+"""Longest a received message waits in the listener's process before it goes to the show: the
+show applies at most 50 batches a second (one per 30 fps frame or more often), and a message
+reaches the table at most 20 ms later than if it were applied on arrival."""
+START_TIMEOUT_S = 60.0
+"""How long the listener's process may take to start (a fresh interpreter importing numpy)."""
 _KINDS = {
     ADDRESS_HEAD: HEAD,
     ADDRESS_RIGHT_HAND: RIGHT_HAND,
     ADDRESS_LEFT_SHOULDER: LEFT_SHOULDER,
     ADDRESS_RIGHT_SHOULDER: RIGHT_SHOULDER,
 }
-_POINTS = 4  # head, right hand, left and right shoulder
-_SHOULDERS = (LEFT_SHOULDER, RIGHT_SHOULDER)
 
 
 @dataclass
 class ListenerStats:
     """Counts of what the listener received. Every ignored input lands in exactly one of the
-    counters from ``not_osc`` on; :attr:`ignored` is their sum."""
+    counters from ``not_osc`` on; :attr:`ignored` is their sum. The listener's process counts
+    ``packets`` and the malformed (:data:`DECODE_COUNTERS`); the table decides the rest."""
 
     packets: int = 0
     accepted: int = 0
@@ -115,151 +138,19 @@ class ListenerStats:
         return sum(getattr(self, n) for n in names[names.index("not_osc") :])
 
 
-class LiveParticipants:
-    """Participants' latest head and right-hand positions, bounded and thread-safe.
-
-    State is one array per quantity over ``max_participants`` slots. Times are seconds on one
-    clock, given by the caller. :attr:`timed_out` counts participants removed for silence.
-    """
-
-    def __init__(
-        self,
-        max_participants: int = DEFAULT_MAX_PARTICIPANTS,
-        timeout_s: float = DEFAULT_TIMEOUT_S,
-        max_rate_hz: float = DEFAULT_MAX_RATE_HZ,
-    ) -> None:
-        if max_participants < 1 or not timeout_s > 0 or not max_rate_hz > 0:
-            raise InputError("participants: max, timeout and rate must be positive")
-        self.max_participants = max_participants
-        self.timeout_s = timeout_s
-        self.max_rate_hz = max_rate_hz
-        self.burst = max(1.0, max_rate_hz * BURST_S)
-        self._lock = threading.Lock()
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget every participant."""
-        m = self.max_participants
-        with self._lock:
-            self._ids: list[str | None] = [None] * m
-            self._slot: dict[str, int] = {}
-            self._points = np.full((m, _POINTS, 3), np.nan)
-            self._head_rotation = np.full((m, 4), np.nan)
-            self._interaction = np.full(m, -1, dtype=np.int8)
-            self._last = np.full(m, np.inf)
-            self._tokens = np.zeros(m)
-            self._refill_t = np.zeros(m)
-            self._join_seq = np.zeros(m, dtype=np.int64)
-            self._seq = 0
-            self._last_ids: tuple[str, ...] = ()
-            self.timed_out = 0
-
-    def update(self, kind: int, pid: str, xyz: Sequence[float], now: float) -> str:
-        """Record ``kind`` (:data:`HEAD`, :data:`RIGHT_HAND`, :data:`LEFT_SHOULDER`,
-        :data:`RIGHT_SHOULDER`: x, y, z metres, the head optionally followed by a unit
-        quaternion x, y, z, w; :data:`INTERACTION`: one index into
-        :data:`~fanfive.control.participants.table.INTERACTION_KINDS`) of participant ``pid``
-        at time ``now``. Returns ``"accepted"``, ``"joined"``, ``"rate_limited"`` or
-        ``"table_full"``."""
-        with self._lock:
-            self._expire(now)
-            slot = self._slot.get(pid)
-            outcome = "accepted"
-            if slot is None:
-                free = [i for i, v in enumerate(self._ids) if v is None]
-                if not free:
-                    return "table_full"
-                slot = free[0]
-                self._ids[slot] = pid
-                self._slot[pid] = slot
-                self._points[slot] = np.nan
-                self._head_rotation[slot] = np.nan
-                self._interaction[slot] = -1
-                self._tokens[slot] = self.burst
-                self._refill_t[slot] = now
-                self._seq += 1
-                self._join_seq[slot] = self._seq
-                outcome = "joined"
-            tokens = min(
-                self.burst, self._tokens[slot] + (now - self._refill_t[slot]) * self.max_rate_hz
-            )
-            self._refill_t[slot] = now
-            if tokens < 1.0:
-                self._tokens[slot] = tokens
-                return "rate_limited"
-            self._tokens[slot] = tokens - 1.0
-            if kind == INTERACTION:
-                self._interaction[slot] = int(xyz[0])
-            else:
-                self._points[slot, kind] = xyz[:3]
-                if kind == HEAD:
-                    self._head_rotation[slot] = xyz[3:] if len(xyz) == 7 else np.nan
-            self._last[slot] = now
-            return outcome
-
-    def leave(self, pid: str) -> bool:
-        """Remove ``pid``; False if it was not present."""
-        with self._lock:
-            slot = self._slot.pop(pid, None)
-            if slot is None:
-                return False
-            self._free(slot)
-            return True
-
-    def expire(self, now: float) -> int:
-        """Remove participants silent for more than ``timeout_s``; returns how many."""
-        with self._lock:
-            return self._expire(now)
-
-    def snapshot(self, now: float) -> ParticipantsSample:
-        """The participants present at ``now`` whose head and right hand have both arrived, in
-        the order they joined (after removing those timed out)."""
-        with self._lock:
-            self._expire(now)
-            complete = np.all(np.isfinite(self._points[:, [HEAD, RIGHT_HAND]]), axis=(1, 2))
-            slots = np.flatnonzero(complete)
-            slots = slots[np.argsort(self._join_seq[slots], kind="stable")]
-            ids = tuple(str(self._ids[i]) for i in slots)
-            if ids == self._last_ids:
-                ids = self._last_ids
-            self._last_ids = ids
-            p = self._points[slots]
-            rotation = self._head_rotation[slots]
-            codes = self._interaction[slots]
-            shoulders = [p[:, k] if np.isfinite(p[:, k]).any() else None for k in _SHOULDERS]
-            return ParticipantsSample(
-                now,
-                ids,
-                p[:, HEAD],
-                p[:, RIGHT_HAND],
-                head_rotation=rotation if np.isfinite(rotation).any() else None,
-                left_shoulder=shoulders[0],
-                right_shoulder=shoulders[1],
-                interaction=codes if np.any(codes >= 0) else None,
-            )
-
-    def present(self) -> int:
-        """How many participants are in the table (complete or not)."""
-        with self._lock:
-            return len(self._slot)
-
-    def _expire(self, now: float) -> int:
-        gone = 0
-        for slot in np.flatnonzero(now - self._last > self.timeout_s).tolist():
-            pid = self._ids[slot]
-            if pid is not None:
-                del self._slot[pid]
-                gone += 1
-            self._free(slot)
-        self.timed_out += gone
-        return gone
-
-    def _free(self, slot: int) -> None:
-        self._ids[slot] = None
-        self._points[slot] = np.nan
-        self._head_rotation[slot] = np.nan
-        self._interaction[slot] = -1
-        self._last[slot] = np.inf
+DECODE_COUNTERS = (
+    "packets",
+    "not_osc",
+    "parse_errors",
+    "empty",
+    "bad_address",
+    "bad_arguments",
+    "bad_id",
+    "out_of_range",
+)
+OUTCOME_COUNTERS = ("accepted", "joins", "rate_limited", "table_full", "leaves", "unknown_leave")
+"""The counter of each table outcome, by outcome code
+(:data:`~fanfive.control.participants.live_table.OUTCOMES`; a join is also accepted)."""
 
 
 def _is_number(v: object) -> bool:
@@ -291,101 +182,70 @@ class _QuietPythonOsc(logging.Filter):
         return "pythonosc" not in record.pathname.replace("\\", "/").split("/")
 
 
-class ParticipantsListener:
-    """Receives participants over OSC into a :class:`LiveParticipants` (see the module
-    docstring), on a background thread.
+class _Decoder:
+    """The listener process's work: datagrams to the accepted updates of one batch (stamped on
+    arrival) and the counts of the rest."""
 
-    Args:
-        host, port: where to listen; port 0 picks a free port (see :attr:`address`).
-        table: the table to fill; a new default one if ``None``.
-        max_abs_m: largest accepted |coordinate|, metres.
-        clock: seconds, the time stamped on each message and used by :meth:`snapshot`.
-    """
-
-    def __init__(
-        self,
-        host: str = DEFAULT_LISTEN_HOST,
-        port: int = DEFAULT_LISTEN_PORT,
-        table: LiveParticipants | None = None,
-        max_abs_m: float = DEFAULT_MAX_ABS_M,
-        clock: Callable[[], float] = time.monotonic,
-    ) -> None:
-        self.table = LiveParticipants() if table is None else table
+    def __init__(self, max_abs_m: float) -> None:
         self.max_abs_m = max_abs_m
-        self.clock = clock
-        self.stats = ListenerStats()
-        root = logging.getLogger()
-        if not any(isinstance(f, _QuietPythonOsc) for f in root.filters):
-            root.addFilter(_QuietPythonOsc())
-        disp = _Dispatcher(self._on_packet)
-        try:
-            self._server = _Server((host, port), disp, self._on_not_osc)
-        except OSError as exc:
-            raise InputError(f"--listen: cannot listen on {host}:{port} ({exc})") from None
-        self._thread: threading.Thread | None = None
+        self.counts = dict.fromkeys(DECODE_COUNTERS, 0)
+        self.changed = False
+        self._clear()
 
-    @property
-    def address(self) -> tuple[str, int]:
-        """The (host, port) actually bound."""
-        host, port = self._server.server_address[:2]
-        return str(host), int(port)
+    def _clear(self) -> None:
+        self._names: dict[str, int] = {}
+        self._who: list[int] = []
+        self._kind: list[int] = []
+        self._t: list[float] = []
+        self._values: list[list[float]] = []
 
-    def start(self) -> ParticipantsListener:
-        """Start receiving on a daemon thread."""
-        self._thread = threading.Thread(
-            target=self._server.serve_forever, kwargs={"poll_interval": 0.05},
-            name="fanfive-participants", daemon=True,
-        )  # fmt: skip
-        self._thread.start()
-        return self
-
-    @property
-    def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
-    def snapshot(self, now: float | None = None) -> ParticipantsSample:
-        """The complete participants present now (or at ``now``, seconds on :attr:`clock`);
-        see :meth:`LiveParticipants.snapshot`."""
-        return self.table.snapshot(self.clock() if now is None else now)
-
-    def close(self) -> None:
-        """Stop the thread and release the port."""
-        if self._thread is not None:
-            self._server.shutdown()
-            self._thread.join()
-            self._thread = None
-        self._server.server_close()
-
-    def __enter__(self) -> ParticipantsListener:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def _on_not_osc(self) -> None:
-        self.stats.packets += 1
-        self.stats.not_osc += 1
-
-    def _on_packet(self, data: bytes) -> None:
-        self.stats.packets += 1
+    def packet(self, data: bytes, now: float) -> None:
+        """One datagram received at ``now`` (seconds, ``time.monotonic``)."""
+        self.changed = True
+        self.counts["packets"] += 1
+        if not (
+            osc_bundle.OscBundle.dgram_is_bundle(data)
+            or osc_message.OscMessage.dgram_is_message(data)
+        ):
+            self.counts["not_osc"] += 1
+            return
         try:
             messages = [
                 (m.message.address, m.message.params, m.message.dgram)
                 for m in osc_packet.OscPacket(data).messages
             ]
         except Exception:  # any undecodable input is counted, never raised
-            self.stats.parse_errors += 1
+            self.counts["parse_errors"] += 1
             return
         if not messages:
-            self.stats.empty += 1
+            self.counts["empty"] += 1
             return
-        now = self.clock()
         for address, params, dgram in messages:
-            counter = self._on_message(address, list(params), dgram, now)
-            setattr(self.stats, counter, getattr(self.stats, counter) + 1)
+            refused = self._message(address, list(params), dgram, now)
+            if refused is not None:
+                self.counts[refused] += 1
 
-    def _on_message(self, address: str, args: list[object], dgram: bytes, now: float) -> str:
-        """Apply one message; returns the name of the stats counter it lands in."""
+    def batch(self) -> InputBatch | None:
+        """The updates accepted since the last call (None if none)."""
+        self.changed = False
+        if not self._who:
+            return None
+        values = np.full((len(self._values), VALUES), np.nan)
+        for row, v in zip(values, self._values, strict=True):
+            row[: len(v)] = v
+        who, kind, t = np.array(self._who), np.array(self._kind), np.array(self._t)
+        batch = InputBatch(tuple(self._names), who, kind, t, values)
+        self._clear()
+        return batch
+
+    def _add(self, kind: int, pid: str, values: list[float], now: float) -> None:
+        self._who.append(self._names.setdefault(pid, len(self._names)))
+        self._kind.append(kind)
+        self._t.append(now)
+        self._values.append(values)
+
+    def _message(self, address: str, args: list[object], dgram: bytes, now: float) -> str | None:
+        """Take one message; the counter it lands in if it is refused, else None."""
         if address == ADDRESS_LEAVE:
             if len(args) != 1 or not isinstance(args[0], str):
                 return "bad_arguments"
@@ -393,7 +253,8 @@ class ParticipantsListener:
                 return "bad_id"
             if not _encodes_exactly(dgram, args):
                 return "parse_errors"
-            return "leaves" if self.table.leave(args[0]) else "unknown_leave"
+            self._add(LEAVE, args[0], [], now)
+            return None
         if address == ADDRESS_INTERACTION:
             if len(args) != 2 or not all(isinstance(a, str) for a in args):
                 return "bad_arguments"
@@ -404,7 +265,8 @@ class ParticipantsListener:
                 return "out_of_range"
             if not _encodes_exactly(dgram, args):
                 return "parse_errors"
-            return self._apply(INTERACTION, pid, [INTERACTION_KINDS.index(kind_name)], now)
+            self._add(INTERACTION, pid, [INTERACTION_KINDS.index(kind_name)], now)
+            return None
         kind = _KINDS.get(address)
         if kind is None:
             return "bad_address"
@@ -428,41 +290,155 @@ class ParticipantsListener:
             xyz[3:] = [v / norm for v in xyz[3:]]
         if not _encodes_exactly(dgram, args):
             return "parse_errors"
-        return self._apply(kind, pid, xyz, now)
-
-    def _apply(self, kind: int, pid: str, values: list[float], now: float) -> str:
-        outcome = self.table.update(kind, pid, values, now)
-        if outcome == "joined":
-            self.stats.joins += 1
-        return "accepted" if outcome in ("accepted", "joined") else outcome
+        self._add(kind, pid, xyz, now)
+        return None
 
 
-class _Dispatcher(dispatcher.Dispatcher):
-    """Hands every datagram to the listener, which parses and dispatches it itself."""
+def _listen(
+    sock: socket.socket, to_show: Connection, from_show: Connection, max_abs_m: float
+) -> None:
+    """The listener's process: receive on ``sock`` until the show says stop (or goes away),
+    sending ``(decode counts, batch or None)`` at most every :data:`BATCH_S` while anything
+    came, and once more at the end."""
+    logging.getLogger().addFilter(_QuietPythonOsc())
+    decoder = _Decoder(max_abs_m)
+    sock.setblocking(False)
+    due = math.inf  # when what came must go to the show
+    running = True
+    while running:
+        timeout = None if due == math.inf else max(0.0, due - time.monotonic())
+        ready = wait([sock, from_show], timeout)
+        if from_show in ready:
+            running = False
+        now = time.monotonic()
+        while sock in ready and now < due:  # until nothing waits, or the batch is due
+            try:
+                data = sock.recv(MAX_PACKET_BYTES)
+            except BlockingIOError:
+                break
+            now = time.monotonic()
+            decoder.packet(data, now)
+            due = min(due, now + BATCH_S)
+        if decoder.changed and (time.monotonic() >= due or not running):
+            to_show.send((tuple(decoder.counts.values()), decoder.batch()))
+            due = math.inf
+    sock.close()
+    to_show.close()
 
-    def __init__(self, on_packet: Callable[[bytes], None]) -> None:
-        super().__init__(strict_timing=False)
-        self._on_packet = on_packet
 
-    def call_handlers_for_packet(self, data: bytes, client_address: tuple[str, int]) -> list:
-        self._on_packet(data)
-        return []
+class ParticipantsListener:
+    """Receives participants over OSC into a :class:`LiveParticipants` (see the module
+    docstring): a process of its own decodes, a thread here applies its batches.
 
-
-class _Server(osc_server.BlockingOSCUDPServer):
-    """python-osc's UDP server, counting the datagrams it drops as not OSC."""
-
-    max_packet_size = 65535
+    Args:
+        host, port: where to listen; port 0 picks a free port (see :attr:`address`).
+        table: the table to fill; a new default one if ``None``.
+        max_abs_m: largest accepted |coordinate|, metres.
+    """
 
     def __init__(
-        self, address: tuple[str, int], disp: dispatcher.Dispatcher, on_not_osc: Callable[[], None]
+        self,
+        host: str = DEFAULT_LISTEN_HOST,
+        port: int = DEFAULT_LISTEN_PORT,
+        table: LiveParticipants | None = None,
+        max_abs_m: float = DEFAULT_MAX_ABS_M,
     ) -> None:
-        super().__init__(address, disp)
-        self._on_not_osc = on_not_osc
-        self.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+        if table is None:
+            from .live_table import LiveParticipants
 
-    def verify_request(self, request, client_address) -> bool:  # type: ignore[no-untyped-def,unused-ignore]
-        if super().verify_request(request, client_address):
-            return True
-        self._on_not_osc()
-        return False
+            table = LiveParticipants()
+        self.table = table
+        self.max_abs_m = max_abs_m
+        self.stats = ListenerStats()
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+            self._socket.bind((host, port))
+        except OSError as exc:
+            self._socket.close()
+            raise InputError(f"--listen: cannot listen on {host}:{port} ({exc})") from None
+        host, port = self._socket.getsockname()[:2]
+        self._address = (str(host), int(port))
+        self._process: multiprocessing.process.BaseProcess | None = None
+        self._thread: threading.Thread | None = None
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The (host, port) actually bound."""
+        return self._address
+
+    def start(self) -> ParticipantsListener:
+        """Start the listener's process and the thread applying its batches."""
+        context = multiprocessing.get_context("spawn")
+        from_listener, to_show = context.Pipe(duplex=False)
+        from_show, self._to_listener = context.Pipe(duplex=False)
+        self._process = context.Process(
+            target=_listen, args=(self._socket, to_show, from_show, self.max_abs_m),
+            name="fanfive-participants", daemon=True,
+        )  # fmt: skip
+        self._process.start()
+        self._socket.close()  # the listener's process has its own
+        to_show.close()
+        from_show.close()
+        self._thread = threading.Thread(
+            target=self._apply, args=(from_listener,), name="fanfive-participants", daemon=True
+        )
+        self._thread.start()
+        return self
+
+    @property
+    def running(self) -> bool:
+        return (
+            self._process is not None
+            and self._process.is_alive()
+            and self._thread is not None
+            and self._thread.is_alive()
+        )
+
+    def snapshot(self, now: float | None = None) -> ParticipantsSample:
+        """The complete participants present now (or at ``now``, seconds on
+        ``time.monotonic``); see :meth:`LiveParticipants.snapshot`."""
+        return self.table.snapshot(time.monotonic() if now is None else now)
+
+    def close(self) -> None:
+        """Stop the listener's process (its last batch applied) and release the port."""
+        if self._process is None:
+            self._socket.close()
+            return
+        try:
+            self._to_listener.send("stop")
+        except OSError:
+            pass
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+        self._process.join(timeout=10)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+        self._to_listener.close()
+        self._process = self._thread = None
+
+    def __enter__(self) -> ParticipantsListener:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _apply(self, from_listener: Connection) -> None:
+        """The show's side: each batch into the table, then the counts (so that once a count
+        shows a packet, its messages are in the table)."""
+        stats = self.stats
+        while True:
+            try:
+                counts, batch = from_listener.recv()
+            except (EOFError, OSError):
+                break
+            if batch is not None:
+                outcomes = np.bincount(self.table.apply(batch), minlength=len(OUTCOME_COUNTERS))
+                outcomes = outcomes.tolist()
+                for name, n in zip(OUTCOME_COUNTERS, outcomes, strict=True):
+                    setattr(stats, name, getattr(stats, name) + n)
+                stats.accepted += outcomes[1]  # a join is accepted too
+            for name, n in zip(DECODE_COUNTERS, counts, strict=True):
+                setattr(stats, name, n)
+        from_listener.close()

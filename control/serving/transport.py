@@ -22,11 +22,8 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
 from fanfive.control.crowd.simulated import SimulatedCrowd
-from fanfive.control.participants.osc import (
-    DEFAULT_MAX_PARTICIPANTS,
-    LiveParticipants,
-    ParticipantsListener,
-)
+from fanfive.control.participants.live_table import DEFAULT_MAX_PARTICIPANTS, LiveParticipants
+from fanfive.control.participants.osc import ParticipantsListener
 from fanfive.control.participants.table import ParticipantsSample
 
 if TYPE_CHECKING:

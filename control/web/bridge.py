@@ -22,12 +22,8 @@ from typing import Any
 import numpy as np
 
 from fanfive.capture.errors import InputError
-from fanfive.control.participants.osc import (
-    DEFAULT_MAX_PARTICIPANTS,
-    HEAD,
-    RIGHT_HAND,
-    LiveParticipants,
-)
+from fanfive.control.participants.inputs import InputBatch
+from fanfive.control.participants.live_table import DEFAULT_MAX_PARTICIPANTS, LiveParticipants
 
 from .body import copy_joints, performer_joints
 from .page import serve
@@ -130,10 +126,9 @@ class WebParticipants:
             except (EOFError, OSError):
                 return
             now = self.clock()
-            if message[0] == "inputs":
-                for pid, head, hand in message[1]:
-                    self.table.update(HEAD, pid, head, now)
-                    self.table.update(RIGHT_HAND, pid, hand, now)
+            if message[0] == "inputs":  # one batch: no work per participant on the show's side
+                pids, heads, hands = zip(*message[1], strict=True)
+                self.table.apply(InputBatch.heads_and_hands(pids, now, heads, hands))
             elif message[0] == "leave":
                 self.table.leave(message[1])
 

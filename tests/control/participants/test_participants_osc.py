@@ -16,25 +16,16 @@ from pythonosc.osc_bundle_builder import OscBundleBuilder
 from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.udp_client import SimpleUDPClient
 
+from fanfive.control.participants.inputs import HEAD, RIGHT_HAND
+from fanfive.control.participants.live_table import LiveParticipants
 from fanfive.control.participants.osc import (
     ADDRESS_HEAD,
     ADDRESS_LEAVE,
     ADDRESS_RIGHT_HAND,
-    HEAD,
-    RIGHT_HAND,
-    LiveParticipants,
     ParticipantsListener,
 )
 
 from osc_loopback import malformed_packet
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def _wait(listener: ParticipantsListener, packets: int, timeout_s: float = 10.0) -> None:
@@ -46,9 +37,7 @@ def _wait(listener: ParticipantsListener, packets: int, timeout_s: float = 10.0)
 
 @pytest.fixture
 def listener():
-    clock = FakeClock()
-    with ParticipantsListener("127.0.0.1", 0, clock=clock) as lst:
-        lst.clock_ref = clock  # type: ignore[attr-defined]
+    with ParticipantsListener("127.0.0.1", 0) as lst:
         yield lst
 
 
@@ -74,15 +63,16 @@ def test_messages_drive_the_table_in_join_order(listener) -> None:
 
 
 def test_a_silent_participant_times_out(listener) -> None:
+    """Messages are stamped on arrival with ``time.monotonic`` in the listener's process: the
+    same clock as here."""
     client = SimpleUDPClient(*listener.address)
+    before = time.monotonic()
     client.send_message(ADDRESS_HEAD, ["p1", 0.0, 1.6, 2.0])
     client.send_message(ADDRESS_RIGHT_HAND, ["p1", 0.2, 1.2, 1.8])
     _wait(listener, 2)
-    clock = listener.clock_ref
-    clock.now += 1.9
-    assert listener.snapshot().ids == ("p1",)
-    clock.now += 0.2
-    assert listener.snapshot().ids == ()
+    after = time.monotonic()  # both arrived between before and after
+    assert listener.snapshot(before + 1.9).ids == ("p1",)
+    assert listener.snapshot(after + 2.01).ids == ()
     assert listener.table.timed_out == 1
 
 
@@ -166,8 +156,16 @@ def _eventually(condition: Callable[[], bool], timeout_s: float) -> bool:
     return True
 
 
+@pytest.fixture
+def patient_listener():
+    """A listener whose participants never time out (the flood takes longer than 2 s)."""
+    with ParticipantsListener("127.0.0.1", 0, table=LiveParticipants(timeout_s=1e6)) as lst:
+        yield lst
+
+
 @pytest.mark.slow
-def test_ten_thousand_malformed_packets_are_counted_and_change_nothing(listener) -> None:
+def test_ten_thousand_malformed_packets_are_counted_and_change_nothing(patient_listener) -> None:
+    listener = patient_listener
     client = SimpleUDPClient(*listener.address)
     client.send_message(ADDRESS_HEAD, ["keep", 0.5, 1.5, 2.5])
     client.send_message(ADDRESS_RIGHT_HAND, ["keep", 0.25, 1.25, 2.0])

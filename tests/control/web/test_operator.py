@@ -10,7 +10,7 @@ import pytest
 from browser import launch, require_browser, wait
 from websockets.sync.client import connect
 
-from fanfive.control.participants.osc import LiveParticipants
+from fanfive.control.participants.live_table import LiveParticipants
 from fanfive.control.web.bridge import WebParticipants
 from fanfive.control.web.wire import camera_message, decode, subprotocol
 

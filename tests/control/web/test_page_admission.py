@@ -11,7 +11,7 @@ import time
 import pytest
 from browser import launch, require_browser
 
-from fanfive.control.participants.osc import LiveParticipants
+from fanfive.control.participants.live_table import LiveParticipants
 from fanfive.control.web.bridge import WebParticipants
 
 pytestmark = pytest.mark.slow
