@@ -54,12 +54,15 @@ from __future__ import annotations
 import logging
 import math
 import multiprocessing
+import os
 import re
+import selectors
 import socket
+import struct
 import threading
 import time
 from dataclasses import dataclass, fields
-from multiprocessing.connection import Connection, wait
+from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -101,14 +104,31 @@ BATCH_S = 0.02
 """Longest a received message waits in the listener's process before it goes to the show: the
 show applies at most 50 batches a second (one per 30 fps frame or more often), and a message
 reaches the table at most 20 ms later than if it were applied on arrival."""
-START_TIMEOUT_S = 60.0
-"""How long the listener's process may take to start (a fresh interpreter importing numpy)."""
+LISTENER_NICE = 5
+"""How much lower the listener process's CPU priority is than the show's (Unix nice levels):
+on busy cores tracking goes first, and messages wait in the socket's buffer meanwhile."""
 _KINDS = {
     ADDRESS_HEAD: HEAD,
     ADDRESS_RIGHT_HAND: RIGHT_HAND,
     ADDRESS_LEFT_SHOULDER: LEFT_SHOULDER,
     ADDRESS_RIGHT_SHOULDER: RIGHT_SHOULDER,
 }
+_PARTICIPANT_ID_BYTES = re.compile(PARTICIPANT_ID.pattern.encode(), re.ASCII)
+
+
+def _padded(text: str) -> bytes:
+    """An OSC string: its bytes, a NUL, then NULs to a multiple of four."""
+    raw = text.encode() + b"\0"
+    return raw + b"\0" * (-len(raw) % 4)
+
+
+_FAST_HEADERS = {
+    _padded(address) + _padded("," + "s" + "f" * n): (kind, struct.Struct(f">{n}f"))
+    for address, kind in _KINDS.items()
+    for n in ((3, 7) if kind == HEAD else (3,))
+}
+"""The start of a plain message of position floats (how senders send nearly every message),
+by its bytes: address and type tags, and what follows the id."""
 
 
 @dataclass
@@ -203,6 +223,8 @@ class _Decoder:
         """One datagram received at ``now`` (seconds, ``time.monotonic``)."""
         self.changed = True
         self.counts["packets"] += 1
+        if self._fast(data, now):
+            return
         if not (
             osc_bundle.OscBundle.dgram_is_bundle(data)
             or osc_message.OscMessage.dgram_is_message(data)
@@ -224,6 +246,46 @@ class _Decoder:
             refused = self._message(address, list(params), dgram, now)
             if refused is not None:
                 self.counts[refused] += 1
+
+    def _fast(self, data: bytes, now: float) -> bool:
+        """Take ``data`` if it is a plain, valid message of position floats, without
+        python-osc (a sixth of its time): the message :meth:`_message` would accept with the
+        same values; False for anything else, left to :meth:`_message`."""
+        tags_end = data.find(b",", 1)
+        if tags_end < 0:
+            return False
+        id_start = data.find(b"\0", tags_end) + 4 & ~3
+        form = _FAST_HEADERS.get(data[:id_start])
+        if form is None:
+            return False
+        kind, numbers = form
+        id_end = data.find(b"\0", id_start)
+        floats = id_end + 4 & ~3
+        if (
+            id_end < 0
+            or len(data) - floats != numbers.size
+            or data[id_end:floats].strip(b"\0")
+            or not _PARTICIPANT_ID_BYTES.fullmatch(data, id_start, id_end)
+        ):
+            return False
+        values = self._in_range(list(numbers.unpack_from(data, floats)))
+        if values is None:
+            return False
+        self._add(kind, data[id_start:id_end].decode(), values, now)
+        return True
+
+    def _in_range(self, values: list[float]) -> list[float] | None:
+        """A position (x, y, z metres) and optionally a quaternion, the quaternion normalised;
+        None if a number is not finite, a coordinate beyond ``max_abs_m`` or the quaternion
+        not a rotation."""
+        if not all(map(math.isfinite, values)) or max(map(abs, values[:3])) > self.max_abs_m:
+            return None
+        if len(values) == 7:
+            norm = math.sqrt(sum(v * v for v in values[3:]))
+            if not 0.5 <= norm <= 2.0:  # not a rotation (a sender's unit quaternion is ~1)
+                return None
+            values[3:] = [v / norm for v in values[3:]]
+        return values
 
     def batch(self) -> InputBatch | None:
         """The updates accepted since the last call (None if none)."""
@@ -280,14 +342,9 @@ class _Decoder:
         pid = args[0]
         if not PARTICIPANT_ID.fullmatch(pid):
             return "bad_id"
-        xyz = [float(v) for v in args[1:]]  # type: ignore[arg-type]
-        if not all(math.isfinite(v) for v in xyz) or max(map(abs, xyz[:3])) > self.max_abs_m:
+        xyz = self._in_range([float(v) for v in args[1:]])  # type: ignore[arg-type]
+        if xyz is None:
             return "out_of_range"
-        if len(xyz) == 7:
-            norm = math.sqrt(sum(v * v for v in xyz[3:]))
-            if not 0.5 <= norm <= 2.0:  # not a rotation (a sender's unit quaternion is ~1)
-                return "out_of_range"
-            xyz[3:] = [v / norm for v in xyz[3:]]
         if not _encodes_exactly(dgram, args):
             return "parse_errors"
         self._add(kind, pid, xyz, now)
@@ -301,13 +358,20 @@ def _listen(
     sending ``(decode counts, batch or None)`` at most every :data:`BATCH_S` while anything
     came, and once more at the end."""
     logging.getLogger().addFilter(_QuietPythonOsc())
+    try:
+        os.nice(LISTENER_NICE)
+    except (AttributeError, OSError):  # no nice levels here (Windows)
+        pass
     decoder = _Decoder(max_abs_m)
     sock.setblocking(False)
+    selector = selectors.DefaultSelector()
+    selector.register(sock, selectors.EVENT_READ)
+    selector.register(from_show, selectors.EVENT_READ)
     due = math.inf  # when what came must go to the show
     running = True
     while running:
         timeout = None if due == math.inf else max(0.0, due - time.monotonic())
-        ready = wait([sock, from_show], timeout)
+        ready = {key.fileobj for key, _ in selector.select(timeout)}
         if from_show in ready:
             running = False
         now = time.monotonic()
@@ -322,6 +386,7 @@ def _listen(
         if decoder.changed and (time.monotonic() >= due or not running):
             to_show.send((tuple(decoder.counts.values()), decoder.batch()))
             due = math.inf
+    selector.close()
     sock.close()
     to_show.close()
 

@@ -267,3 +267,58 @@ def test_interaction_head_orientation_and_shoulders(listener) -> None:
     st = listener.stats
     assert (st.out_of_range, st.bad_arguments) == (2, 2)
     assert st.accepted == 9
+
+
+def _position_messages(rng: np.random.Generator, n: int) -> list[bytes]:
+    """Position messages as senders send them, valid or nearly: random ids (some bad), floats
+    (some huge or NaN), heads with and without a quaternion (some not a rotation), and some
+    with a byte flipped, cut off or added."""
+    from fanfive.control.participants.osc import ADDRESS_LEFT_SHOULDER
+
+    out = []
+    for _ in range(n):
+        address = [ADDRESS_HEAD, ADDRESS_RIGHT_HAND, ADDRESS_LEFT_SHOULDER][rng.integers(3)]
+        pid = ["p1", "abc", "a_b.c-d", "x" * 64, "x" * 65, "a b", "", "abcd"][rng.integers(8)]
+        count = 7 if address == ADDRESS_HEAD and rng.random() < 0.5 else 3
+        values = rng.normal(0, 2, count)
+        if rng.random() < 0.1:
+            values[rng.integers(count)] = [np.nan, np.inf, 1e3][rng.integers(3)]
+        if count == 7 and rng.random() < 0.1:
+            values[3:] *= 1e-3
+        b = OscMessageBuilder(address)
+        b.add_arg(pid, "s")
+        for v in values:
+            b.add_arg(float(v), "f")
+        dgram = bytearray(b.build().dgram)
+        change = rng.integers(6)
+        if change == 0:
+            dgram[rng.integers(len(dgram))] ^= 1 << int(rng.integers(8))
+        elif change == 1:
+            del dgram[len(dgram) - int(rng.integers(1, 5)) :]
+        elif change == 2:
+            dgram += bytes(int(rng.integers(1, 5)))
+        out.append(bytes(dgram))
+    return out
+
+
+def test_the_fast_path_decodes_exactly_as_python_osc() -> None:
+    """Plain position messages skip python-osc; whatever the fast path takes, the python-osc
+    path takes the same way (same updates, same counts), and it takes what it should."""
+    from fanfive.control.participants.osc import _Decoder
+
+    rng = np.random.default_rng(11)
+    datagrams = _position_messages(rng, 4000) + [malformed_packet(rng, k) for k in range(2000)]
+    fast, slow = _Decoder(100.0), _Decoder(100.0)
+    slow._fast = lambda data, now: False  # type: ignore[method-assign]
+    taken = sum(fast._fast(d, 1.0) for d in datagrams)
+    fast = _Decoder(100.0)
+    for k, d in enumerate(datagrams):
+        fast.packet(d, float(k))
+        slow.packet(d, float(k))
+    assert fast.counts == slow.counts
+    a, b = fast.batch(), slow.batch()
+    assert a is not None and b is not None
+    assert a.names == b.names
+    for name in ("who", "kind", "t", "values"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert 1000 < taken == len(a) < 4000  # the fast path took every valid one, and only those
