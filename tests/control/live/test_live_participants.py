@@ -96,3 +96,47 @@ def test_osc_participant_drives_the_controller_through_a_flood_of_bad_packets():
     late = np.array([target[0, 1] for t, _, target in collect.rows if t >= settle])
     assert late.size > 10
     np.testing.assert_allclose(late, HAND_Y, atol=0.01)
+
+
+def test_a_recorded_show_logs_every_osc_message_on_the_session_clock(tmp_path):
+    """Messages decoded in the listener's process reach messages.csv as they were sent, each
+    at its arrival time (``time.monotonic`` there) on the frames' time base."""
+    import csv
+    import json
+
+    from fanfive.capture.camera_model import CameraModel
+    from fanfive.capture.frame import Frame
+    from fanfive.control.live.recording import SessionRecorder
+    from fanfive.control.live.show import RecordedTable
+    from fanfive.control.participants.osc import ADDRESS_INTERACTION, ADDRESS_LEAVE
+
+    camera = CameraModel.from_fov(64, 48, 1.2)
+    rec = SessionRecorder(tmp_path / "rec", camera, "")
+    first = time.monotonic()
+    rec.frame(Frame(np.zeros((48, 64, 3), np.uint8), 5.0, 0, camera), first)  # t = 5 s then
+    sent = [
+        (ADDRESS_HEAD, ["amy", 0.0, 1.5, 2.0, 0.0, 0.0, 0.0, 2.0]),
+        (ADDRESS_RIGHT_HAND, ["amy", 0.25, 1.25, 1.75]),
+        (ADDRESS_INTERACTION, ["amy", "handshake"]),
+        (ADDRESS_LEAVE, ["amy"]),
+    ]
+    with ParticipantsListener("127.0.0.1", 0, table=RecordedTable(rec)) as listener:
+        client = SimpleUDPClient(*listener.address)
+        for address, args in sent:
+            client.send_message(address, args)
+        end = time.monotonic() + 30
+        while listener.stats.packets < len(sent) and time.monotonic() < end:
+            time.sleep(0.01)
+        last = time.monotonic()
+    rec.close()
+    with open(tmp_path / "rec" / "messages.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["address"] for r in rows] == ["head", "right_hand", "interaction", "leave"]
+    assert [json.loads(r["args"]) for r in rows] == [
+        ["amy", 0.0, 1.5, 2.0, 0.0, 0.0, 0.0, 1.0],
+        ["amy", 0.25, 1.25, 1.75],
+        ["amy", 1.0],
+        ["amy"],
+    ]
+    times = [float(r["t"]) for r in rows]
+    assert 5.0 <= times[0] and times == sorted(times) and times[-1] <= 5.0 + last - first
