@@ -1342,19 +1342,23 @@ def _input_load_row(
     loop: Any, listener: Any, web_port: int, run_clients: Any, run_osc_senders: Any
 ) -> BenchRow:
     """The show's frames out per second with 64 OSC and 64 browser participants at 60 Hz
-    against the same show without them, one window after the other."""
-    from fanfive.control.web.load import ClientsPlan
+    against the same show without them, one window after the other; and the CPU the OSC
+    listener's own process took meanwhile."""
+    from fanfive.control.web.load import ClientsPlan, cpu_seconds
 
-    def counted(until: Callable[[], bool]) -> list[tuple[float, int]]:
-        samples = [(time.monotonic(), loop.stats.frames_out)]
+    def counted(until: Callable[[], bool]) -> list[tuple[float, float, float]]:
+        def now() -> tuple[float, float, float]:
+            return time.monotonic(), loop.stats.frames_out, cpu_seconds(listener.pid)
+
+        samples = [now()]
         while not until():
             time.sleep(0.05)
-            samples.append((time.monotonic(), loop.stats.frames_out))
+            samples.append(now())
         return samples
 
-    def rate(samples: list[tuple[float, int]], a: float, b: float) -> float:
+    def rate(samples: list[tuple[float, float, float]], a: float, b: float, k: int = 1) -> float:
         inside = [s for s in samples if a <= s[0] <= b]
-        return (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
+        return (inside[-1][k] - inside[0][k]) / (inside[-1][0] - inside[0][0])
 
     t0 = time.monotonic()
     idle = counted(lambda: time.monotonic() > t0 + WEB_WINDOW_S)
@@ -1371,7 +1375,8 @@ def _input_load_row(
     return BenchRow(
         "web",
         f"show fps out with 64 OSC + 64 browser participants at 60 Hz ({accepted} OSC "
-        f"messages accepted) vs none: {loaded:.1f} vs {unloaded:.1f}",
+        f"messages accepted; the listener's process {100 * rate(busy, a, b, 2):.0f} % of a "
+        f"core) vs none: {loaded:.1f} vs {unloaded:.1f}",
         loaded,
         loaded,
         1,

@@ -249,12 +249,13 @@ class _Decoder:
 
     def _fast(self, data: bytes, now: float) -> bool:
         """Take ``data`` if it is a plain, valid message of position floats, without
-        python-osc (a sixth of its time): the message :meth:`_message` would accept with the
-        same values; False for anything else, left to :meth:`_message`."""
-        tags_end = data.find(b",", 1)
-        if tags_end < 0:
+        python-osc (7-8 us a message against 70 us through python-osc and
+        :func:`_encodes_exactly`): the message :meth:`_message` would accept, with the same
+        values; False for anything else, left to :meth:`_message`."""
+        tags = data.find(b",", 1)
+        if tags < 0:
             return False
-        id_start = data.find(b"\0", tags_end) + 4 & ~3
+        id_start = data.find(b"\0", tags) + 4 & ~3
         form = _FAST_HEADERS.get(data[:id_start])
         if form is None:
             return False
@@ -450,6 +451,11 @@ class ParticipantsListener:
         )
         self._thread.start()
         return self
+
+    @property
+    def pid(self) -> int | None:
+        """The listener's process (None before :meth:`start`), for its CPU time."""
+        return None if self._process is None else self._process.pid
 
     @property
     def running(self) -> bool:
