@@ -97,8 +97,9 @@ ADDRESS_RIGHT_SHOULDER = "/fanfive/participant/right_shoulder"
 ADDRESS_INTERACTION = "/fanfive/participant/interaction"
 PARTICIPANT_ID = re.compile(r"[A-Za-z0-9_.\-]{1,64}", re.ASCII)
 DEFAULT_MAX_ABS_M = 100.0
-RECEIVE_BUFFER_BYTES = 1 << 20
-"""Socket receive buffer asked for (the kernel may grant less), to ride out bursts."""
+RECEIVE_BUFFER_BYTES = 4 << 20
+"""Socket receive buffer asked for (the kernel may grant less: Linux's net.core.rmem_max), to
+ride out bursts and the moments the show's tracking has the cores (about 4,000 datagrams)."""
 MAX_PACKET_BYTES = 65535
 BATCH_S = 0.02
 """Longest a received message waits in the listener's process before it goes to the show: the
