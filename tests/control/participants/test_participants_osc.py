@@ -16,25 +16,16 @@ from pythonosc.osc_bundle_builder import OscBundleBuilder
 from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.udp_client import SimpleUDPClient
 
+from fanfive.control.participants.inputs import HEAD, RIGHT_HAND
+from fanfive.control.participants.live_table import LiveParticipants
 from fanfive.control.participants.osc import (
     ADDRESS_HEAD,
     ADDRESS_LEAVE,
     ADDRESS_RIGHT_HAND,
-    HEAD,
-    RIGHT_HAND,
-    LiveParticipants,
     ParticipantsListener,
 )
 
 from osc_loopback import malformed_packet
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def _wait(listener: ParticipantsListener, packets: int, timeout_s: float = 10.0) -> None:
@@ -46,9 +37,7 @@ def _wait(listener: ParticipantsListener, packets: int, timeout_s: float = 10.0)
 
 @pytest.fixture
 def listener():
-    clock = FakeClock()
-    with ParticipantsListener("127.0.0.1", 0, clock=clock) as lst:
-        lst.clock_ref = clock  # type: ignore[attr-defined]
+    with ParticipantsListener("127.0.0.1", 0) as lst:
         yield lst
 
 
@@ -74,15 +63,16 @@ def test_messages_drive_the_table_in_join_order(listener) -> None:
 
 
 def test_a_silent_participant_times_out(listener) -> None:
+    """Messages are stamped on arrival with ``time.monotonic`` in the listener's process: the
+    same clock as here."""
     client = SimpleUDPClient(*listener.address)
+    before = time.monotonic()
     client.send_message(ADDRESS_HEAD, ["p1", 0.0, 1.6, 2.0])
     client.send_message(ADDRESS_RIGHT_HAND, ["p1", 0.2, 1.2, 1.8])
     _wait(listener, 2)
-    clock = listener.clock_ref
-    clock.now += 1.9
-    assert listener.snapshot().ids == ("p1",)
-    clock.now += 0.2
-    assert listener.snapshot().ids == ()
+    after = time.monotonic()  # both arrived between before and after
+    assert listener.snapshot(before + 1.9).ids == ("p1",)
+    assert listener.snapshot(after + 2.01).ids == ()
     assert listener.table.timed_out == 1
 
 
@@ -166,8 +156,16 @@ def _eventually(condition: Callable[[], bool], timeout_s: float) -> bool:
     return True
 
 
+@pytest.fixture
+def patient_listener():
+    """A listener whose participants never time out (the flood takes longer than 2 s)."""
+    with ParticipantsListener("127.0.0.1", 0, table=LiveParticipants(timeout_s=1e6)) as lst:
+        yield lst
+
+
 @pytest.mark.slow
-def test_ten_thousand_malformed_packets_are_counted_and_change_nothing(listener) -> None:
+def test_ten_thousand_malformed_packets_are_counted_and_change_nothing(patient_listener) -> None:
+    listener = patient_listener
     client = SimpleUDPClient(*listener.address)
     client.send_message(ADDRESS_HEAD, ["keep", 0.5, 1.5, 2.5])
     client.send_message(ADDRESS_RIGHT_HAND, ["keep", 0.25, 1.25, 2.0])
@@ -269,3 +267,58 @@ def test_interaction_head_orientation_and_shoulders(listener) -> None:
     st = listener.stats
     assert (st.out_of_range, st.bad_arguments) == (2, 2)
     assert st.accepted == 9
+
+
+def _position_messages(rng: np.random.Generator, n: int) -> list[bytes]:
+    """Position messages as senders send them, valid or nearly: random ids (some bad), floats
+    (some huge or NaN), heads with and without a quaternion (some not a rotation), and some
+    with a byte flipped, cut off or added."""
+    from fanfive.control.participants.osc import ADDRESS_LEFT_SHOULDER
+
+    out = []
+    for _ in range(n):
+        address = [ADDRESS_HEAD, ADDRESS_RIGHT_HAND, ADDRESS_LEFT_SHOULDER][rng.integers(3)]
+        pid = ["p1", "abc", "a_b.c-d", "x" * 64, "x" * 65, "a b", "", "abcd"][rng.integers(8)]
+        count = 7 if address == ADDRESS_HEAD and rng.random() < 0.5 else 3
+        values = rng.normal(0, 2, count)
+        if rng.random() < 0.1:
+            values[rng.integers(count)] = [np.nan, np.inf, 1e3][rng.integers(3)]
+        if count == 7 and rng.random() < 0.1:
+            values[3:] *= 1e-3
+        b = OscMessageBuilder(address)
+        b.add_arg(pid, "s")
+        for v in values:
+            b.add_arg(float(v), "f")
+        dgram = bytearray(b.build().dgram)
+        change = rng.integers(6)
+        if change == 0:
+            dgram[rng.integers(len(dgram))] ^= 1 << int(rng.integers(8))
+        elif change == 1:
+            del dgram[len(dgram) - int(rng.integers(1, 5)) :]
+        elif change == 2:
+            dgram += bytes(int(rng.integers(1, 5)))
+        out.append(bytes(dgram))
+    return out
+
+
+def test_the_fast_path_decodes_exactly_as_python_osc() -> None:
+    """Plain position messages skip python-osc; whatever the fast path takes, the python-osc
+    path takes the same way (same updates, same counts), and it takes what it should."""
+    from fanfive.control.participants.osc import _Decoder
+
+    rng = np.random.default_rng(11)
+    datagrams = _position_messages(rng, 4000) + [malformed_packet(rng, k) for k in range(2000)]
+    fast, slow = _Decoder(100.0), _Decoder(100.0)
+    slow._fast = lambda data, now: False  # type: ignore[method-assign]
+    taken = sum(fast._fast(d, 1.0) for d in datagrams)
+    fast = _Decoder(100.0)
+    for k, d in enumerate(datagrams):
+        fast.packet(d, float(k))
+        slow.packet(d, float(k))
+    assert fast.counts == slow.counts
+    a, b = fast.batch(), slow.batch()
+    assert a is not None and b is not None
+    assert a.names == b.names
+    for name in ("who", "kind", "t", "values"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert 1000 < taken == len(a) < 4000  # the fast path took every valid one, and only those
