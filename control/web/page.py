@@ -25,6 +25,7 @@ Messages with the show (over two pipes, tuples):
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import math
 import os
@@ -41,7 +42,7 @@ import numpy as np
 from fanfive.pose.body.skeleton import BONE
 
 from .body import bone_instances, unit_cylinder
-from .server import ask_secret, port_refused, viser_server
+from .server import ask_secret, port_refused, update_node, viser_server
 from .stage import StagePage
 from .three_frame import from_three, to_three
 
@@ -70,6 +71,9 @@ MAX_COORDINATE_M = 1000.0
 COPY_COLOUR = (235, 130, 70)
 FLASH_COLOUR = (255, 240, 90)
 FLASH_S = 0.3
+SCALE_DECIMALS = 3
+"""Bone radii and lengths go to a tab rounded to 1 mm: a copy's bones keep their lengths, so
+after the first frame they are sent again only when one changes."""
 
 log = logging.getLogger(__name__)
 
@@ -96,31 +100,38 @@ class Participant:
     contacts: int = 0
     flash_until: float = 0.0
     colour: tuple[int, int, int] | None = None
+    scales: np.ndarray | None = None
     forward: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     right: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     reaching: bool = False
     joints: np.ndarray | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def show(self, joints: np.ndarray, contacts: int, now: float) -> None:
-        """Draw the copy at ``joints`` (J, 3) and the contact count."""
+    def show(
+        self, joints: np.ndarray, bones: tuple[np.ndarray, ...], contacts: int, now: float
+    ) -> None:
+        """Draw the copy at ``joints`` (J, 3), its bones (``bone_instances`` of them: positions,
+        rotations, scales, each (B, k)), and the contact count; then send it at once."""
         self.joints = joints
         if not self.placed:
             self._place(joints)
-        positions, wxyzs, scales = bone_instances(joints[None])
+        positions, wxyzs, scales = bones
         if contacts > self.contacts:
             self.contacts = contacts
             self.counter.content = _count_text(contacts)
             self.flash_until = now + FLASH_S
         colour = FLASH_COLOUR if now < self.flash_until else COPY_COLOUR
+        bones_now = {"batched_positions": positions, "batched_wxyzs": wxyzs}
+        if self.scales is None or not np.array_equal(scales, self.scales):
+            self.scales = bones_now["batched_scales"] = scales
         with self.client.atomic():
-            self.body.batched_positions = positions[0]
-            self.body.batched_wxyzs = wxyzs[0]
-            self.body.batched_scales = scales[0]
+            update_node(self.client, self.body, **bones_now)
             if colour != self.colour:
                 self.colour = colour
-                self.body.batched_colors = np.tile(np.array(colour, np.uint8), (len(scales[0]), 1))
-            self.body.visible = True
+                self.body.batched_colors = np.tile(np.array(colour, np.uint8), (len(scales), 1))
+            if not self.body.visible:
+                self.body.visible = True
+        self.client.flush()  # else viser holds a window open for 1/60 s before sending
 
     def moved(self, what: str, three_position: Any) -> None:
         """The tab moved its ``"head"`` or ``"hand"`` to ``three_position`` (three.js frame);
@@ -175,6 +186,40 @@ def _count_text(n: int) -> str:
 
 def _finite_near(p: np.ndarray) -> bool:
     return bool(np.all(np.isfinite(p)) and np.all(np.abs(p) < MAX_COORDINATE_M))
+
+
+class NewestFrame:
+    """Hands frames to a viser server's event loop, to be drawn there, on the thread that
+    sends the tabs their messages. viser's message buffers are not safe to write from another
+    thread: drawing from the page's main thread raced with the loop (``deque mutated during
+    iteration``, ``InvalidStateError`` in viser's buffer, a tab's frame half drawn; seen in
+    ``bench web``). A frame that arrives before the last one was drawn replaces it: a page
+    that falls behind drops stale frames, never queues them.
+
+    Args:
+        loop: the server's event loop (``ViserServer.get_event_loop()``).
+        draw: called on that loop with each frame drawn.
+    """
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, draw: Callable[[Any], None]) -> None:
+        self._loop, self._draw = loop, draw
+        self._frame: Any = None
+        self._lock = threading.Lock()
+
+    def put(self, frame: Any) -> None:
+        with self._lock:
+            waiting = self._frame is not None
+            self._frame = frame
+        if not waiting:
+            self._loop.call_soon_threadsafe(self._run)
+
+    def _run(self) -> None:
+        with self._lock:
+            frame, self._frame = self._frame, None
+        try:
+            self._draw(frame)
+        except Exception:  # a frame that cannot be drawn must not stop the next
+            log.exception("frame not drawn")
 
 
 class ParticipantsPage:
@@ -312,20 +357,24 @@ class ParticipantsPage:
 
     def show(self, ids: tuple[str, ...], joints: np.ndarray, contacts: np.ndarray) -> None:
         """Draw each participant's own copy (rows of ``joints`` follow ``ids``); nothing moves
-        while the operator has paused the page."""
+        while the operator has paused the page. On viser's event loop (:class:`NewestFrame`)."""
         if self.paused:
             return
         with self._lock:
             by_id = {p.pid: p for p in self._participants.values()}
+        rows = [k for k, pid in enumerate(ids) if pid in by_id]
+        if not rows:
+            return
+        positions, wxyzs, scales = bone_instances(joints[rows])  # every tab's at once
+        positions, wxyzs = positions.astype(np.float32), wxyzs.astype(np.float32)
+        scales = np.round(scales, SCALE_DECIMALS).astype(np.float32)
         now = time.monotonic()
-        for k, pid in enumerate(ids):  # one websocket per tab: one message each
-            p = by_id.get(pid)
-            if p is None:
-                continue
+        for n, k in enumerate(rows):  # one websocket per tab: one message each
+            p = by_id[ids[k]]
             try:
-                p.show(joints[k], int(contacts[k]), now)
+                p.show(joints[k], (positions[n], wxyzs[n], scales[n]), int(contacts[k]), now)
             except Exception:  # one tab's failure must not take the page down
-                log.exception("%s: frame not shown", pid)
+                log.exception("%s: frame not shown", p.pid)
 
     def stop(self) -> None:
         self.server.stop()
@@ -371,6 +420,8 @@ def serve(
                 except OSError:
                     return
 
+    copies = NewestFrame(page.server.get_event_loop(), lambda frame: page.show(*frame))
+    staged = NewestFrame(stage.server.get_event_loop(), stage.show)
     sender = threading.Thread(target=send_inputs, name="inputs", daemon=True)
     sender.start()
     try:
@@ -380,9 +431,9 @@ def serve(
                 break
             if message[0] == "frame":
                 _, _t, ids, joints, contacts, stage_frame = message
-                page.show(ids, joints, contacts)
+                copies.put((ids, joints, contacts))
                 if not page.paused:
-                    stage.show(stage_frame)
+                    staged.put(stage_frame)
     except (EOFError, OSError):
         pass  # the show went away
     finally:
