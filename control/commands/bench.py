@@ -1194,11 +1194,12 @@ WEB_FPS, WEB_WINDOW_S = 30.0, 4.0
 def bench_web(quick: bool) -> list[BenchRow]:
     """Browser participants, measured where the clients receive: a live show (markers on a
     paced synthetic 30 fps 640x360 source, frames rendered beforehand) with its web page, and
-    in turn 8 ... 128 clients speaking viser's websocket protocol from a process of their own
+    in turn 8 ... 128 clients speaking viser's websocket protocol from processes of their own
     (:mod:`fanfive.control.web.load`). Per step: the clients' copy-update rates (kept: the
-    slowest client at >= 90 % of the show's 30 Hz), the web process's CPU per client, the
-    latency from the performer's frame being captured to its copy reaching a client (matched
-    by the bone positions' digest; goal p95 <= 2 frame intervals), and how soon a closed
+    slowest client at >= 90 % of the show's 30 Hz), the web process's CPU per client and per
+    update delivered, the latency from the performer's frame being captured to its copy
+    reaching a client (matched by the bone positions' digest; goal p95 <= 2 frame intervals)
+    and the web's part of it (from the show handing the frame to the page), and how soon a closed
     client leaves the participant table (goal <= 2 s). Last, participant input: the show's
     frame rate with 64 OSC participants (head and hand at 60 Hz each, from a process of their
     own, into the show's listener) and 64 clients reporting their cameras at 60 Hz, against
@@ -1233,9 +1234,10 @@ def bench_web(quick: bool) -> list[BenchRow]:
     web = WebParticipants(table, "127.0.0.1", 0, max_participants=max(steps))
     listener = ParticipantsListener("127.0.0.1", 0, table=table).start()
     sent: dict[float, tuple[tuple[str, ...], np.ndarray]] = {}
+    handed: dict[float, float] = {}
 
     class Probe:
-        """Keeps every frame's browser copies (before the page is sent them)."""
+        """Keeps every frame's browser copies and when the show handed them to the page."""
 
         def send(self, result: Any) -> None:
             copies = result.copies
@@ -1243,6 +1245,7 @@ def bench_web(quick: bool) -> list[BenchRow]:
                 ids = np.array(copies.ids, dtype=str)
                 rows = np.flatnonzero(np.char.startswith(ids, WEB_PREFIX))
                 sent[result.t] = tuple(ids[rows]), copy_joints(copies, rows).astype(np.float32)
+                handed[result.t] = time.monotonic()
 
         def close(self) -> None:
             pass
@@ -1257,18 +1260,24 @@ def bench_web(quick: bool) -> list[BenchRow]:
     try:
         for n in steps:
             sent.clear()
+            handed.clear()
             plan = ClientsPlan(web.port, n, WEB_WINDOW_S)
             process, report = run_clients(plan)
             polls = [_table_poll(table, web._process.pid)]
+            clients_cpu = [(polls[0][0], process.cpu_seconds())]
             while not report.poll(0.05):
                 polls.append(_table_poll(table, web._process.pid))
+                clients_cpu.append((polls[-1][0], process.cpu_seconds()))
             (a, b), records = report.recv()
             process.join(timeout=10)
             inside = [p for p in polls if a <= p[0] <= b]
             rates = np.array([sum(a <= t <= b for t in r.arrived) for r in records]) / (b - a)
             out = sum(a <= source.captured.get(t, 0.0) <= b for t in sent) / (b - a)
-            web_cpu = (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
-            show_cpu = (inside[-1][2] - inside[0][2]) / (inside[-1][0] - inside[0][0])
+            span = inside[-1][0] - inside[0][0]
+            web_cpu = (inside[-1][1] - inside[0][1]) / span
+            show_cpu = (inside[-1][2] - inside[0][2]) / span
+            theirs = [c for t, c in clients_cpu if inside[0][0] <= t <= inside[-1][0]]
+            per_update_ms = 1e3 * web_cpu / max(float(rates.sum()), 1e-9)
             kept = rates.min() >= 0.9 * WEB_FPS
             rows.append(
                 BenchRow(
@@ -1276,7 +1285,11 @@ def bench_web(quick: bool) -> list[BenchRow]:
                     f"{n} clients: copy updates/s per client min {rates.min():.1f} median "
                     f"{np.median(rates):.1f} (show out {out:.1f} fps; kept at 30 Hz: "
                     f"{'yes' if kept else 'no'}); web process {100 * web_cpu:.0f} % of a core, "
-                    f"{100 * web_cpu / n:.2f} % per client; show process {100 * show_cpu:.0f} %",
+                    f"{100 * web_cpu / n:.2f} % per client, {per_update_ms:.2f} ms per update "
+                    f"delivered (at 30 Hz: {3 * per_update_ms:.1f} % of a core per client); "
+                    f"show process {100 * show_cpu:.0f} %; the clients' "
+                    f"{len(process.processes)} processes "
+                    f"{100 * (theirs[-1] - theirs[0]) / span:.0f} %",
                     float(np.median(rates)),
                     float(rates.min()),
                     n,
@@ -1296,6 +1309,18 @@ def bench_web(quick: bool) -> list[BenchRow]:
                         "2 frame intervals",
                         float(np.percentile(latency, 95)) / (2e3 * interval),
                         "p95 / (2 / 30 s) <= 1",
+                    )
+                )
+            hop = _web_latency(records, sent, handed, copy_digests)
+            if hop.size:
+                rows.append(
+                    BenchRow(
+                        "web",
+                        f"{n} clients: of which the web's part, show hands the frame to the "
+                        f"page -> copy at a client ({hop.size} updates matched)",
+                        float(np.median(hop)),
+                        float(np.percentile(hop, 95)),
+                        int(hop.size),
                     )
                 )
             first = records[0]
@@ -1385,7 +1410,8 @@ def _web_latency(
     captured: dict[float, float],
     digests: Callable[[Any], list[bytes]],
 ) -> Any:
-    """Milliseconds from each frame's capture to its copy's arrival at each client, for every
+    """Milliseconds from each frame's ``captured`` time (its capture, or when the show handed
+    it to the page; keyed by frame time) to its copy's arrival at each client, for every
     update whose digest matches a frame the show sent that client."""
     import numpy as np
 

@@ -1,5 +1,5 @@
 """Browser participants without a browser: clients speaking viser's websocket protocol
-(:mod:`~fanfive.control.web.wire`), in a process of their own, recording when each copy update
+(:mod:`~fanfive.control.web.wire`), in processes of their own, recording when each copy update
 reaches them. For ``fanfive bench web``: how many clients the page keeps at the show's rate,
 how long a copy takes from the performer's frame to a client, how soon a closed client leaves.
 
@@ -15,6 +15,7 @@ import asyncio
 import hashlib
 import multiprocessing
 import re
+import threading
 import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
@@ -64,23 +65,40 @@ class ClientsPlan:
     """How often each client reports its camera (a tab looking around); 0: only to join."""
 
 
+CLIENTS_PER_PROCESS = 16
+"""Clients one process runs (as browsers give each tab a process of its own). One process of
+64 clients was itself the slowest hop: its single interpreter's share of two loaded cores,
+about 0.2 ms of Python per update received, fell behind the page, and the updates waited in
+its sockets for seconds."""
+WATCH_S = 0.1
+"""How often a client looks whether its time is up (it stops within this)."""
+
+
 @dataclass
 class _Timeline:
-    """When the measured window starts and ends, once every client has joined."""
+    """When the measured window starts and ends, once every client (of every process) has
+    joined: the count and the start are shared between the clients' processes, start
+    ``inf`` until then (monotonic seconds)."""
 
     plan: ClientsPlan
-    joined: int = 0
-    window: tuple[float, float] = (float("inf"), float("inf"))
+    joined: Any
+    start: Any
 
     def join(self) -> None:
-        self.joined += 1
-        if self.joined == self.plan.n:
-            self.open()
+        with self.joined.get_lock():
+            self.joined.value += 1
+            if self.joined.value == self.plan.n:
+                self.open()
 
     def open(self) -> None:
-        if self.window[0] == float("inf"):
-            a = time.monotonic() + self.plan.settle_s
-            self.window = (a, a + self.plan.window_s)
+        with self.start.get_lock():
+            if self.start.value == float("inf"):
+                self.start.value = time.monotonic() + self.plan.settle_s
+
+    @property
+    def window(self) -> tuple[float, float]:
+        a = float(self.start.value)
+        return a, a + self.plan.window_s
 
     def until(self, closing: bool) -> float:
         return self.window[1] + (0.0 if closing else self.plan.linger_s)
@@ -95,32 +113,41 @@ async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing:
         max_size=None,
     ) as ws:
         await ws.send(camera_message())
-        looking = None
+        helpers = [asyncio.ensure_future(_close_when_done(ws, timeline, closing))]
         if timeline.plan.camera_hz > 0:
-            looking = asyncio.ensure_future(_look_around(ws, timeline.plan.camera_hz))
-        while time.monotonic() < timeline.until(closing):
-            try:
-                raw = await asyncio.wait_for(ws.recv(), timeout=0.5)
-            except asyncio.TimeoutError:
-                continue
-            now = time.monotonic()
-            if not isinstance(raw, bytes):
-                continue
-            window = decode(raw)
-            for m in window.messages:
-                if not record.pid:
-                    text = str((m.get("props") or {}).get("_markdown", ""))
-                    if found := re.search(r"You are (web-\d+)", text):
-                        record.pid = found[1]
-                        timeline.join()
-                update = (m.get("updates") or {}).get("batched_positions")
-                if m.get("name") == "/copy" and update is not None:
-                    record.arrived.append(now)
-                    record.digests.append(copy_digest(window.buffers[update["__binary_index"]]))
-        if looking is not None:
-            looking.cancel()
+            helpers.append(asyncio.ensure_future(_look_around(ws, timeline.plan.camera_hz)))
+        try:
+            async for raw in ws:
+                _received(raw, time.monotonic(), record, timeline)
+        finally:
+            for helper in helpers:
+                helper.cancel()
     if closing:
         record.closed_at = time.monotonic()
+
+
+def _received(raw: str | bytes, now: float, record: ClientRecord, timeline: _Timeline) -> None:
+    """Note one websocket message: the id the page gave (its first mention), and each copy
+    update's arrival time and digest."""
+    if not isinstance(raw, bytes):
+        return
+    window = decode(raw)
+    for m in window.messages:
+        if not record.pid:
+            text = str((m.get("props") or {}).get("_markdown", ""))
+            if found := re.search(r"You are (web-\d+)", text):
+                record.pid = found[1]
+                timeline.join()
+        update = (m.get("updates") or {}).get("batched_positions")
+        if m.get("name") == "/copy" and update is not None:
+            record.arrived.append(now)
+            record.digests.append(copy_digest(window.buffers[update["__binary_index"]]))
+
+
+async def _close_when_done(ws: Any, timeline: _Timeline, closing: bool) -> None:
+    while time.monotonic() < timeline.until(closing):
+        await asyncio.sleep(WATCH_S)
+    await ws.close()
 
 
 async def _look_around(ws: Any, hz: float) -> None:
@@ -135,31 +162,72 @@ async def _look_around(ws: Any, hz: float) -> None:
             return
 
 
-def _run_clients(plan: ClientsPlan, report: Connection) -> None:
-    records = [ClientRecord() for _ in range(plan.n)]
-    timeline = _Timeline(plan)
+def _run_clients(
+    plan: ClientsPlan, first: int, count: int, joined: Any, start: Any, report: Connection
+) -> None:
+    """Clients ``first`` ... ``first + count - 1`` of ``plan`` (client 0 is the one that
+    closes early); their records go to ``report`` once all are done."""
+    records = [ClientRecord() for _ in range(count)]
+    timeline = _Timeline(plan, joined, start)
 
     async def everyone() -> None:
         loop = asyncio.get_running_loop()
         loop.call_later(plan.join_s, timeline.open)  # whoever joined by then
         await asyncio.gather(
-            *(_client(plan.port, r, timeline, k == 0) for k, r in enumerate(records)),
+            *(_client(plan.port, r, timeline, first + k == 0) for k, r in enumerate(records)),
             return_exceptions=True,
         )
 
     asyncio.run(everyone())
-    report.send((timeline.window, records))
+    report.send(records)
 
 
-def run_clients(plan: ClientsPlan) -> tuple[Any, Connection]:
-    """Start the clients' process; its ``((window start, end), [ClientRecord])`` arrives on
-    the connection once every client is done."""
+class Clients:
+    """The clients' processes of one run (see :func:`run_clients`)."""
+
+    def __init__(self, processes: list[Any], *shared: Any) -> None:
+        self.processes = processes
+        self._shared = shared  # the processes' shared values live while the run does
+
+    def join(self, timeout: float | None = None) -> None:
+        end = None if timeout is None else time.monotonic() + timeout
+        for process in self.processes:
+            process.join(None if end is None else max(0.0, end - time.monotonic()))
+
+    def cpu_seconds(self) -> float:
+        """User + system CPU seconds of all the clients' processes so far."""
+        return sum(cpu_seconds(p.pid) for p in self.processes)
+
+
+def run_clients(plan: ClientsPlan) -> tuple[Clients, Connection]:
+    """Start the clients, :data:`CLIENTS_PER_PROCESS` to a process; once every client is
+    done, ``((window start, end), [ClientRecord] in client order)`` arrives on the
+    connection."""
     context = multiprocessing.get_context("spawn")
-    receive, send = context.Pipe(duplex=False)
-    process = context.Process(target=_run_clients, args=(plan, send), name="fanfive-clients")
-    process.start()
-    send.close()
-    return process, receive
+    joined, start = context.Value("i", 0), context.Value("d", float("inf"))
+    processes, reports = [], []
+    for first in range(0, plan.n, CLIENTS_PER_PROCESS):
+        count = min(CLIENTS_PER_PROCESS, plan.n - first)
+        receive, send = context.Pipe(duplex=False)
+        args = (plan, first, count, joined, start, send)
+        process = context.Process(target=_run_clients, args=args, name="fanfive-clients")
+        process.start()
+        send.close()
+        processes.append(process)
+        reports.append(receive)
+    receive, send = multiprocessing.Pipe(duplex=False)
+
+    def gather() -> None:
+        try:
+            records = [r for report in reports for r in report.recv()]
+        except EOFError:  # a process died: the connection ends with nothing on it
+            send.close()
+            return
+        a = float(start.value)
+        send.send(((a, a + plan.window_s), records))
+
+    threading.Thread(target=gather, name="clients-report", daemon=True).start()
+    return Clients(processes, joined, start), receive
 
 
 def cpu_seconds(pid: int) -> float:
