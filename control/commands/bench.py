@@ -1296,33 +1296,24 @@ def bench_web(quick: bool) -> list[BenchRow]:
                     goal="min >= 27 updates/s with 64 clients",
                 )
             )
-            latency = _web_latency(records, sent, source.captured, copy_digests)
-            if latency.size:
-                rows.append(
-                    BenchRow(
-                        "web",
-                        f"{n} clients: performer frame captured -> copy at a client "
-                        f"({latency.size} updates matched)",
-                        float(np.median(latency)),
-                        float(np.percentile(latency, 95)),
-                        int(latency.size),
-                        "2 frame intervals",
-                        float(np.percentile(latency, 95)) / (2e3 * interval),
-                        "p95 / (2 / 30 s) <= 1",
+            for case, start, goal in (
+                ("performer frame captured -> copy at a client", source.captured, True),
+                ("of which the web's part: show hands it to the page -> client", handed, False),
+            ):
+                latency = _web_latency(records, sent, start, handed, copy_digests)
+                if latency.size:
+                    p95 = float(np.percentile(latency, 95))
+                    ratio = ("2 frame intervals", p95 / (2e3 * interval), "p95 / (2 / 30 s) <= 1")
+                    rows.append(
+                        BenchRow(
+                            "web",
+                            f"{n} clients: {case} ({latency.size} updates matched)",
+                            float(np.median(latency)),
+                            p95,
+                            int(latency.size),
+                            *(ratio if goal else ()),
+                        )
                     )
-                )
-            hop = _web_latency(records, sent, handed, copy_digests)
-            if hop.size:
-                rows.append(
-                    BenchRow(
-                        "web",
-                        f"{n} clients: of which the web's part, show hands the frame to the "
-                        f"page -> copy at a client ({hop.size} updates matched)",
-                        float(np.median(hop)),
-                        float(np.percentile(hop, 95)),
-                        int(hop.size),
-                    )
-                )
             first = records[0]
             # a loaded machine may drop the client after the others have finished: keep looking
             deadline = time.monotonic() + 10
@@ -1407,24 +1398,31 @@ def _input_load_row(
 def _web_latency(
     records: list[Any],
     sent: dict[float, tuple[tuple[str, ...], Any]],
-    captured: dict[float, float],
+    start: dict[float, float],
+    handed: dict[float, float],
     digests: Callable[[Any], list[bytes]],
 ) -> Any:
-    """Milliseconds from each frame's ``captured`` time (its capture, or when the show handed
-    it to the page; keyed by frame time) to its copy's arrival at each client, for every
-    update whose digest matches a frame the show sent that client."""
+    """Milliseconds from each frame's ``start`` (its capture, or when the show handed it to
+    the page; keyed by frame time) to its copy's arrival at each client, for every update whose
+    digest matches a frame the show sent that client. A pose that comes again (the source
+    loops) has one digest for several frames: an update is the latest of them handed to the
+    page before it arrived."""
+    import bisect
+
     import numpy as np
 
-    when: dict[tuple[str, bytes], float] = {}
-    for t, (ids, joints) in sent.items():
+    frames: dict[tuple[str, bytes], list[tuple[float, float]]] = {}
+    handed_ones = [(t, frame) for t, frame in list(sent.items()) if t in handed]
+    for t, (ids, joints) in sorted(handed_ones, key=lambda item: handed[item[0]]):
         for pid, digest in zip(ids, digests(joints), strict=True):
-            when.setdefault((pid, digest), captured[t])
-    out = [
-        1e3 * (arrived - when[(r.pid, d)])
-        for r in records
-        for arrived, d in zip(r.arrived, r.digests, strict=True)
-        if (r.pid, d) in when
-    ]
+            frames.setdefault((pid, digest), []).append((handed[t], start[t]))
+    out = []
+    for r in records:
+        for arrived, d in zip(r.arrived, r.digests, strict=True):
+            candidates = frames.get((r.pid, d), [])
+            k = bisect.bisect_right(candidates, (arrived, float("inf"))) - 1
+            if k >= 0:
+                out.append(1e3 * (arrived - candidates[k][1]))
     return np.array(out)
 
 

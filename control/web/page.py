@@ -21,6 +21,9 @@ Messages with the show (over two pipes, tuples):
 * to the show: ``("ready", port, stage port)`` or ``("error", line)`` once; then
   ``("inputs", rows)`` at :data:`INPUT_RATE_HZ` with one ``(id, head (3,), right hand (3,))``
   per participant, world frame, metres; ``("leave", id)`` when a tab closes.
+
+A frame is drawn on the viser server's own event loop, the newest one only
+(:class:`NewestFrame`), and reaches each tab as one small update of its copy's bones.
 """
 
 from __future__ import annotations

@@ -30,3 +30,19 @@ def test_bench_json_and_unknown_stage_through_the_cli(capsys) -> None:
     assert main(["bench", "--quick", "nosuchstage"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unknown stage 'nosuchstage'" in err[0]
+
+
+def test_a_repeated_pose_is_timed_from_the_latest_frame_handed_before_it_arrived() -> None:
+    from fanfive.control.web.load import ClientRecord
+
+    pose, other = b"pose", b"other"
+    # the same pose at t = 0 and t = 4 (a looping source), another pose at t = 2
+    sent = {0.0: (("web-0",), pose), 2.0: (("web-0",), other), 4.0: (("web-0",), pose)}
+    captured = {0.0: 100.0, 2.0: 102.0, 4.0: 104.0}
+    handed = {0.0: 100.02, 2.0: 102.02, 4.0: 104.02}
+    record = ClientRecord("web-0", [100.05, 104.06, 102.03], [pose, pose, other])
+    ms = bench._web_latency([record], sent, captured, handed, lambda joints: [joints])
+    assert ms == pytest.approx([50.0, 60.0, 30.0])
+    assert bench._web_latency([record], sent, handed, handed, lambda joints: [joints]) == (
+        pytest.approx([30.0, 40.0, 10.0])
+    )
