@@ -700,6 +700,11 @@ def _live_options(p: argparse.ArgumentParser) -> None:
         help="with --web: a tab joins only with this key (default: none)",
     )
     p.add_argument(
+        "--avatar",
+        metavar="FILE",
+        help="with --web: each tab sees its copy as this VRM 0.x/1.0 or humanoid glTF/GLB avatar",
+    )
+    p.add_argument(
         "--max-participants",
         type=int,
         metavar="N",

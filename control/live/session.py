@@ -27,6 +27,7 @@ except ``source``)::
     web = "127.0.0.1:8080"         # participants in from browsers (the page served here)
     join_key = ""                  # browsers join only with this key ("": anyone who opens it)
     max_participants = 64          # browser tabs at once
+    avatar = "me.vrm"              # with web: the copies drawn as this VRM/glTF avatar
     publish = "nats://127.0.0.1:4222"  # each frame's performer state to the edges (NATS)
     publish_credentials = "capture.toml"  # the broker's capture credentials (default: those of
                                    # fanfive broker's default deployment)
@@ -109,6 +110,7 @@ class SessionSettings:
     web: str = ""
     join_key: str = ""
     max_participants: int = 64
+    avatar: str = ""
     publish: str = ""
     publish_credentials: str = ""
 
@@ -128,6 +130,8 @@ class SessionSettings:
         if self.crowd and (self.listen or self.web):
             other = "listen" if self.listen else "web"
             raise InputError(f"crowd and {other}: a simulated crowd takes no other participants")
+        if self.avatar and not self.web:
+            raise InputError("avatar: only with web (the browsers' copies are drawn as it)")
         for name in ("vmc", "vrchat", "vmt", "avatars", "listen", "web"):
             value = getattr(self, name)
             if value:
@@ -158,7 +162,7 @@ def _toml_string(value: str) -> str:
     return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-_PATH_KEYS = ("camera", "markers", "record", "calibration", "publish_credentials")
+_PATH_KEYS = ("camera", "markers", "record", "calibration", "publish_credentials", "avatar")
 
 
 def load_settings(path: str | Path) -> SessionSettings:

@@ -204,6 +204,11 @@ def run_show(
     build on the show, so the show does not import them)."""
     if settings.record:
         check_record_dir(settings.record)  # before anything slow
+    avatar = None
+    if settings.avatar:
+        from fanfive.control.web.avatar.model import load_avatar
+
+        avatar = load_avatar(settings.avatar)  # a bad file says so before anything slow
     source = _open(settings)
     crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
     try:
@@ -229,6 +234,7 @@ def run_show(
             table=RecordedTable(recorder) if recorder is not None else LiveParticipants(),
             max_participants=settings.max_participants,
             join_key=settings.join_key,
+            avatar=avatar,
         )
         if serving is not None:
             outputs.append(serving)

@@ -30,6 +30,7 @@ from fanfive.control.participants.osc import (
 from fanfive.control.participants.table import ParticipantsSample
 
 if TYPE_CHECKING:
+    from fanfive.control.web.avatar.model import AvatarModel
     from fanfive.control.web.bridge import WebParticipants
 
 log = logging.getLogger(__name__)
@@ -170,10 +171,12 @@ def serve_participants(
     table: LiveParticipants | None = None,
     max_participants: int = DEFAULT_MAX_PARTICIPANTS,
     join_key: str = "",
+    avatar: AvatarModel | None = None,
 ) -> ParticipantServing | None:
     """Open the transports asked for: a simulated ``crowd`` (ids after ``crowd_prefix``), or
     OSC on ``listen`` (host, port) and the browser page on ``web`` (host, port), both into
-    ``table`` (a new one if None; ``max_participants`` and ``join_key`` are the page's).
+    ``table`` (a new one if None; ``max_participants``, ``join_key`` and ``avatar`` are the
+    page's).
     None when nothing is asked for. A transport that fails to open closes those opened before
     it and raises (an :class:`~fanfive.capture.errors.InputError` naming the option)."""
     if crowd is not None:
@@ -189,7 +192,8 @@ def serve_participants(
         if web is not None:
             from fanfive.control.web.bridge import WebParticipants
 
-            opened.append(WebTransport(WebParticipants(table, *web, max_participants, join_key)))
+            page = WebParticipants(table, *web, max_participants, join_key, avatar=avatar)
+            opened.append(WebTransport(page))
     except BaseException:
         ParticipantServing(TableFeed(table), opened).close()
         raise

@@ -29,6 +29,7 @@ from fanfive.control.participants.osc import (
     LiveParticipants,
 )
 
+from .avatar.model import AvatarModel
 from .body import copy_joints, performer_joints
 from .page import serve
 from .server import is_loopback
@@ -55,6 +56,7 @@ class WebParticipants:
         host, port: where the page is served; port 0 picks a free one (:attr:`port`).
         max_participants: tabs that may join at once; later ones are told the show is full.
         join_key: when given, a tab joins only once it has entered it on the page.
+        avatar: the user's avatar each tab sees its copy as (default: a capsule per bone).
         clock: the session clock the table's times are on.
     """
 
@@ -66,6 +68,7 @@ class WebParticipants:
         max_participants: int = DEFAULT_MAX_PARTICIPANTS,
         join_key: str = "",
         clock: Callable[[], float] = time.monotonic,
+        avatar: AvatarModel | None = None,
     ) -> None:
         if max_participants < 1:
             raise InputError(f"--max-participants: must be at least 1, got {max_participants}")
@@ -87,6 +90,7 @@ class WebParticipants:
                 max_participants,
                 self.operator_token,
                 join_key,
+                avatar,
             ),
             name="fanfive-web",
             daemon=True,

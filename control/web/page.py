@@ -3,7 +3,8 @@
 
 Every browser tab that connects is a participant with an id the server gives it
 (``web-<n>``): it cannot choose one or move another's. Its scene is its own (viser's per-client
-scene, never the shared one): the floor, its own copy of the avatar (a capsule per bone), and a
+scene, never the shared one): the floor, its own copy of the avatar (a capsule per bone, or the
+user's own avatar, ``--avatar``, as a skinned mesh: :mod:`fanfive.control.web.avatar`), and a
 ball it drags as its right hand. Its camera is its head. The page starts the camera 1.2 m in
 front of its copy at eye height 1.6 m, looking at the copy's chest, with the hand ball 0.3 m
 ahead of the face, a little low and to the right, where a raised hand is.
@@ -40,6 +41,8 @@ import numpy as np
 
 from fanfive.pose.body.skeleton import BONE
 
+from .avatar.model import AvatarModel
+from .avatar.skinned import AvatarCopies, SkinnedCopy
 from .body import bone_instances, unit_cylinder
 from .server import ask_secret, port_refused, viser_server
 from .stage import StagePage
@@ -100,19 +103,31 @@ class Participant:
     right: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     reaching: bool = False
     joints: np.ndarray | None = None
+    avatar: SkinnedCopy | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def show(self, joints: np.ndarray, contacts: int, now: float) -> None:
-        """Draw the copy at ``joints`` (J, 3) and the contact count."""
+    def show(
+        self,
+        joints: np.ndarray,
+        contacts: int,
+        now: float,
+        bones: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
+        """Draw the copy at ``joints`` (J, 3) and the contact count; with the user's avatar,
+        ``bones`` are its bone positions and rotations (three.js frame)."""
         self.joints = joints
         if not self.placed:
             self._place(joints)
-        positions, wxyzs, scales = bone_instances(joints[None])
         if contacts > self.contacts:
             self.contacts = contacts
             self.counter.content = _count_text(contacts)
             self.flash_until = now + FLASH_S
         colour = FLASH_COLOUR if now < self.flash_until else COPY_COLOUR
+        if self.avatar is not None and bones is not None:
+            with self.client.atomic():
+                self.avatar.show(*bones, colour)
+            return
+        positions, wxyzs, scales = bone_instances(joints[None])
         with self.client.atomic():
             self.body.batched_positions = positions[0]
             self.body.batched_wxyzs = wxyzs[0]
@@ -187,8 +202,10 @@ class ParticipantsPage:
         send: Callable[[tuple[Any, ...]], None],
         max_participants: int,
         join_key: str = "",
+        avatar: AvatarModel | None = None,
     ) -> None:
         self._send, self.max_participants, self.join_key = send, max_participants, join_key
+        self.avatar = AvatarCopies(avatar) if avatar is not None else None
         self.server = viser_server(host, port)
         self._participants: dict[int, Participant] = {}
         self._banned: set[int] = set()
@@ -233,6 +250,8 @@ class ParticipantsPage:
             "/copy", vertices, faces, np.zeros((0, 4)), none, batched_colors=COPY_COLOUR
         )
         p.body.visible = False
+        if self.avatar is not None:
+            p.avatar = self.avatar.draw(scene, "/avatar")
         p.hand_handle = scene.add_transform_controls(
             "/hand", scale=0.25, disable_rotations=True, position=to_three(hand)
         )
@@ -318,12 +337,14 @@ class ParticipantsPage:
         with self._lock:
             by_id = {p.pid: p for p in self._participants.values()}
         now = time.monotonic()
+        bones = self.avatar.pose(joints) if self.avatar is not None and len(ids) else None
         for k, pid in enumerate(ids):  # one websocket per tab: one message each
             p = by_id.get(pid)
             if p is None:
                 continue
+            mine = None if bones is None else (bones[0][k], bones[1][k])
             try:
-                p.show(joints[k], int(contacts[k]), now)
+                p.show(joints[k], int(contacts[k]), now, mine)
             except Exception:  # one tab's failure must not take the page down
                 log.exception("%s: frame not shown", pid)
 
@@ -339,6 +360,7 @@ def serve(
     max_participants: int,
     operator_token: str,
     join_key: str = "",
+    avatar: AvatarModel | None = None,
 ) -> None:
     """The web process: serve the participants' page on ``port`` and the stage view on the next
     port until the show says stop or goes away."""
@@ -348,7 +370,7 @@ def serve(
     pages: list[Any] = []
     why = port_refused(host, port) or port_refused(host, stage_port)
     if why is None:
-        page = ParticipantsPage(host, port, outbox.send, max_participants, join_key)
+        page = ParticipantsPage(host, port, outbox.send, max_participants, join_key, avatar)
         pages.append(page)
         stage = StagePage(host, stage_port, operator_token, page)
         pages.append(stage)
