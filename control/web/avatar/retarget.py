@@ -14,8 +14,8 @@ from them, in three.js's frame, vectorised over copies:
    bone down its chain that the avatar has) onto the copy's, applied after its parent's turn
    (so a forearm's twist is its upper arm's). The hips and the chest, whose twist no single
    direction says, turn as whole frames: up the trunk (hips to chest, chest to neck), and
-   across the hips (upper legs) or the shoulders (upper arms). A bone with no bone below it (head, hands, toes) turns with its
-   parent.
+   across the hips (upper legs) or the shoulders (upper arms). A bone with no bone below it
+   (head, hands, toes) turns with its parent.
 
 A skinned vertex then lands at ``position[b] + turn[b] · (scale · rest_vertex - scale ·
 rest_position[b])``, blended over its bones.

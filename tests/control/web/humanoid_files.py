@@ -136,7 +136,9 @@ def write_humanoid(path: Path, version: str, height: float = 1.5, seed: int = 3)
         t, q = local_t.tolist(), local_r.as_quat().tolist()
         nodes.append(g.Node(name=name, children=children, translation=t, rotation=q))
     # a box per node from its head to its first child (or up a little), weighted to it
-    vertices, faces, owner = [], [], []
+    vertices: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    owner: list[int] = []
     for k, name in enumerate(names[1:], start=1):
         kids = [index[c] for c, p in parent_of.items() if p == name and c not in EXTRA]
         tip = positions[kids[0]] if kids else positions[k] + [0, 0.04 * height, 0]

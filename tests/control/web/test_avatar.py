@@ -76,7 +76,16 @@ def _posed_copy() -> np.ndarray:
     return skeleton.forward_kinematics(root, quats)
 
 
-def _chain(joints: np.ndarray, names: list[str]) -> float:
+def _humanoid_parent(name: str) -> str:
+    """The humanoid bone a node of the test's files rides with: itself, or an extra's parent."""
+    left = name.replace("Right", "Left")
+    if left not in EXTRA:
+        return name
+    parent = EXTRA[left][0]
+    return parent.replace("Left", "Right") if name.startswith("Right") else parent
+
+
+def _chain(joints: dict[str, np.ndarray], names: list[str]) -> float:
     return float(sum(np.linalg.norm(joints[names[k + 1]] - joints[names[k]])
                      for k in range(len(names) - 1)))  # fmt: skip
 
@@ -98,12 +107,7 @@ def test_a_copys_pose_puts_every_box_of_the_avatar_on_the_copys_bone(humanoid):
     # linear blend skinning of the file's own boxes (each vertex wholly its node's)
     posed = {}
     for node, name in enumerate(humanoid.names):
-        bone = (
-            EXTRA[name.replace("Right", "Left")][0]
-            if name.replace("Right", "Left") in EXTRA
-            else name
-        )
-        bone = bone.replace("Left", "Right") if name.startswith("Right") else bone
+        bone = _humanoid_parent(name)
         if bone not in names:
             continue
         b = names.index(bone)
@@ -115,8 +119,8 @@ def test_a_copys_pose_puts_every_box_of_the_avatar_on_the_copys_bone(humanoid):
     checked = 0
     for name in names:
         j = BONE[name]
-        child = next((c for c in range(len(PARENTS)) if PARENTS[c] == j
-                      and BONE_NAMES[c] in names and "Shoulder" not in BONE_NAMES[c]), None)  # fmt: skip
+        children = [c for c, p in enumerate(PARENTS) if p == j and BONE_NAMES[c] in names]
+        child = next((c for c in children if "Shoulder" not in BONE_NAMES[c]), None)
         if child is None or name in ("Hips", "UpperChest", "Chest") or name not in posed:
             continue  # the hips and chest turn as frames (the next test)
         a, b = three[j], three[child]
