@@ -11,10 +11,13 @@ armature root, hair, a finger) that must ride along with their humanoid parent.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+from fanfive.pose.body.skeleton import BONE, BONE_NAMES, PARENTS
 
 _FRACTIONS = {  # the avatar's own T-pose, facing its forward, its left at -x, of height 1
     "Hips": (0, 0.53, 0), "Spine": (0, 0.58, 0.01), "Chest": (0, 0.64, 0.01),
@@ -202,3 +205,82 @@ def write_humanoid(path: Path, version: str, height: float = 1.5, seed: int = 3)
         path, version, tuple(names), tuple(humanoid), positions, world_rot, v.astype(float),
         np.array(owner), height,
     )  # fmt: skip
+
+
+def facing_three(h: HumanoidFile) -> tuple[np.ndarray, Rotation]:
+    """The file's frame to three.js's with the avatar facing -z (fanfive's forward there):
+    VRM 0.x faces -z already, VRM 1.0 faces +z (a half turn about y)."""
+    turn = np.diag([1.0, 1.0, 1.0] if h.version == "0" else [-1.0, 1.0, -1.0])
+    return turn, Rotation.from_matrix(turn)
+
+
+def humanoid_parent(name: str) -> str:
+    """The humanoid bone a node rides with: itself, or an extra node's parent."""
+    left = name.replace("Right", "Left")
+    if left not in EXTRA:
+        return name
+    parent = EXTRA[left][0]
+    return parent.replace("Left", "Right") if name.startswith("Right") else parent
+
+
+HEIGHT_CHAIN = ("LeftFoot", "LeftLowerLeg", "LeftUpperLeg", "Hips", "Spine", "Chest",
+                "UpperChest", "Neck", "Head")  # fmt: skip
+
+
+def fitted_scale(h: HumanoidFile, targets: dict[str, np.ndarray]) -> float:
+    """The size the avatar should be drawn at: the copy's floor-to-head chain (``targets``, its
+    joints by bone name) over the avatar's, through the bones the avatar has."""
+    chain = [n for n in HEIGHT_CHAIN if n in h.humanoid]
+    rest = {n: h.positions[h.names.index(n)] for n in chain}
+
+    def length(joints: dict[str, np.ndarray]) -> float:
+        return float(sum(np.linalg.norm(joints[b] - joints[a]) for a, b in pairwise(chain)))
+
+    return length(targets) / length(rest)
+
+
+def skinned_boxes(
+    h: HumanoidFile, names: list[str], positions: np.ndarray, wxyzs: np.ndarray, scale: float
+) -> dict[str, np.ndarray]:
+    """Every node's box skinned (linear blend skinning, each vertex wholly its node's) with
+    the bone poses ``positions`` (B, 3) and ``wxyzs`` (B, 4) of the bones ``names``, three.js
+    frame, the avatar scaled by ``scale``: node name -> (8, 3)."""
+    turn, turn_r = facing_three(h)
+    posed = {}
+    for node, name in enumerate(h.names):
+        bone = humanoid_parent(name)
+        if bone not in names:
+            continue
+        b = names.index(bone)
+        rest = turn_r * h.rotations[node]
+        turned = Rotation.from_quat(np.roll(wxyzs[b], -1)) * rest.inv()
+        head = h.positions[h.names.index(bone)] @ turn.T
+        v = h.vertices[h.owner == node] @ turn.T
+        posed[name] = positions[b] + turned.apply(scale * (v - head))
+    return posed
+
+
+def boxes_on_bones(
+    h: HumanoidFile, posed: dict[str, np.ndarray], targets: dict[str, np.ndarray], scale: float
+) -> int:
+    """Assert that each posed bone box lies along the copy's bone, from ``targets[bone]`` (the
+    copy's joint, three.js frame) toward its next joint; the number of bones checked. The hips
+    and chest are left out (they turn as frames, their boxes along the avatar's own spine)."""
+    checked = 0
+    for name, box in posed.items():
+        j = BONE.get(name)
+        if j is None or name in ("Hips", "UpperChest", "Chest"):
+            continue
+        children = [c for c, p in enumerate(PARENTS) if p == j and BONE_NAMES[c] in targets]
+        child = next((BONE_NAMES[c] for c in children if "Shoulder" not in BONE_NAMES[c]), None)
+        if child is None:
+            continue
+        a, b = targets[name], targets[child]
+        axis = (b - a) / np.linalg.norm(b - a)
+        along = (box - a) @ axis
+        off = np.linalg.norm(box - a - along[:, None] * axis, axis=1)
+        radius = 0.02 * h.height * scale * np.sqrt(2)  # the box's half diagonal
+        assert off.max() < radius + 0.005, (name, off.max(), radius)
+        assert along.min() > -0.005 and along.max() > 0.5 * np.linalg.norm(b - a), name
+        checked += 1
+    return checked

@@ -10,7 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from humanoid_files import EXTRA, HumanoidFile, write_humanoid
+from humanoid_files import (
+    HumanoidFile,
+    boxes_on_bones,
+    facing_three,
+    fitted_scale,
+    skinned_boxes,
+    write_humanoid,
+)
 from scipy.spatial.transform import Rotation
 
 from fanfive.capture.errors import InputError
@@ -24,13 +31,6 @@ MIRROR_Z = np.array([1.0, 1.0, -1.0])
 """fanfive's world to three.js's (the viser page's) frame, written out here."""
 
 
-def _facing_three(h: HumanoidFile) -> tuple[np.ndarray, Rotation]:
-    """The file's frame to three.js's with the avatar facing -z: VRM 0.x faces -z already,
-    VRM 1.0 faces +z (a half turn about y)."""
-    turn = np.diag([1.0, 1.0, 1.0] if h.version == "0" else [-1.0, 1.0, -1.0])
-    return turn, Rotation.from_matrix(turn)
-
-
 @pytest.fixture(scope="module", params=["0", "1"], ids=["vrm0", "vrm1"])
 def humanoid(request, tmp_path_factory) -> HumanoidFile:
     path = tmp_path_factory.mktemp("avatar") / f"humanoid{request.param}.vrm"
@@ -42,7 +42,7 @@ def test_a_vrm_loads_facing_fanfives_forward_with_its_left_on_the_left(humanoid)
     assert model.kind == {"0": "VRM 0.x", "1": "VRM 1.0"}[humanoid.version]
     names = [BONE_NAMES[b] for b in model.bones]
     assert names == [n for n in BONE_NAMES if n in humanoid.humanoid]
-    turn, turn_r = _facing_three(humanoid)
+    turn, turn_r = facing_three(humanoid)
     nodes = [humanoid.names.index(n) for n in names]
     np.testing.assert_allclose(model.rest_positions, humanoid.positions[nodes] @ turn.T, atol=1e-6)
     rest = Rotation.from_quat(np.roll(model.rest_wxyzs, -1, axis=1))
@@ -76,20 +76,6 @@ def _posed_copy() -> np.ndarray:
     return skeleton.forward_kinematics(root, quats)
 
 
-def _humanoid_parent(name: str) -> str:
-    """The humanoid bone a node of the test's files rides with: itself, or an extra's parent."""
-    left = name.replace("Right", "Left")
-    if left not in EXTRA:
-        return name
-    parent = EXTRA[left][0]
-    return parent.replace("Left", "Right") if name.startswith("Right") else parent
-
-
-def _chain(joints: dict[str, np.ndarray], names: list[str]) -> float:
-    return float(sum(np.linalg.norm(joints[names[k + 1]] - joints[names[k]])
-                     for k in range(len(names) - 1)))  # fmt: skip
-
-
 def test_a_copys_pose_puts_every_box_of_the_avatar_on_the_copys_bone(humanoid):
     model = load_avatar(humanoid.path)
     copy = _posed_copy()
@@ -98,42 +84,11 @@ def test_a_copys_pose_puts_every_box_of_the_avatar_on_the_copys_bone(humanoid):
     names = [BONE_NAMES[b] for b in model.bones]
     three = copy * MIRROR_Z
     np.testing.assert_allclose(positions, three[model.bones], atol=1e-9)
-    # the fit: the floor-to-head chain of bones the avatar has is the copy's length
-    chain = [n for n in ("LeftFoot", "LeftLowerLeg", "LeftUpperLeg", "Hips", "Spine", "Chest",
-                         "UpperChest", "Neck", "Head") if n in names]  # fmt: skip
-    turn, turn_r = _facing_three(humanoid)
-    rest_at = {n: humanoid.positions[humanoid.names.index(n)] @ turn.T for n in names}
-    scale = _chain({n: three[BONE[n]] for n in chain}, chain) / _chain(rest_at, chain)
-    # linear blend skinning of the file's own boxes (each vertex wholly its node's)
-    posed = {}
-    for node, name in enumerate(humanoid.names):
-        bone = _humanoid_parent(name)
-        if bone not in names:
-            continue
-        b = names.index(bone)
-        turned = (
-            Rotation.from_quat(np.roll(wxyzs[b], -1)) * (turn_r * humanoid.rotations[node]).inv()
-        )
-        v = humanoid.vertices[humanoid.owner == node] @ turn.T
-        posed[name] = positions[b] + turned.apply(scale * (v - rest_at[bone]))
-    checked = 0
-    for name in names:
-        j = BONE[name]
-        children = [c for c, p in enumerate(PARENTS) if p == j and BONE_NAMES[c] in names]
-        child = next((c for c in children if "Shoulder" not in BONE_NAMES[c]), None)
-        if child is None or name in ("Hips", "UpperChest", "Chest") or name not in posed:
-            continue  # the hips and chest turn as frames (the next test)
-        a, b = three[j], three[child]
-        axis = (b - a) / np.linalg.norm(b - a)
-        rel = posed[name] - a
-        along = rel @ axis
-        off = np.linalg.norm(rel - along[:, None] * axis, axis=1)
-        # a box 0.02 h thick around the bone, from its joint toward the next one
-        radius = 0.02 * humanoid.height * scale * np.sqrt(2)
-        assert off.max() < radius + 0.005, (name, off.max(), radius)
-        assert along.min() > -0.005 and along.max() > 0.5 * np.linalg.norm(b - a), name
-        checked += 1
-    assert checked >= 12  # spine, neck, shoulders, arms, legs (and feet with toes)
+    targets = {n: three[BONE[n]] for n in names}
+    scale = fitted_scale(humanoid, targets)
+    assert rig.scale == pytest.approx(scale, rel=1e-9)
+    posed = skinned_boxes(humanoid, names, positions, wxyzs, scale)
+    assert boxes_on_bones(humanoid, posed, targets, scale) >= 12
     # riders follow their humanoid parent; left stays left
     hand = three[BONE["LeftHand"]]
     assert np.linalg.norm(posed["LeftIndexProximal"].mean(0) - hand) < 0.15
