@@ -81,6 +81,15 @@ def bone_instances(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return (a + b) / 2, q, scales
 
 
+def instance_rgb(colour: tuple[int, int, int]) -> np.ndarray:
+    """A colour (sRGB, 0-255, as every other viser colour) for viser's batched-mesh instances,
+    which three.js takes as linear RGB: sent as it is, (235, 130, 70) shows as a washed-out
+    (245, 189, 143) before lighting. (3,) uint8."""
+    c = np.asarray(colour, dtype=float) / 255.0
+    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)  # IEC 61966-2-1
+    return np.round(255.0 * linear).astype(np.uint8)
+
+
 def performer_joints(performer: PerformerFrame) -> np.ndarray:
     """(J, 3) the performer's own joints, metres, world frame."""
     c, s = np.cos(performer.yaw), np.sin(performer.yaw)

@@ -43,7 +43,7 @@ from fanfive.pose.body.skeleton import BONE
 
 from .avatar.model import AvatarModel
 from .avatar.skinned import AvatarCopies, SkinnedCopy
-from .body import bone_instances, unit_cylinder
+from .body import bone_instances, instance_rgb, unit_cylinder
 from .server import ask_secret, port_refused, viser_server
 from .stage import StagePage
 from .three_frame import from_three, to_three
@@ -134,7 +134,7 @@ class Participant:
             self.body.batched_scales = scales[0]
             if colour != self.colour:
                 self.colour = colour
-                self.body.batched_colors = np.tile(np.array(colour, np.uint8), (len(scales[0]), 1))
+                self.body.batched_colors = np.tile(instance_rgb(colour), (len(scales[0]), 1))
             self.body.visible = True
 
     def moved(self, what: str, three_position: Any) -> None:
@@ -247,7 +247,12 @@ class ParticipantsPage:
         vertices, faces = self._cylinder
         none = np.zeros((0, 3))
         p.body = scene.add_batched_meshes_simple(
-            "/copy", vertices, faces, np.zeros((0, 4)), none, batched_colors=COPY_COLOUR
+            "/copy",
+            vertices,
+            faces,
+            np.zeros((0, 4)),
+            none,
+            batched_colors=instance_rgb(COPY_COLOUR),
         )
         p.body.visible = False
         if self.avatar is not None:

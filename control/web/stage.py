@@ -17,7 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .body import bone_instances, unit_cylinder
+from .body import bone_instances, instance_rgb, unit_cylinder
 from .server import ask_secret, viser_server
 from .three_frame import to_three
 
@@ -64,10 +64,10 @@ class StageScene:
         vertices, faces = unit_cylinder()
         empty = (np.zeros((0, 4)), np.zeros((0, 3)))
         self.copies = scene.add_batched_meshes_simple(
-            "/copies", vertices, faces, *empty, batched_colors=STAGE_COPY_COLOUR
+            "/copies", vertices, faces, *empty, batched_colors=instance_rgb(STAGE_COPY_COLOUR)
         )
         self.performer = scene.add_batched_meshes_simple(
-            "/performer", vertices, faces, *empty, batched_colors=PERFORMER_COLOUR
+            "/performer", vertices, faces, *empty, batched_colors=instance_rgb(PERFORMER_COLOUR)
         )
         self.hands = scene.add_point_cloud(
             "/hands", points=np.zeros((0, 3)), colors=HAND_COLOUR, point_size=0.08
@@ -78,9 +78,9 @@ class StageScene:
         """Show ``frame`` (``text``: the status line; default the frame's own)."""
         positions, wxyzs, scales = _flat(bone_instances(frame.joints))
         bones = len(scales) // max(len(frame.ids), 1)
-        colours = np.tile(np.array(STAGE_COPY_COLOUR, np.uint8), (len(frame.ids), 1))
+        colours = np.tile(instance_rgb(STAGE_COPY_COLOUR), (len(frame.ids), 1))
         if frame.flashing is not None:
-            colours[frame.flashing] = FLASH_COLOUR
+            colours[frame.flashing] = instance_rgb(FLASH_COLOUR)
         colours = np.repeat(colours, bones, axis=0)
         seen = np.all(np.isfinite(frame.hands), axis=1)
         hands = to_three(frame.hands[seen]).astype(np.float32)
@@ -96,7 +96,7 @@ class StageScene:
             self.performer.batched_positions = p
             self.performer.batched_wxyzs = q
             self.performer.batched_scales = s.astype(np.float32)
-            purple = np.array(PERFORMER_COLOUR, np.uint8)
+            purple = instance_rgb(PERFORMER_COLOUR)
             self.performer.batched_colors = np.tile(purple, (len(s), 1))
             self.hands.points = hands
             self.hands.colors = np.tile(np.array(HAND_COLOUR, np.uint8), (len(hands), 1))

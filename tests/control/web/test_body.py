@@ -28,3 +28,14 @@ def test_the_unit_cylinder_has_radius_one_and_height_one():
     assert np.allclose(np.linalg.norm(vertices[:32][:, [0, 2]], axis=1), 1.0)
     assert vertices[:, 1].min() == -0.5 and vertices[:, 1].max() == 0.5
     assert faces.max() == len(vertices) - 1 and len(faces) == 4 * 16
+
+
+def test_instance_colours_are_sent_linear_so_the_page_shows_the_srgb_colour():
+    from fanfive.control.web.body import instance_rgb
+
+    sent = instance_rgb((235, 130, 70)).astype(float) / 255.0
+    # three.js writes linear colours out through the sRGB transfer function (IEC 61966-2-1)
+    shown = np.where(sent <= 0.0031308, 12.92 * sent, 1.055 * sent ** (1 / 2.4) - 0.055)
+    np.testing.assert_allclose(255.0 * shown, (235, 130, 70), atol=2.5)
+    assert tuple(instance_rgb((0, 0, 0))) == (0, 0, 0)
+    assert tuple(instance_rgb((255, 255, 255))) == (255, 255, 255)
