@@ -761,6 +761,9 @@ def _view_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--web", default="127.0.0.1:8080", metavar="HOST:PORT", help="where the page is served"
     )
+    p.add_argument(
+        "--avatar", metavar="FILE", help="a participant's view shows their copy as this VRM/glTF"
+    )
 
 
 def _view(args: argparse.Namespace) -> str:
@@ -769,7 +772,11 @@ def _view(args: argparse.Namespace) -> str:
 
     at = parse_endpoint(args.web, "--web")
     serve_view(
-        args.directory, at.host, at.port, lambda url: print(f"the view is at {url}", flush=True)
+        args.directory,
+        at.host,
+        at.port,
+        lambda url: print(f"the view is at {url}", flush=True),
+        args.avatar or "",
     )
     return ""
 

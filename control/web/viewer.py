@@ -5,7 +5,8 @@ Each tab has its own playback (play/pause, a time slider to seek, a speed) and i
 ``stage`` (every copy, every participant's hand, the performer in purple, contact events
 flashing) or one participant's own view (only their copy and their hand, seen from their
 recorded head). Frames come from :class:`~fanfive.control.web.recorded_show.RecordedShow`;
-drawing is the live stage's (:class:`~fanfive.control.web.stage.StageScene`).
+drawing is the live stage's (:class:`~fanfive.control.web.stage.StageScene`); with an avatar
+(``--avatar``) a participant's own view shows their copy as it, as the live page does.
 """
 
 from __future__ import annotations
@@ -22,9 +23,11 @@ import numpy as np
 from fanfive.capture.errors import InputError
 from fanfive.pose.body.skeleton import BONE
 
+from .avatar.model import AvatarModel, load_avatar
+from .avatar.skinned import AvatarCopies, SkinnedCopy
 from .recorded_show import RecordedShow
 from .server import is_loopback, port_refused, viser_server
-from .stage import StageScene
+from .stage import FLASH_COLOUR, STAGE_COPY_COLOUR, StageScene
 from .three_frame import to_three
 
 log = logging.getLogger(__name__)
@@ -50,13 +53,22 @@ class _Tab:
     speed: float = 1.0
     view: str = STAGE
     drawn: tuple[float, str] | None = None
+    avatar: SkinnedCopy | None = None
 
 
 class RecordingView:
-    """The viewer's viser server on ``host:port`` (port 0: any free one) for ``show``."""
+    """The viewer's viser server on ``host:port`` (port 0: any free one) for ``show``; a
+    participant's own view draws their copy as ``avatar`` when one is given."""
 
-    def __init__(self, show: RecordedShow, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(
+        self,
+        show: RecordedShow,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        avatar: AvatarModel | None = None,
+    ) -> None:
         self.show = show
+        self.avatar = AvatarCopies(avatar) if avatar is not None else None
         self.server = viser_server(host, port)
         self._tabs: dict[int, _Tab] = {}
         self._lock = threading.Lock()
@@ -83,6 +95,8 @@ class RecordingView:
         speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1")
         picker = gui.add_dropdown("View", (STAGE, *self.show.ids), initial_value=STAGE)
         tab = _Tab(client, StageScene(client), slider, play, float(times[0]))
+        if self.avatar is not None:
+            tab.avatar = self.avatar.draw(client.scene, "/avatar")
         self._overview(client)
 
         @play.on_click
@@ -150,6 +164,9 @@ class RecordingView:
         frame = self.show.frame(tab.t)
         if tab.playing:
             tab.slider.value = key[0]
+        if tab.avatar is not None:  # drawn again below for a participant's view
+            tab.avatar.hide()
+            tab.scene.copies.visible = True
         if tab.view == STAGE:
             tab.scene.draw(frame)
             return
@@ -162,6 +179,13 @@ class RecordingView:
         events = self.show.contacts(frame.t, tab.view)
         text = f"**t = {frame.t:.1f} s**, {tab.view}'s own view. High-fives: {events}."
         tab.scene.draw(mine, text)
+        if self.avatar is not None and tab.avatar is not None:
+            positions, wxyzs = self.avatar.pose(mine.joints)
+            flash = mine.flashing is not None and bool(mine.flashing[0])
+            with tab.client.atomic():
+                colour = FLASH_COLOUR if flash else STAGE_COPY_COLOUR
+                tab.avatar.show(positions[0], wxyzs[0], colour)
+                tab.scene.copies.visible = False  # the capsules give way to the avatar
         with tab.client.atomic():
             tab.client.camera.position = to_three(head)
             tab.client.camera.look_at = to_three(mine.joints[0, _CHEST])
@@ -173,14 +197,20 @@ class RecordingView:
 
 
 def serve_view(
-    directory: str, host: str, port: int, ready: Callable[[str], None] | None = None
+    directory: str,
+    host: str,
+    port: int,
+    ready: Callable[[str], None] | None = None,
+    avatar: str = "",
 ) -> None:
-    """Serve ``fanfive view`` for ``directory`` until interrupted; ``ready(url)`` once up."""
+    """Serve ``fanfive view`` for ``directory`` (participants' copies as the ``avatar`` file,
+    if given) until interrupted; ``ready(url)`` once up."""
     show = RecordedShow(directory)
+    model = load_avatar(avatar) if avatar else None
     why = port_refused(host, port)
     if why is not None:
         raise InputError(f"--web {host}:{port}: cannot serve there ({why})")
-    view = RecordingView(show, host, port)
+    view = RecordingView(show, host, port, model)
     if not is_loopback(host):
         log.warning("--web %s: the view is reachable from other machines", host)
     try:

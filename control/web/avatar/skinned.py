@@ -66,3 +66,8 @@ class SkinnedCopy:
         if colour != self._colour:
             self._colour = colour
             self.mesh.color = colour
+        self.mesh.visible = True
+
+    def hide(self) -> None:
+        if self.mesh is not None:
+            self.mesh.visible = False

@@ -53,7 +53,12 @@ def dismiss_notices(page) -> None:
         notice.wait_for(timeout=10_000)
     except Exception:
         return  # none shown
-    page.locator(".mantine-Notification-closeButton").first.click(force=True)
+    try:  # a loaded machine's page may never settle "after" the click: never wait for it
+        page.locator(".mantine-Notification-closeButton").first.click(
+            force=True, no_wait_after=True
+        )
+    except Exception:
+        return  # left open it only covers a corner of a screenshot
 
 
 def wait(check, what: str, timeout: float = 120.0):

@@ -262,11 +262,13 @@ def skinned_boxes(
 
 def boxes_on_bones(
     h: HumanoidFile, posed: dict[str, np.ndarray], targets: dict[str, np.ndarray], scale: float
-) -> int:
+) -> tuple[int, float]:
     """Assert that each posed bone box lies along the copy's bone, from ``targets[bone]`` (the
-    copy's joint, three.js frame) toward its next joint; the number of bones checked. The hips
-    and chest are left out (they turn as frames, their boxes along the avatar's own spine)."""
-    checked = 0
+    copy's joint, three.js frame) toward its next joint; the number of bones checked and the
+    largest distance, metres, of a box corner from the copy's bone beyond the box's own half
+    diagonal. The hips and chest are left out (they turn as frames, their boxes along the
+    avatar's own spine)."""
+    checked, worst = 0, -np.inf
     for name, box in posed.items():
         j = BONE.get(name)
         if j is None or name in ("Hips", "UpperChest", "Chest"):
@@ -283,4 +285,5 @@ def boxes_on_bones(
         assert off.max() < radius + 0.005, (name, off.max(), radius)
         assert along.min() > -0.005 and along.max() > 0.5 * np.linalg.norm(b - a), name
         checked += 1
-    return checked
+        worst = max(worst, float(off.max() - radius))
+    return checked, worst

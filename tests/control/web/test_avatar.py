@@ -88,7 +88,7 @@ def test_a_copys_pose_puts_every_box_of_the_avatar_on_the_copys_bone(humanoid):
     scale = fitted_scale(humanoid, targets)
     assert rig.scale == pytest.approx(scale, rel=1e-9)
     posed = skinned_boxes(humanoid, names, positions, wxyzs, scale)
-    assert boxes_on_bones(humanoid, posed, targets, scale) >= 12
+    assert boxes_on_bones(humanoid, posed, targets, scale)[0] >= 12
     # riders follow their humanoid parent; left stays left
     hand = three[BONE["LeftHand"]]
     assert np.linalg.norm(posed["LeftIndexProximal"].mean(0) - hand) < 0.15

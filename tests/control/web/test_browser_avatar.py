@@ -110,9 +110,11 @@ def test_the_avatar_loads_and_follows_the_tabs_copy(version, tmp_path):
     roots = np.array([[float(r[k]) for k in ("root_x", "root_y", "root_z")] for r in recent])
     hands = np.array([[float(r[f"right_hand_{a}"]) for a in "xyz"] for r in recent])
     hips = positions[names.index("Hips")]
-    assert np.min(np.hypot(*(roots * MIRROR_Z - hips)[:, [0, 2]].T)) < 0.05
+    hips_off = np.min(np.hypot(*(roots * MIRROR_Z - hips)[:, [0, 2]].T))
+    assert hips_off < 0.05
     hand = positions[names.index("RightHand")]
-    assert np.min(np.linalg.norm(hands * MIRROR_Z - hand, axis=1)) < 0.02
+    hand_off = np.min(np.linalg.norm(hands * MIRROR_Z - hand, axis=1))
+    assert hand_off < 0.02
     # the mesh is the file's own, turned to face fanfive's forward, scaled to the copy's size
     targets = dict(zip(names, positions, strict=True))
     scale = fitted_scale(avatar, targets)
@@ -120,7 +122,8 @@ def test_the_avatar_loads_and_follows_the_tabs_copy(version, tmp_path):
     np.testing.assert_allclose(mesh["vertices"], scale * avatar.vertices @ turn.T, atol=1e-4)
     # every bone points where the copy's bone points (the file's boxes skinned here)
     boxes = skinned_boxes(avatar, names, positions, wxyzs, scale)
-    assert boxes_on_bones(avatar, boxes, targets, scale) >= 12
+    checked, worst = boxes_on_bones(avatar, boxes, targets, scale)
+    assert checked >= 12
     # the screenshot: the avatar's lit orange in the middle of the view
     import cv2
 
@@ -129,3 +132,10 @@ def test_the_avatar_loads_and_follows_the_tabs_copy(version, tmp_path):
     orange = (r > g + 20) & (g > b + 10)
     assert orange.sum() > 2000, orange.sum()
     assert 160 < np.nonzero(orange)[1].mean() < 480
+    print(
+        f"figures measured (VRM {version}): hips bone {100 * hips_off:.2f} cm (horizontal) from "
+        f"the copy's root, right-hand bone {1000 * hand_off:.2f} mm from the copy's right hand "
+        f"(nearest of the last 3 s of avatars.csv); {checked} bones' boxes along the copy's bones, "
+        f"worst corner {1000 * worst:+.2f} mm past the box; scale {scale:.3f}; "
+        f"{int(orange.sum())} avatar pixels"
+    )

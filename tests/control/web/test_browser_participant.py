@@ -21,7 +21,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
-from browser import free_port, launch, require_browser, screenshot_dir, wait
+from browser import dismiss_notices, free_port, launch, require_browser, screenshot_dir, wait
 
 pytestmark = pytest.mark.slow
 
@@ -81,6 +81,7 @@ def tab(show):
         page.on("request", lambda r: requests.append(r.url))
         page.goto(url)
         wait(lambda: _rows(rec / "avatars.csv", "web-0"), "the tab's copy in avatars.csv")
+        dismiss_notices(page)
         page.wait_for_timeout(3000)  # the copy reaches the page and is drawn
         yield page, requests, rec
         browser.close()

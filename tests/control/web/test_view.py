@@ -12,6 +12,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -76,12 +78,13 @@ def demo(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.fixture(scope="module")
-def view(demo):
-    require_browser()
+@contextmanager
+def _served(demo: Path, *options: str) -> Iterator[str]:
+    """``fanfive view DEMO`` on a free port with ``options``: its URL, once up."""
     port = free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fanfive.control", "view", str(demo), "--web", f"127.0.0.1:{port}"],
+        [sys.executable, "-m", "fanfive.control", "view", str(demo), "--web", f"127.0.0.1:{port}",
+         *options],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
         env=dict(os.environ, PYTHONUNBUFFERED="1"),
     )  # fmt: skip
@@ -93,9 +96,18 @@ def view(demo):
         time.sleep(0.2)
     url = re.search(r"the view is at (\S+)", "".join(lines))
     assert url, lines
-    yield url[1]
-    proc.terminate()
-    proc.wait(timeout=30)
+    try:
+        yield url[1]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def view(demo):
+    require_browser()
+    with _served(demo) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")
@@ -175,3 +187,43 @@ def test_the_picker_shows_one_participants_own_view(tab, demo):
     page.wait_for_timeout(2000)
     page.screenshot(path=str(shot), timeout=WAIT_MS)
     assert 0 < _orange_blobs(shot) <= 2  # their copy only (an arm may part from the body)
+
+
+def test_with_an_avatar_a_participants_own_view_shows_their_copy_as_it(demo, tmp_path):
+    """``fanfive view DIR --avatar``: the participant's view draws the avatar (a VRM 1.0 file
+    pygltflib writes) with its hips over the participant's copy, and no capsules."""
+    pytest.importorskip("pygltflib", reason="pygltflib writes the test's VRM file")
+    from humanoid_files import write_humanoid
+    from playwright.sync_api import sync_playwright
+
+    avatar = write_humanoid(tmp_path / "me.vrm", "1")
+    pid = "p000003"
+    with _served(demo, "--avatar", str(avatar.path)) as url, sync_playwright() as playwright:
+        browser = launch(playwright)
+        page = browser.new_page(viewport={"width": 1100, "height": 700})
+        page.set_default_timeout(WAIT_MS)
+        frames: list[bytes] = []
+        page.on(
+            "websocket",
+            lambda ws: ws.on(
+                "framereceived", lambda p: frames.append(p) if isinstance(p, bytes) else None
+            ),
+        )
+        page.goto(url)
+        page.get_by_role("button", name="Play").wait_for(timeout=WAIT_MS)
+        page.get_by_role("combobox", name="View").click()
+        page.get_by_role("option", name=pid, exact=True).click()
+        page.get_by_text(f"{pid}'s own view").wait_for(timeout=WAIT_MS)
+        page.wait_for_timeout(2000)
+        browser.close()
+    hips, hidden, meshes = None, False, 0
+    for raw in frames:
+        for m in decode(raw).messages:
+            meshes += m.get("type") == "SkinnedMeshMessage" and m.get("name") == "/avatar"
+            if m.get("type") == "SetBonePositionMessage" and m.get("bone_index") == 0:
+                hips = np.array(m["position"])  # bone 0 is the hips (BONE_NAMES order)
+            if m.get("type") == "SetSceneNodeVisibilityMessage" and m.get("name") == "/copies":
+                hidden = not m["visible"]  # the last word counts
+    assert meshes == 1 and hips is not None and hidden
+    root = _copies_at(demo / "highfive" / "avatars.csv", 0.0)[pid]  # the copy keeps its booth
+    assert np.hypot(hips[0] - root[0], -hips[2] - root[1]) < 0.5
