@@ -24,8 +24,8 @@ rest_position[b])``, blended over its bones.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from fanfive.pose.body import quaternion as quat
 from fanfive.pose.body.skeleton import BONE, BONE_NAMES, PARENTS
 
 from ..three_frame import to_three
@@ -68,10 +68,24 @@ class AvatarRig:
         self._rest = rest * self.scale
         chest = next(BONE[n] for n in ("UpperChest", "Chest", "Spine") if BONE[n] in slot)
         neck = next(BONE[n] for n in ("Neck", "Head") if BONE[n] in slot)
-        self._frames = {  # bone: (up to, across from, to); long spans, so small offsets agree
-            slot[BONE["Hips"]]: (chest, BONE["LeftUpperLeg"], BONE["RightUpperLeg"]),
+        hips = slot[BONE["Hips"]]
+        # bone: (up to, across from, to); long spans, so the avatar's and the copy's agree
+        self._frames = {
+            hips: (chest, BONE["LeftUpperLeg"], BONE["RightUpperLeg"]),
             slot[chest]: (neck, BONE["LeftUpperArm"], BONE["RightUpperArm"]),
         }
+        self._rest_frames = {
+            i: (self._rest[slot[up]] - self._rest[i], self._rest[slot[b]] - self._rest[slot[a]])
+            for i, (up, a, b) in self._frames.items()
+        }
+        # the bones a level down the hierarchy at a time: each level's parents are all turned
+        depth = np.zeros(len(bones), dtype=int)
+        for i in range(1, len(bones)):
+            depth[i] = depth[self._parent[i]] + 1
+        levels = [np.flatnonzero(depth == d) for d in range(depth.max() + 1)]
+        self._swings = [k[(self._aim[k] >= 0) & ~np.isin(k, list(self._frames))] for k in levels]
+        self._follows = [k[self._aim[k] < 0] for k in levels]
+        self._rest_dirs = self._rest[self._aim] - self._rest  # (B, 3); rows of aimless unused
 
     @property
     def vertices(self) -> np.ndarray:
@@ -88,33 +102,22 @@ class AvatarRig:
         rotations (N, B, 4) as viser's (w, x, y, z), both three.js's frame."""
         three = to_three(joints)
         n, n_bones = len(three), len(self._joint)
-        turns: list[Rotation] = []
-        for i in range(n_bones):
-            parent = turns[self._parent[i]] if self._parent[i] >= 0 else Rotation.identity(n)
-            if self._aim[i] < 0:
-                turns.append(parent)
-                continue
-            if i in self._frames:
-                up, left, right = self._frames[i]
-                rest_frame = _frame(
-                    self._rest_of(up) - self._rest[i], self._rest_of(right) - self._rest_of(left)
-                )
-                now_frame = _frame(
-                    three[:, up] - three[:, self._joint[i]], three[:, right] - three[:, left]
-                )
-                turns.append(now_frame * rest_frame.inv())
-            else:
-                rest_dir = self._rest[self._aim[i]] - self._rest[i]
-                now_dir = three[:, self._joint[self._aim[i]]] - three[:, self._joint[i]]
-                turns.append(_swing(parent.apply(rest_dir), now_dir) * parent)
-        rest = Rotation.from_quat(np.roll(self.model.rest_wxyzs, -1, axis=1))
-        xyzw = np.stack([(turns[i] * rest[i]).as_quat() for i in range(n_bones)], axis=1)
-        return three[:, self._joint], np.roll(xyzw, 1, axis=-1).reshape(n, n_bones, 4)
-
-    def _rest_of(self, bone: int) -> np.ndarray:
-        """The rest head of a bone (a ``BONE_NAMES`` index) the avatar has."""
-        i = np.flatnonzero(self._joint == bone)
-        return self._rest[int(i[0])]
+        turns = np.empty((n, n_bones, 4))  # (x, y, z, w) each bone's turn from rest
+        for i, (up, left, right) in self._frames.items():
+            now_up = three[:, up] - three[:, self._joint[i]]
+            now_side = three[:, right] - three[:, left]
+            turns[:, i] = quat.aligning(*self._rest_frames[i], now_up, now_side)
+        for swing, follow in zip(self._swings, self._follows, strict=True):
+            if len(swing):
+                parent = turns[:, self._parent[swing]]
+                now = three[:, self._joint[self._aim[swing]]] - three[:, self._joint[swing]]
+                turn = quat.between(quat.rotate(parent, self._rest_dirs[swing]), now)
+                turns[:, swing] = quat.multiply(turn, parent)
+            if len(follow):
+                turns[:, follow] = turns[:, self._parent[follow]]
+        rest = np.roll(self.model.rest_wxyzs, -1, axis=1)
+        xyzw = quat.multiply(turns, rest)
+        return three[:, self._joint], np.roll(xyzw, 1, axis=-1)
 
 
 def _present_ancestor(bone: int, slot: dict[int, int]) -> int:
@@ -129,25 +132,3 @@ def _present_next(bone: int, slot: dict[int, int]) -> int:
     while name is not None and BONE[name] not in slot:
         name = _NEXT.get(name)
     return slot[BONE[name]] if name is not None else -1
-
-
-def _frame(up: np.ndarray, side: np.ndarray) -> Rotation:
-    """(N,) rotations whose y is ``up`` (N, 3) and x is ``side`` made square to it."""
-    y = up / np.linalg.norm(up, axis=-1, keepdims=True)
-    x = side - np.sum(side * y, axis=-1, keepdims=True) * y
-    x /= np.linalg.norm(x, axis=-1, keepdims=True)
-    return Rotation.from_matrix(np.stack([x, y, np.cross(x, y)], axis=-1))
-
-
-def _swing(a: np.ndarray, b: np.ndarray) -> Rotation:
-    """(N,) the smallest rotations taking directions ``a`` onto ``b`` (N, 3)."""
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    w = 1.0 + np.sum(a * b, axis=-1)
-    xyz = np.cross(a, b)
-    opposite = w < 1e-9
-    if np.any(opposite):  # a half turn about any axis square to a
-        other = np.where(np.abs(a[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-        xyz[opposite] = np.cross(a, other)[opposite]
-        w[opposite] = 0.0
-    return Rotation.from_quat(np.concatenate([xyz, w[:, None]], axis=-1))

@@ -15,6 +15,14 @@ import numpy as np
 from .model import AvatarModel
 from .retarget import AvatarRig
 
+STILL_M = 0.001
+STILL_COS = float(np.cos(np.radians(0.25)))
+"""A bone that moved less than 1 mm and turned less than 0.5 degrees (|dot| of its
+quaternions above cos 0.25 degrees) since it was last sent is not sent again: viser sends one
+message per bone position or rotation (22 bones: 44 a frame, about 10 ms of the page's CPU a tab
+at load 21, against 0.8 ms for the capsules' one batched update), so the parts that hold still
+cost nothing."""
+
 
 class AvatarCopies:
     """The avatar for every participant of one page (the rig is fitted at the first frame:
@@ -43,6 +51,7 @@ class SkinnedCopy:
         self._avatar, self._scene, self._name = avatar, scene, name
         self.mesh: Any = None
         self._colour: tuple[int, int, int] | None = None
+        self._sent: tuple[np.ndarray, np.ndarray] | None = None
 
     def show(self, positions: np.ndarray, wxyzs: np.ndarray, colour: tuple[int, int, int]) -> None:
         """Pose the bones: positions (B, 3) and rotations (B, 4) (w, x, y, z), three.js."""
@@ -60,9 +69,19 @@ class SkinnedCopy:
                 color=colour,
             )
             self._colour = colour
-        for bone, position, wxyz in zip(self.mesh.bones, positions, wxyzs, strict=True):
-            bone.position = position
-            bone.wxyz = wxyz
+        if self._sent is None:
+            moved = np.ones(len(positions), dtype=bool)
+        else:
+            last_p, last_q = self._sent
+            moved = (np.abs(positions - last_p).max(axis=1) >= STILL_M) | (
+                np.abs(np.sum(wxyzs * last_q, axis=1)) <= STILL_COS
+            )
+            positions = np.where(moved[:, None], positions, last_p)
+            wxyzs = np.where(moved[:, None], wxyzs, last_q)
+        for b in np.flatnonzero(moved):
+            self.mesh.bones[b].position = positions[b]
+            self.mesh.bones[b].wxyz = wxyzs[b]
+        self._sent = positions, wxyzs
         if colour != self._colour:
             self._colour = colour
             self.mesh.color = colour

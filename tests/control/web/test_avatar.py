@@ -170,3 +170,53 @@ def test_a_humanoid_gltf_names_its_bones_after_unity(tmp_path):
     assert [BONE_NAMES[b] for b in model.bones] == [n for n in BONE_NAMES if n in truth.humanoid]
     hand = model.rest_positions[[BONE_NAMES[b] for b in model.bones].index("LeftHand")]
     assert hand[0] < 0  # turned like VRM 1.0: its left on fanfive's left
+
+
+class _Bone:
+    def __init__(self, log: list[int], k: int) -> None:
+        self._log, self._k = log, k
+
+    def __setattr__(self, name, value):
+        if name in ("position", "wxyz"):
+            self._log.append(self._k)
+        object.__setattr__(self, name, value)
+
+
+class _Scene:
+    """Stands in for a viser scene: records which bones were sent."""
+
+    def __init__(self) -> None:
+        self.sent: list[int] = []
+
+    def add_mesh_skinned(self, name, vertices, faces, *, bone_wxyzs, **_):
+        mesh = type("Mesh", (), {})()
+        mesh.bones = [_Bone(self.sent, k) for k in range(len(bone_wxyzs))]
+        return mesh
+
+
+def test_bones_that_hold_still_are_not_sent_again(humanoid):
+    from fanfive.control.web.avatar.skinned import AvatarCopies
+
+    avatar = AvatarCopies(load_avatar(humanoid.path))
+    scene = _Scene()
+    copy = avatar.draw(scene, "/avatar")
+    joints = _posed_copy()[None]
+    positions, wxyzs = (a[0] for a in avatar.pose(joints))
+    copy.show(positions, wxyzs, (1, 2, 3))
+    assert sorted(set(scene.sent)) == list(range(len(positions)))  # all, the first time
+    scene.sent.clear()
+    drift = positions + 0.0004  # 0.4 mm, then 0.8 mm on every axis from what was sent
+    copy.show(drift, wxyzs, (1, 2, 3))
+    copy.show(drift + 0.0004, wxyzs, (1, 2, 3))
+    assert scene.sent == []
+    moved = drift + 0.0008
+    copy.show(moved, wxyzs, (1, 2, 3))
+    assert sorted(set(scene.sent)) == list(range(len(positions)))  # 1.2 mm: every bone again
+    scene.sent.clear()
+    copy.show(moved, -wxyzs, (1, 2, 3))  # the same rotations (q and -q)
+    assert scene.sent == []
+    again = wxyzs.copy()
+    turn = Rotation.from_rotvec([0.02, 0.0, 0.0]) * Rotation.from_quat(np.roll(wxyzs[3], -1))
+    again[3] = np.roll(turn.as_quat(), 1)
+    copy.show(moved, again, (1, 2, 3))  # bone 3 turned 1.1 degrees: it alone
+    assert sorted(set(scene.sent)) == [3]

@@ -136,6 +136,6 @@ def test_the_avatar_loads_and_follows_the_tabs_copy(version, tmp_path):
         f"figures measured (VRM {version}): hips bone {100 * hips_off:.2f} cm (horizontal) from "
         f"the copy's root, right-hand bone {1000 * hand_off:.2f} mm from the copy's right hand "
         f"(nearest of the last 3 s of avatars.csv); {checked} bones' boxes along the copy's bones, "
-        f"worst corner {1000 * worst:+.2f} mm past the box; scale {scale:.3f}; "
+        f"worst corner {1000 * worst:+.3f} mm past the box; scale {scale:.3f}; "
         f"{int(orange.sum())} avatar pixels"
     )

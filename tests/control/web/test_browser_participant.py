@@ -81,7 +81,6 @@ def tab(show):
         page.on("request", lambda r: requests.append(r.url))
         page.goto(url)
         wait(lambda: _rows(rec / "avatars.csv", "web-0"), "the tab's copy in avatars.csv")
-        dismiss_notices(page)
         page.wait_for_timeout(3000)  # the copy reaches the page and is drawn
         yield page, requests, rec
         browser.close()
@@ -95,6 +94,8 @@ def test_the_page_needs_nothing_but_loopback_and_draws_the_copy(tab, tmp_path):
         return parsed.scheme in ("blob", "data") or parsed.hostname == "127.0.0.1"
 
     assert requests and all(local(u) for u in requests), requests
+    dismiss_notices(page)
+    page.wait_for_timeout(1000)  # the notice slides away
     shot = screenshot_dir(tmp_path) / "participant.png"
     page.screenshot(path=str(shot), timeout=120_000)
     import cv2
