@@ -189,18 +189,16 @@ def test_the_picker_shows_one_participants_own_view(tab, demo):
     assert 0 < _orange_blobs(shot) <= 2  # their copy only (an arm may part from the body)
 
 
-def test_with_an_avatar_a_participants_own_view_shows_their_copy_as_it(demo, tmp_path):
+def test_with_an_avatar_a_participants_own_view_shows_their_copy_as_it(tab, demo, tmp_path):
     """``fanfive view DIR --avatar``: the participant's view draws the avatar (a VRM 1.0 file
     pygltflib writes) with its hips over the participant's copy, and no capsules."""
     pytest.importorskip("pygltflib", reason="pygltflib writes the test's VRM file")
     from humanoid_files import write_humanoid
-    from playwright.sync_api import sync_playwright
 
     avatar = write_humanoid(tmp_path / "me.vrm", "1")
     pid = "p000003"
-    with _served(demo, "--avatar", str(avatar.path)) as url, sync_playwright() as playwright:
-        browser = launch(playwright)
-        page = browser.new_page(viewport={"width": 1100, "height": 700})
+    with _served(demo, "--avatar", str(avatar.path)) as url:
+        page = tab[0].context.browser.new_page(viewport={"width": 1100, "height": 700})
         page.set_default_timeout(WAIT_MS)
         frames: list[bytes] = []
         page.on(
@@ -215,7 +213,7 @@ def test_with_an_avatar_a_participants_own_view_shows_their_copy_as_it(demo, tmp
         page.get_by_role("option", name=pid, exact=True).click()
         page.get_by_text(f"{pid}'s own view").wait_for(timeout=WAIT_MS)
         page.wait_for_timeout(2000)
-        browser.close()
+        page.close()
     hips, hidden, meshes = None, False, 0
     for raw in frames:
         for m in decode(raw).messages:
