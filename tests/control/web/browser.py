@@ -72,6 +72,29 @@ def wait(check, what: str, timeout: float = 120.0):
     raise AssertionError(f"waited {timeout:g} s for {what}")
 
 
+def until(page, check, what: str, timeout_s: float = 600.0):
+    """``check()``'s first true value, waiting in ``page`` (Playwright's sync API hands over
+    websocket frames only while the test is inside one of its calls, never during a sleep)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if got := check():
+            return got
+        page.wait_for_timeout(200)
+    raise AssertionError(f"waited {timeout_s:g} s for {what}")
+
+
+def recorded_frames(page) -> list[bytes]:
+    """Every binary websocket frame ``page`` receives from now on (grows as they come)."""
+    frames: list[bytes] = []
+    page.on(
+        "websocket",
+        lambda ws: ws.on(
+            "framereceived", lambda p: frames.append(p) if isinstance(p, bytes) else None
+        ),
+    )
+    return frames
+
+
 @contextmanager
 def live_show(source: str, rec: Path, *options: str) -> Iterator[tuple[subprocess.Popen, str]]:
     """``fanfive live SOURCE --record REC --web`` on a free port with ``options``: the process

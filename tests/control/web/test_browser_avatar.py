@@ -14,7 +14,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import dismiss_notices, launch, live_show, page_url, require_browser, screenshot_dir
+from browser import (
+    dismiss_notices,
+    launch,
+    live_show,
+    page_url,
+    recorded_frames,
+    require_browser,
+    screenshot_dir,
+    until,
+)
 from humanoid_files import boxes_on_bones, facing_three, fitted_scale, skinned_boxes, write_humanoid
 
 from fanfive.control.web.wire import decode
@@ -33,19 +42,6 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return []
     with path.open(newline="") as f:
         return [r for r in csv.DictReader(f) if r.get("participant") == "web-0"]
-
-
-def _until(page, check, what: str, timeout_s: float = 300.0):
-    """``check()``'s first true value, waiting inside Playwright (it hands over websocket frames
-    only during its own calls)."""
-    import time
-
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if got := check():
-            return got
-        page.wait_for_timeout(250)
-    raise AssertionError(f"waited {timeout_s:g} s for {what}")
 
 
 def _avatar_on_the_wire(frames: list[bytes]) -> tuple[dict[str, np.ndarray], dict[int, list]]:
@@ -81,22 +77,16 @@ def test_the_avatar_loads_and_follows_the_tabs_copy(version, tmp_path):
         with sync_playwright() as playwright:
             browser = launch(playwright)
             page = browser.new_page(viewport={"width": 640, "height": 720})
-            frames: list[bytes] = []
-            page.on(
-                "websocket",
-                lambda ws: ws.on(
-                    "framereceived", lambda p: frames.append(p) if isinstance(p, bytes) else None
-                ),
-            )
+            frames = recorded_frames(page)
             page.goto(page_url(lines))
             dismiss_notices(page)
-            _until(page, lambda: _rows(rec / "avatars.csv"), "the tab's copy in avatars.csv")
+            until(page, lambda: _rows(rec / "avatars.csv"), "the tab's copy in avatars.csv")
 
             def posed() -> bool:
                 mesh, bones = _avatar_on_the_wire(frames)
                 return bool(mesh) and len(bones) == len(names)
 
-            _until(page, posed, "the avatar and every bone's pose on the wire")
+            until(page, posed, "the avatar and every bone's pose on the wire")
             page.wait_for_timeout(3000)  # drawn
             shot = screenshot_dir(tmp_path) / f"participant_avatar_vrm{version}.png"
             page.screenshot(path=str(shot), timeout=120_000)

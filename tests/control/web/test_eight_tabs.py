@@ -8,12 +8,11 @@ from __future__ import annotations
 import csv
 import os
 import re
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import launch, live_show, page_url, require_browser, wait
+from browser import launch, live_show, page_url, require_browser, until, wait
 
 from fanfive.control.web.body import BONES
 from fanfive.control.web.wire import decode
@@ -35,17 +34,6 @@ def _roots(avatars: Path) -> dict[str, np.ndarray]:
         for r in csv.DictReader(f):
             out[r["participant"]] = np.array([float(r["root_x"]), float(r["root_z"])])
     return out
-
-
-def _until(page, check, what: str, timeout_s: float = 600.0):
-    """``check()``'s first true value, waiting in ``page`` (Playwright's sync API hands over
-    websocket frames only while the test is inside one of its calls, never during a sleep)."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if got := check():
-            return got
-        page.wait_for_timeout(200)
-    raise AssertionError(f"waited {timeout_s:g} s for {what}")
 
 
 def _recorder(frames: list[bytes]):
@@ -103,7 +91,7 @@ def test_eight_tabs_each_see_only_their_own_copy(tmp_path):
             page.on("websocket", _recorder(frames))
             page.goto(url)
             tabs.append((page, frames))
-        ids = [_until(page, lambda fr=fr: _given_id(fr), "a tab's id") for page, fr in tabs]
+        ids = [until(page, lambda fr=fr: _given_id(fr), "a tab's id") for page, fr in tabs]
         assert len(set(ids)) == TABS
         avatars = rec / "avatars.csv"
         wait(lambda: avatars.is_file() and set(ids) <= set(_roots(avatars)), "all eight copies")
@@ -115,7 +103,7 @@ def test_eight_tabs_each_see_only_their_own_copy(tmp_path):
                 sent[k] = sum(len(_copies(raw)) for raw in fr)
             return min(sent) > 5
 
-        _until(tabs[0][0], copies_sent, "every tab's copy sent a few times")
+        until(tabs[0][0], copies_sent, "every tab's copy sent a few times")
         roots = _roots(avatars)
         for (page, frames), pid in zip(tabs, ids, strict=True):
             page.close()

@@ -18,7 +18,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import dismiss_notices, free_port, launch, require_browser, screenshot_dir
+from browser import (
+    dismiss_notices,
+    free_port,
+    launch,
+    recorded_frames,
+    require_browser,
+    screenshot_dir,
+)
 
 from fanfive.control.commands.cli import main
 from fanfive.control.web.body import BONES
@@ -118,13 +125,7 @@ def tab(view):
         browser = launch(playwright)
         page = browser.new_page(viewport={"width": 1100, "height": 700})  # the panel clear
         page.set_default_timeout(WAIT_MS)
-        frames: list[bytes] = []
-        page.on(
-            "websocket",
-            lambda ws: ws.on(
-                "framereceived", lambda p: frames.append(p) if isinstance(p, bytes) else None
-            ),
-        )
+        frames = recorded_frames(page)
         page.goto(view)
         page.get_by_role("button", name="Play").wait_for(timeout=WAIT_MS)
         dismiss_notices(page)
@@ -200,13 +201,7 @@ def test_with_an_avatar_a_participants_own_view_shows_their_copy_as_it(tab, demo
     with _served(demo, "--avatar", str(avatar.path)) as url:
         page = tab[0].context.browser.new_page(viewport={"width": 1100, "height": 700})
         page.set_default_timeout(WAIT_MS)
-        frames: list[bytes] = []
-        page.on(
-            "websocket",
-            lambda ws: ws.on(
-                "framereceived", lambda p: frames.append(p) if isinstance(p, bytes) else None
-            ),
-        )
+        frames = recorded_frames(page)
         page.goto(url)
         page.get_by_role("button", name="Play").wait_for(timeout=WAIT_MS)
         page.get_by_role("combobox", name="View").click()
