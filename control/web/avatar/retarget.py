@@ -39,6 +39,9 @@ _NEXT = {
         ("LowerLeg", "Foot"), ("Foot", "Toes"))},
 }  # fmt: skip
 """Each bone's next bone down its chain, which it points at."""
+MIN_BONE_M = 0.001
+"""A bone shorter than this at rest (in the file: a bone placed on its child) has no direction
+and turns with its parent."""
 _HEIGHT_CHAIN = ("LeftFoot", "LeftLowerLeg", "LeftUpperLeg", "Hips", "Spine", "Chest",
                  "UpperChest", "Neck", "Head")  # fmt: skip
 
@@ -66,6 +69,8 @@ class AvatarRig:
         copy = np.linalg.norm(np.diff(np.asarray(joints, float)[chain], axis=0), axis=1).sum()
         self.scale = float(copy / avatar) if avatar > 1e-9 else 1.0
         self._rest = rest * self.scale
+        too_short = np.linalg.norm(rest[self._aim] - rest, axis=1) < MIN_BONE_M
+        self._aim[too_short] = -1  # no direction to turn by: it turns with its parent
         chest = next(BONE[n] for n in ("UpperChest", "Chest", "Spine") if BONE[n] in slot)
         neck = next(BONE[n] for n in ("Neck", "Head") if BONE[n] in slot)
         hips = slot[BONE["Hips"]]

@@ -220,3 +220,25 @@ def test_bones_that_hold_still_are_not_sent_again(humanoid):
     again[3] = np.roll(turn.as_quat(), 1)
     copy.show(moved, again, (1, 2, 3))  # bone 3 turned 1.1 degrees: it alone
     assert sorted(set(scene.sent)) == [3]
+
+
+def test_a_bone_placed_on_its_child_turns_with_its_parent(humanoid):
+    """Some exporters put a bone on its child (here the neck on the head): no direction to
+    follow, so no NaN either; it turns with its parent."""
+    import dataclasses
+
+    model = load_avatar(humanoid.path)
+    names = [BONE_NAMES[b] for b in model.bones]
+    rest = model.rest_positions.copy()
+    rest[names.index("Neck")] = rest[names.index("Head")]
+    squashed = dataclasses.replace(model, rest_positions=rest)
+    copy = _posed_copy()
+    _, wxyzs = (a[0] for a in AvatarRig(squashed, copy).pose(copy[None]))
+    assert np.all(np.isfinite(wxyzs))
+    rest_q = Rotation.from_quat(np.roll(model.rest_wxyzs, -1, axis=1))
+    turn = Rotation.from_quat(np.roll(wxyzs, -1, axis=1)) * rest_q.inv()
+    neck, parent = (
+        names.index("Neck"),
+        names.index("UpperChest" if "UpperChest" in names else "Chest"),
+    )
+    assert (turn[neck] * turn[parent].inv()).magnitude() < 1e-9
