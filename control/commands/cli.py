@@ -710,6 +710,11 @@ def _live_options(p: argparse.ArgumentParser) -> None:
         help="with --web: a tab joins only with this key (default: none)",
     )
     p.add_argument(
+        "--avatar",
+        metavar="FILE",
+        help="with --web: each tab sees its copy as this VRM 0.x/1.0 or humanoid glTF/GLB avatar",
+    )
+    p.add_argument(
         "--max-participants",
         type=int,
         metavar="N",
@@ -766,6 +771,9 @@ def _view_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--web", default="127.0.0.1:8080", metavar="HOST:PORT", help="where the page is served"
     )
+    p.add_argument(
+        "--avatar", metavar="FILE", help="a participant's view shows their copy as this VRM/glTF"
+    )
 
 
 def _view(args: argparse.Namespace) -> str:
@@ -774,7 +782,11 @@ def _view(args: argparse.Namespace) -> str:
 
     at = parse_endpoint(args.web, "--web")
     serve_view(
-        args.directory, at.host, at.port, lambda url: print(f"the view is at {url}", flush=True)
+        args.directory,
+        at.host,
+        at.port,
+        lambda url: print(f"the view is at {url}", flush=True),
+        args.avatar or "",
     )
     return ""
 

@@ -3,7 +3,8 @@
 
 Every browser tab that connects is a participant with an id the server gives it
 (``web-<n>``): it cannot choose one or move another's. Its scene is its own (viser's per-client
-scene, never the shared one): the floor, its own copy of the avatar (a capsule per bone), and a
+scene, never the shared one): the floor, its own copy of the avatar (a capsule per bone, or the
+user's own avatar, ``--avatar``, as a skinned mesh: :mod:`fanfive.control.web.avatar`), and a
 ball it drags as its right hand. Its camera is its head. The page starts the camera 1.2 m in
 front of its copy at eye height 1.6 m, looking at the copy's chest, with the hand ball 0.3 m
 ahead of the face, a little low and to the right, where a raised hand is.
@@ -44,7 +45,9 @@ import numpy as np
 
 from fanfive.pose.body.skeleton import BONE
 
-from .body import bone_instances, unit_cylinder
+from .avatar.model import AvatarModel
+from .avatar.skinned import AvatarCopies, SkinnedCopy
+from .body import bone_instances, instance_rgb, unit_cylinder
 from .server import ask_secret, port_refused, update_node, viser_server
 from .stage import StagePage
 from .three_frame import from_three, to_three
@@ -108,22 +111,34 @@ class Participant:
     right: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     reaching: bool = False
     joints: np.ndarray | None = None
+    avatar: SkinnedCopy | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def show(
-        self, joints: np.ndarray, bones: tuple[np.ndarray, ...], contacts: int, now: float
+        self,
+        joints: np.ndarray,
+        contacts: int,
+        now: float,
+        capsules: tuple[np.ndarray, ...],
+        avatar_bones: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
-        """Draw the copy at ``joints`` (J, 3), its bones (``bone_instances`` of them: positions,
-        rotations, scales, each (B, k)), and the contact count; then send it at once."""
+        """Draw the copy at ``joints`` (J, 3) and the contact count, then send it at once: as
+        capsules (``bone_instances`` of them: positions, rotations, scales, each (B, k)) or, with
+        the user's avatar, its bone positions and rotations ``avatar_bones`` (three.js frame)."""
         self.joints = joints
         if not self.placed:
             self._place(joints)
-        positions, wxyzs, scales = bones
         if contacts > self.contacts:
             self.contacts = contacts
             self.counter.content = _count_text(contacts)
             self.flash_until = now + FLASH_S
         colour = FLASH_COLOUR if now < self.flash_until else COPY_COLOUR
+        if self.avatar is not None and avatar_bones is not None:
+            with self.client.atomic():
+                self.avatar.show(*avatar_bones, colour)
+            self.client.flush()  # else viser holds a window open for 1/60 s before sending
+            return
+        positions, wxyzs, scales = capsules
         bones_now = {"batched_positions": positions, "batched_wxyzs": wxyzs}
         if self.scales is None or not np.array_equal(scales, self.scales):
             self.scales = bones_now["batched_scales"] = scales
@@ -131,7 +146,7 @@ class Participant:
             update_node(self.client, self.body, **bones_now)
             if colour != self.colour:
                 self.colour = colour
-                self.body.batched_colors = np.tile(np.array(colour, np.uint8), (len(scales), 1))
+                self.body.batched_colors = np.tile(instance_rgb(colour), (len(scales), 1))
             if not self.body.visible:
                 self.body.visible = True
         self.client.flush()  # else viser holds a window open for 1/60 s before sending
@@ -235,8 +250,10 @@ class ParticipantsPage:
         send: Callable[[tuple[Any, ...]], None],
         max_participants: int,
         join_key: str = "",
+        avatar: AvatarModel | None = None,
     ) -> None:
         self._send, self.max_participants, self.join_key = send, max_participants, join_key
+        self.avatar = AvatarCopies(avatar) if avatar is not None else None
         self.server = viser_server(host, port)
         self._participants: dict[int, Participant] = {}
         self._banned: set[int] = set()
@@ -278,9 +295,16 @@ class ParticipantsPage:
         vertices, faces = self._cylinder
         none = np.zeros((0, 3))
         p.body = scene.add_batched_meshes_simple(
-            "/copy", vertices, faces, np.zeros((0, 4)), none, batched_colors=COPY_COLOUR
+            "/copy",
+            vertices,
+            faces,
+            np.zeros((0, 4)),
+            none,
+            batched_colors=instance_rgb(COPY_COLOUR),
         )
         p.body.visible = False
+        if self.avatar is not None:
+            p.avatar = self.avatar.draw(scene, "/avatar")
         p.hand_handle = scene.add_transform_controls(
             "/hand", scale=0.25, disable_rotations=True, position=to_three(hand)
         )
@@ -372,10 +396,12 @@ class ParticipantsPage:
         positions, wxyzs = positions.astype(np.float32), wxyzs.astype(np.float32)
         scales = np.round(scales, SCALE_DECIMALS).astype(np.float32)
         now = time.monotonic()
+        avatar = self.avatar.pose(joints[rows]) if self.avatar is not None else None
         for n, k in enumerate(rows):  # one websocket per tab: one message each
             p = by_id[ids[k]]
+            mine = None if avatar is None else (avatar[0][n], avatar[1][n])
             try:
-                p.show(joints[k], (positions[n], wxyzs[n], scales[n]), int(contacts[k]), now)
+                p.show(joints[k], int(contacts[k]), now, (positions[n], wxyzs[n], scales[n]), mine)
             except Exception:  # one tab's failure must not take the page down
                 log.exception("%s: frame not shown", p.pid)
 
@@ -391,6 +417,7 @@ def serve(
     max_participants: int,
     operator_token: str,
     join_key: str = "",
+    avatar: AvatarModel | None = None,
 ) -> None:
     """The web process: serve the participants' page on ``port`` and the stage view on the next
     port until the show says stop or goes away."""
@@ -400,7 +427,7 @@ def serve(
     pages: list[Any] = []
     why = port_refused(host, port) or port_refused(host, stage_port)
     if why is None:
-        page = ParticipantsPage(host, port, outbox.send, max_participants, join_key)
+        page = ParticipantsPage(host, port, outbox.send, max_participants, join_key, avatar)
         pages.append(page)
         stage = StagePage(host, stage_port, operator_token, page)
         pages.append(stage)

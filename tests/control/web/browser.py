@@ -53,7 +53,12 @@ def dismiss_notices(page) -> None:
         notice.wait_for(timeout=10_000)
     except Exception:
         return  # none shown
-    page.locator(".mantine-Notification-closeButton").first.click(force=True)
+    try:  # a loaded machine's page may never settle "after" the click: never wait for it
+        page.locator(".mantine-Notification-closeButton").first.click(
+            force=True, no_wait_after=True
+        )
+    except Exception:
+        return  # left open it only covers a corner of a screenshot
 
 
 def wait(check, what: str, timeout: float = 120.0):
@@ -65,6 +70,29 @@ def wait(check, what: str, timeout: float = 120.0):
             return got
         time.sleep(0.2)
     raise AssertionError(f"waited {timeout:g} s for {what}")
+
+
+def until(page, check, what: str, timeout_s: float = 600.0):
+    """``check()``'s first true value, waiting in ``page`` (Playwright's sync API hands over
+    websocket frames only while the test is inside one of its calls, never during a sleep)."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if got := check():
+            return got
+        page.wait_for_timeout(200)
+    raise AssertionError(f"waited {timeout_s:g} s for {what}")
+
+
+def recorded_frames(page) -> list[bytes]:
+    """Every binary websocket frame ``page`` receives from now on (grows as they come)."""
+    frames: list[bytes] = []
+    page.on(
+        "websocket",
+        lambda ws: ws.on(
+            "framereceived", lambda p: frames.append(p) if isinstance(p, bytes) else None
+        ),
+    )
+    return frames
 
 
 @contextmanager

@@ -21,7 +21,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
-from browser import free_port, launch, require_browser, screenshot_dir, wait
+from browser import dismiss_notices, free_port, launch, require_browser, screenshot_dir, wait
 
 pytestmark = pytest.mark.slow
 
@@ -94,6 +94,8 @@ def test_the_page_needs_nothing_but_loopback_and_draws_the_copy(tab, tmp_path):
         return parsed.scheme in ("blob", "data") or parsed.hostname == "127.0.0.1"
 
     assert requests and all(local(u) for u in requests), requests
+    dismiss_notices(page)
+    page.wait_for_timeout(1000)  # the notice slides away
     shot = screenshot_dir(tmp_path) / "participant.png"
     page.screenshot(path=str(shot), timeout=120_000)
     import cv2
