@@ -218,5 +218,5 @@ def test_with_an_avatar_a_participants_own_view_shows_their_copy_as_it(tab, demo
             if m.get("type") == "SetSceneNodeVisibilityMessage" and m.get("name") == "/copies":
                 hidden = not m["visible"]  # the last word counts
     assert meshes == 1 and hips is not None and hidden
-    root = _copies_at(demo / "highfive" / "avatars.csv", 0.0)[pid]  # the copy keeps its booth
+    root = _copies_at(demo / "highfive" / "avatars.csv", SEEK_S)[pid]  # the copy keeps its booth
     assert np.hypot(hips[0] - root[0], -hips[2] - root[1]) < 0.5
