@@ -119,12 +119,12 @@ class Participant:
         joints: np.ndarray,
         contacts: int,
         now: float,
-        capsules: tuple[np.ndarray, ...],
-        avatar_bones: tuple[np.ndarray, np.ndarray] | None = None,
+        drawing: tuple[np.ndarray, ...],
     ) -> None:
-        """Draw the copy at ``joints`` (J, 3) and the contact count, then send it at once: as
-        capsules (``bone_instances`` of them: positions, rotations, scales, each (B, k)) or, with
-        the user's avatar, its bone positions and rotations ``avatar_bones`` (three.js frame)."""
+        """Draw the copy at ``joints`` (J, 3) and the contact count, then send it at once:
+        ``drawing`` is, with the user's avatar, its bone positions and rotations (three.js
+        frame), else the capsules (``bone_instances`` of them: positions, rotations, scales,
+        each (B, k))."""
         self.joints = joints
         if not self.placed:
             self._place(joints)
@@ -133,12 +133,13 @@ class Participant:
             self.counter.content = _count_text(contacts)
             self.flash_until = now + FLASH_S
         colour = FLASH_COLOUR if now < self.flash_until else COPY_COLOUR
-        if self.avatar is not None and avatar_bones is not None:
+        if self.avatar is not None:
+            bone_positions, bone_wxyzs = drawing
             with self.client.atomic():
-                self.avatar.show(*avatar_bones, colour)
+                self.avatar.show(bone_positions, bone_wxyzs, colour)
             self.client.flush()  # else viser holds a window open for 1/60 s before sending
             return
-        positions, wxyzs, scales = capsules
+        positions, wxyzs, scales = drawing
         bones_now = {"batched_positions": positions, "batched_wxyzs": wxyzs}
         if self.scales is None or not np.array_equal(scales, self.scales):
             self.scales = bones_now["batched_scales"] = scales
@@ -392,16 +393,22 @@ class ParticipantsPage:
         rows = [k for k, pid in enumerate(ids) if pid in by_id]
         if not rows:
             return
-        positions, wxyzs, scales = bone_instances(joints[rows])  # every tab's at once
-        positions, wxyzs = positions.astype(np.float32), wxyzs.astype(np.float32)
-        scales = np.round(scales, SCALE_DECIMALS).astype(np.float32)
+        # Every tab's at once: the avatar's bones (each tab has the avatar) or the capsules.
+        drawings: tuple[np.ndarray, ...]
+        if self.avatar is not None:
+            drawings = tuple(self.avatar.pose(joints[rows]))
+        else:
+            positions, wxyzs, scales = bone_instances(joints[rows])
+            drawings = (
+                positions.astype(np.float32),
+                wxyzs.astype(np.float32),
+                np.round(scales, SCALE_DECIMALS).astype(np.float32),
+            )
         now = time.monotonic()
-        avatar = self.avatar.pose(joints[rows]) if self.avatar is not None else None
         for n, k in enumerate(rows):  # one websocket per tab: one message each
             p = by_id[ids[k]]
-            mine = None if avatar is None else (avatar[0][n], avatar[1][n])
             try:
-                p.show(joints[k], int(contacts[k]), now, (positions[n], wxyzs[n], scales[n]), mine)
+                p.show(joints[k], int(contacts[k]), now, tuple(d[n] for d in drawings))
             except Exception:  # one tab's failure must not take the page down
                 log.exception("%s: frame not shown", p.pid)
 
