@@ -741,7 +741,8 @@ def bench_controller(quick: bool) -> list[BenchRow]:
             [-0.1, 0.08, 2.5],
         ]
     )
-    performer = SixPoints(0.0, positions, np.full((6, 4), np.nan), np.ones(6))
+    rotations = np.full((6, 4), np.nan)
+    confidence = np.ones(6)
 
     def frames(
         n: int,
@@ -755,14 +756,16 @@ def bench_controller(quick: bool) -> list[BenchRow]:
         start = round(settle_s * fps)
         count = start + calls + 2  # + the warm-up calls
         samples = [poses[k % len(poses)].at(k / fps) for k in range(count + 1)]
+        # The performer's sample of each frame, stamped with the frame's time as a live show's.
+        performer = [SixPoints(s.t, positions, rotations, confidence) for s in samples]
         controller = CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
-        for sample in samples[: start + 1]:
-            controller.update(sample.t, performer, sample)
-        clock = iter(samples[start + 1 :])
+        for k in range(start + 1):
+            controller.update(samples[k].t, performer[k], samples[k])
+        clock = iter(range(start + 1, count + 1))
 
         def step() -> object:
-            now = next(clock)
-            out = controller.update(now.t, performer, now).copies
+            k = next(clock)
+            out = controller.update(samples[k].t, performer[k], samples[k]).copies
             if outputs:
                 arm = out.limbs["right_arm"]
                 return out.head_rotation, arm.hand, arm.target, arm.positions, arm.rotations

@@ -15,7 +15,6 @@ participant.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,7 +34,6 @@ from .interaction import (
     ParticipantRows,
     Rows,
     put_rows,
-    rotate_yaw,
     take_rows,
 )
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
@@ -114,6 +112,7 @@ class ChosenInteractions(Interaction):
         self._row_wire: np.ndarray | None = None
         self._uniform = False
         self._codes: np.ndarray | None = None  # the choices the groups were made from
+        self._regrouped = False  # rows' kinds may differ from last frame's (see _switch)
         self._ids: tuple[str, ...] = ()
         self._pending: list[ContactEvents] = []
 
@@ -149,6 +148,7 @@ class ChosenInteractions(Interaction):
                 now = self._to_plugin[codes]  # -1 indexes the last entry: the default
             self._now, self._row_wire, self._uniform = now, None, codes is None
             self._groups = self._group(now, codes is None)
+            self._regrouped = True
         if len(self._groups) == 1:
             plugin, rows = self._groups[0]
             return plugin.look_at(participants, rows)
@@ -177,9 +177,15 @@ class ChosenInteractions(Interaction):
         if self.guard is not None:
             self.guard.apply(change)
         self._kinds = np.concatenate([self._kinds[change.keep], self._now[len(self._now) - k :]])
+        self._regrouped = True
 
     def _switch(self, ctx: FrameContext) -> None:
-        """Rows whose participant changed their choice leave the old plug-in, enter the new."""
+        """Rows whose participant changed their choice leave the old plug-in, enter the new.
+        (Only after a regrouping or a change of rows: otherwise every row's kind is as last
+        frame's.)"""
+        if not self._regrouped:
+            return
+        self._regrouped = False
         moved = np.flatnonzero(self._kinds != self._now)
         if moved.size:
             for k, plugin in enumerate(self.plugins):
@@ -195,11 +201,7 @@ class ChosenInteractions(Interaction):
         hands = self._targets(ctx)
         if self.guard is None:
             return hands
-        perf = ctx.performer
-        own = perf.origin + rotate_yaw(
-            perf.points[RIGHT_HAND], math.cos(perf.yaw), math.sin(perf.yaw)
-        )
-        return self.guard.limit(ctx.t, hands, ctx.copies.yaw, own)
+        return self.guard.limit(ctx.t, hands, ctx.copies.yaw, ctx.performer.right_hand_world)
 
     def _targets(self, ctx: FrameContext) -> np.ndarray:
         self._switch(ctx)

@@ -109,7 +109,8 @@ class ContactDetector:
 
     def __init__(self, kind: str, thresholds: ContactThresholds | None = None) -> None:
         self.kind = kind
-        self.thresholds = thresholds or ContactThresholds()
+        self.thresholds = th = thresholds or ContactThresholds()
+        self._limits = np.array([th.distance, th.closing_speed, th.rearm_distance, th.refractory])
         self.reset()
 
     def reset(self) -> None:
@@ -148,8 +149,6 @@ class ContactDetector:
             self.relative[slice(None) if rows is None else rows] = a - b
             return ContactEvents.none()
         index = _NO_INDEX if rows is None else np.ascontiguousarray(rows, dtype=np.intp)
-        th = self.thresholds
-        limits = np.array([th.distance, th.closing_speed, th.rearm_distance, th.refractory])
         hit, when, speed = np.empty(len(a), np.intp), np.empty(len(a)), np.empty(len(a))
         k = _contacts(
             np.ascontiguousarray(a, dtype=float),
@@ -157,7 +156,7 @@ class ContactDetector:
             index,
             t,
             dt,
-            limits,
+            self._limits,
             self.relative,
             self.armed,
             self.last_t,

@@ -146,7 +146,10 @@ class CopiesController:
             table.optional_in_row_order(participants.right_shoulder),
             table.optional_in_row_order(participants.interaction),
         )
-        gaze = next((g for i in self.interactions if (g := i.look_at(rows)) is not None), None)
+        gaze = None
+        for interaction in self.interactions:
+            if (gaze := interaction.look_at(rows)) is not None:
+                break
         copies = self.orientation.update(dt, self.placement.roots, head, head_offset, gaze)
         ctx = FrameContext(t, dt, table.ids, perf, copies, head, hand, rows)
         limbs: dict[str, LimbPose] = {}
@@ -161,9 +164,10 @@ class CopiesController:
             limbs[interaction.limb] = LimbPose(rig, copies, shoulder, target, reached)
             events.append(interaction.events(ctx, reached))
         o = self.orientation
-        chosen = next(
-            (c for i in self.interactions if (c := i.row_interactions()) is not None), None
-        )
+        chosen = None
+        for interaction in self.interactions:
+            if (chosen := interaction.row_interactions()) is not None:
+                break
         out = CopyPoses(
             t,
             self.table.ids,

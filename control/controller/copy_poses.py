@@ -54,14 +54,11 @@ class CopyPoses:
 
     def __post_init__(self) -> None:
         n = len(self.ids)
-        for name, shape in (
-            ("roots", (n, 3)),
-            ("body_yaw", (n,)),
-            ("head_yaw", (n,)),
-            ("head_pitch", (n,)),
-        ):
-            if np.shape(getattr(self, name)) != shape:
-                raise InputError(f"CopyPoses.{name} must have shape {shape}")
+        if self.roots.shape != (n, 3):
+            raise InputError(f"CopyPoses.roots must have shape ({n}, 3)")
+        for name in ("body_yaw", "head_yaw", "head_pitch"):
+            if getattr(self, name).shape != (n,):
+                raise InputError(f"CopyPoses.{name} must have shape ({n},)")
         for limb, pose in self.limbs.items():
             if len(pose.target_local) != n:
                 raise InputError(f"CopyPoses.limbs[{limb!r}] has {len(pose.target_local)} rows")

@@ -40,6 +40,7 @@ LIMBS: tuple[str, ...] = ("right_arm", "left_arm")
 """Limbs an interaction may drive (two-bone chains UpperArm-LowerArm-Hand of each side)."""
 PERFORMER_DEFAULT_YAW = math.pi
 """Facing when no point tells it: the performer faces the camera, world -z."""
+_RIGHT_SHOULDER = BONE["RightUpperArm"]
 
 
 def rotate_yaw(v: np.ndarray, cos: np.ndarray | float, sin: np.ndarray | float) -> np.ndarray:
@@ -96,14 +97,16 @@ class PerformerFrame:
         skeleton's rest pose standing at the waist (``rest``: the skeleton's rest positions,
         if the caller has them already).
         """
-        p, q = sample.positions, sample.rotations
+        p = sample.positions
         waist = p[WAIST]
         waist_seen = math.isfinite(waist[0]) and math.isfinite(waist[1]) and math.isfinite(waist[2])
         if pose is not None:
-            anchor, facing = pose.root_position, [pose.local_rotations[0]]
+            anchor, facing = pose.root_position, [pose.local_rotations[0].tolist()]
         else:
             anchor = waist if waist_seen else p[HEAD]
-            facing = [q[k] for k in (WAIST, HEAD) if sample.confidence[k] > 0]
+            seen = sample.confidence.tolist()
+            q = sample.rotations.tolist()
+            facing = [q[k] for k in (WAIST, HEAD) if seen[k] > 0]
         origin = np.array([anchor[0], 0.0, anchor[2]])
         yaw = PERFORMER_DEFAULT_YAW
         for x, y, z, w in facing:
@@ -128,6 +131,21 @@ class PerformerFrame:
         return math.isfinite(self.origin[0] + self.origin[2]) and math.isfinite(
             hand[0] + hand[1] + hand[2]
         )
+
+    @cached_property
+    def right_hand_world(self) -> np.ndarray:
+        """(3,) the right hand in the world frame, metres."""
+        x, y, z = self.points[RIGHT_HAND].tolist()
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        ox, oy, oz = self.origin.tolist()
+        return np.array([ox + (c * x + s * z), oy + y, oz + (c * z - s * x)])
+
+    @cached_property
+    def right_hand_from_shoulder(self) -> tuple[float, float, float]:
+        """The right hand from the right shoulder (UpperArm) joint, body frame, metres."""
+        hx, hy, hz = self.points[RIGHT_HAND].tolist()
+        sx, sy, sz = self.joints[_RIGHT_SHOULDER].tolist()
+        return hx - sx, hy - sy, hz - sz
 
 
 def _turned(v: np.ndarray, origin: np.ndarray, cos: float, sin: float) -> np.ndarray:

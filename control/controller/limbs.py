@@ -96,9 +96,8 @@ class LimbPose:
 
     def __post_init__(self) -> None:
         n = len(self.copies.yaw)
-        for name in ("target_local", "hand_local"):
-            if np.shape(getattr(self, name)) != (n, 3):
-                raise InputError(f"LimbPose.{name} must have shape ({n}, 3)")
+        if self.target_local.shape != (n, 3) or self.hand_local.shape != (n, 3):
+            raise InputError(f"LimbPose: target_local and hand_local must have shape ({n}, 3)")
 
     @cached_property
     def target(self) -> np.ndarray:

@@ -219,8 +219,16 @@ class OrientationController:
         self.body_yaw = np.zeros(0)
         self.head_yaw = np.zeros(0)
         self.head_pitch = np.zeros(0)
+        self._limits_of: tuple[float, np.ndarray] | None = None  # the last frame time's
 
     def _limits(self, dt: float) -> np.ndarray:
+        """The kernels' gains and limits for a frame of ``dt`` seconds (the last one kept:
+        frame times mostly repeat)."""
+        if self._limits_of is None or self._limits_of[0] != dt:
+            self._limits_of = dt, self._limits_for(dt)
+        return self._limits_of[1]
+
+    def _limits_for(self, dt: float) -> np.ndarray:
         lim = self.limits
         return np.array(
             [

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from fanfive.capture.points import RIGHT_HAND
-from fanfive.pose.body.skeleton import BONE
 
 from .interaction import PerformerFrame
 from .minimum_jerk import MinimumJerkTracker
@@ -44,27 +43,22 @@ STROKE_MAX_M = 0.08
 """Furthest a stroke goes to each side of the head's centre (a head is about 0.15 m wide)."""
 
 
-def hand_from_shoulder(performer: PerformerFrame) -> np.ndarray:
-    """(3,) the performer's right hand from their right shoulder joint, body frame."""
-    return performer.points[RIGHT_HAND] - performer.joints[BONE["RightUpperArm"]]
-
-
 def engagement(performer: PerformerFrame) -> float:
     """0 (not reaching) to 1 (reaching forward): smoothstep of the forward reach."""
-    z = hand_from_shoulder(performer)[2]
+    z = performer.right_hand_from_shoulder[2]
     u = min(max((z - REACH_START_M) / (REACH_FULL_M - REACH_START_M), 0.0), 1.0)
-    return float(u * u * (3.0 - 2.0 * u))
+    return u * u * (3.0 - 2.0 * u)
 
 
 def lift(performer: PerformerFrame) -> float:
     """How far above their own shoulder the performer holds the hand, 0 to LIFT_MAX_M."""
-    return float(min(max(hand_from_shoulder(performer)[1], 0.0), LIFT_MAX_M))
+    return min(max(performer.right_hand_from_shoulder[1], 0.0), LIFT_MAX_M)
 
 
 def stroke(performer: PerformerFrame) -> float:
     """The hand's sideways offset from STROKE_CENTRE_M, within +- STROKE_MAX_M."""
-    x = hand_from_shoulder(performer)[0] - STROKE_CENTRE_M
-    return float(min(max(x, -STROKE_MAX_M), STROKE_MAX_M))
+    x = performer.right_hand_from_shoulder[0] - STROKE_CENTRE_M
+    return min(max(x, -STROKE_MAX_M), STROKE_MAX_M)
 
 
 @dataclass(frozen=True)
@@ -100,5 +94,5 @@ class PerformerSmoother:
         now = np.array([[e, y, 0.0]])
         if not len(self.tracker):
             self.tracker.add(now)
-        smooth = self.tracker.update(performer.t, now)[0]
-        return PerformerSignals(e, float(smooth[0]), y, float(smooth[1]))
+        smooth_e, smooth_y, _ = self.tracker.update(performer.t, now)[0].tolist()
+        return PerformerSignals(e, smooth_e, y, smooth_y)
