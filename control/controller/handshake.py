@@ -13,7 +13,10 @@ duration), count 1 (regrips within :data:`GRIP_GAP_S` are one handshake, counted
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit, types
 
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows, take_rows
@@ -32,6 +35,7 @@ LOCK_FROM = 0.5
 """Engagement below which the hand no longer locks on (withdrawing lets go at once)."""
 SHAKE_MAX_M = 0.03
 """The shake's amplitude at most (a handshake moves the hands 2-4 cm)."""
+_POINTS = types.float64[:, ::1]
 
 
 class Handshake(ReachingInteraction):
@@ -67,8 +71,37 @@ class Handshake(ReachingInteraction):
         return np.array([0.0, self._shake, 0.0])
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
-        gap = self._target - tracked
-        grip = np.clip(1.0 - np.sqrt(np.einsum("ij,ij->i", gap, gap)) / GRIP_RADIUS_M, 0.0, 1.0)
-        grip *= min(max((self._engaged - LOCK_FROM) / (1.0 - LOCK_FROM), 0.0), 1.0)
-        shake = self.offset(ctx.performer)
-        return tracked + grip[:, None] * (gap + shake)
+        lock = min(max((self._engaged - LOCK_FROM) / (1.0 - LOCK_FROM), 0.0), 1.0)
+        out = np.empty((len(tracked), 3))
+        _grip(self._target, np.ascontiguousarray(tracked), lock, self.offset(ctx.performer), out)
+        return out
+
+
+_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(
+    [
+        types.void(_POINTS, points, types.float64, types.float64[::1], _POINTS)
+        for points in (_POINTS, _READ_ONLY_POINTS)
+    ],
+    cache=True,
+    error_model="numpy",
+)
+def _grip(
+    target: np.ndarray, tracked: np.ndarray, lock: float, shake: np.ndarray, out: np.ndarray
+) -> None:
+    """The gripping hands (k, 3): each tracked point pulled onto its target (the
+    participant's hand) by its closeness within :data:`GRIP_RADIUS_M`, times ``lock``, with
+    the ``shake`` (3,) on top, copy frames."""
+    for i in range(tracked.shape[0]):
+        gx, gy, gz = (
+            target[i, 0] - tracked[i, 0],
+            target[i, 1] - tracked[i, 1],
+            target[i, 2] - tracked[i, 2],
+        )
+        closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / GRIP_RADIUS_M
+        grip = min(max(closeness, 0.0), 1.0) * lock
+        out[i, 0] = tracked[i, 0] + grip * (gx + shake[0])
+        out[i, 1] = tracked[i, 1] + grip * (gy + shake[1])
+        out[i, 2] = tracked[i, 2] + grip * (gz + shake[2])

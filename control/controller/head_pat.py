@@ -11,7 +11,10 @@ strokes (sideways movements of at least :data:`STROKE_MIN_M` while touching).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit, types
 
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows
@@ -53,11 +56,10 @@ class HeadPat(ReachingInteraction):
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
         # The hand comes down onto the head from above: held up by ARC_M while the tracked
         # point is ARC_RADIUS_M or more from the top of the head, less as it nears.
-        hand = super().compose(ctx, rows, tracked)
-        gap = tracked - self._target
-        far = np.minimum(np.sqrt(np.einsum("ij,ij->i", gap, gap)) / ARC_RADIUS_M, 1.0)
-        hand[:, 1] += self.engaged * ARC_M * far
-        return hand
+        out = np.empty((len(tracked), 3))
+        offset = self.offset(ctx.performer)
+        _arc(self._target, np.ascontiguousarray(tracked), offset, self.engaged * ARC_M, out)
+        return out
 
     def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
         # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
@@ -68,3 +70,33 @@ class HeadPat(ReachingInteraction):
 
     def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         return reached[:, 0] - target[:, 0]
+
+
+_POINTS = types.float64[:, ::1]
+_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(
+    [
+        types.void(_POINTS, points, types.float64[::1], types.float64, _POINTS)
+        for points in (_POINTS, _READ_ONLY_POINTS)
+    ],
+    cache=True,
+    error_model="numpy",
+)
+def _arc(
+    target: np.ndarray, tracked: np.ndarray, offset: np.ndarray, height: float, out: np.ndarray
+) -> None:
+    """The patting hands (k, 3): each tracked point plus the ``offset`` (3,), held up by
+    ``height`` metres while :data:`ARC_RADIUS_M` or more from its ``target``, less as it
+    nears, copy frames."""
+    for i in range(tracked.shape[0]):
+        gx, gy, gz = (
+            tracked[i, 0] - target[i, 0],
+            tracked[i, 1] - target[i, 1],
+            tracked[i, 2] - target[i, 2],
+        )
+        far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / ARC_RADIUS_M, 1.0)
+        out[i, 0] = tracked[i, 0] + offset[0]
+        out[i, 1] = (tracked[i, 1] + offset[1]) + height * far
+        out[i, 2] = tracked[i, 2] + offset[2]

@@ -10,6 +10,7 @@ copy's hand (where IK got it) meets the participant's hand; the copy looks at th
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.points import RIGHT_HAND
 from fanfive.control.participants.table import Membership
@@ -45,11 +46,28 @@ class HighFive(HandInteraction):
         return take_rows(ctx.participant_right_hand_local, rows)
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
-        local = np.array(tracked)
-        local[:, 2] = ctx.performer.points[RIGHT_HAND, 2]
+        local = np.empty((len(tracked), 3))
+        _with_z(np.ascontiguousarray(tracked), float(ctx.performer.points[RIGHT_HAND, 2]), local)
         return local
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         theirs = take_rows(ctx.participant_right_hand_local, rows)
         index = None if isinstance(rows, slice) else rows
         return self.contact.update(ctx.t, reached, theirs, ctx.ids, index)
+
+
+_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(
+    [
+        types.void(_READ_ONLY_POINTS, types.float64, types.float64[:, ::1]),
+        types.void(types.float64[:, ::1], types.float64, types.float64[:, ::1]),
+    ],
+    cache=True,
+)
+def _with_z(points: np.ndarray, z: float, out: np.ndarray) -> None:
+    """``out`` <- ``points`` (k, 3) with every z replaced by ``z``, in one pass."""
+    p, o = points.ravel(), out.ravel()
+    for i in range(points.shape[0]):
+        o[3 * i], o[3 * i + 1], o[3 * i + 2] = p[3 * i], p[3 * i + 1], z

@@ -205,13 +205,14 @@ class CopyFrames:
         _to_local(_rows3(self.roots), self._cos(), self._sin(), _rows3(world), out)
         return out
 
-    def subset(self, rows: Rows) -> CopyFrames:
-        """The frames of ``rows`` only."""
-        if isinstance(rows, slice) and rows == slice(None):
-            return self
-        return CopyFrames(
-            take_rows(self.roots, rows), self.yaw[rows], self.cos[rows], self.sin[rows]
-        )
+    def to_local_rows(self, world: np.ndarray, rows: Rows) -> np.ndarray:
+        """World points (k, 3) of the copies ``rows`` (:data:`Rows`) into their frames."""
+        if isinstance(rows, slice):
+            return self.to_local(world)
+        out = np.empty((len(rows), 3))
+        index = np.ascontiguousarray(rows, dtype=np.intp)
+        _to_local_rows(_rows3(self.roots), self._cos(), self._sin(), index, _rows3(world), out)
+        return out
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
@@ -249,6 +250,29 @@ def _to_local(
         o[3 * i] = c * dx - s * dz
         o[3 * i + 1] = w[3 * i + 1] - r[3 * i + 1]
         o[3 * i + 2] = s * dx + c * dz
+
+
+@njit(
+    types.void(_POINTS, _ROWS, _ROWS, types.intp[::1], _POINTS, _POINTS),
+    cache=True,
+    error_model="numpy",
+)
+def _to_local_rows(
+    roots: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    rows: np.ndarray,
+    world: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`_to_local` of the copies ``rows``: ``world`` and ``out`` row j is copy rows[j]'s."""
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        c, s = cos[i], sin[i]
+        dx, dz = world[j, 0] - roots[i, 0], world[j, 2] - roots[i, 2]
+        out[j, 0] = c * dx - s * dz
+        out[j, 1] = world[j, 1] - roots[i, 1]
+        out[j, 2] = s * dx + c * dz
 
 
 @njit(

@@ -129,7 +129,21 @@ _LIMITS = types.float64[::1]  # body gain, body step, head gain, head step, yaw 
 
 
 @njit(
-    types.void(_POINTS, _POINTS, _POINTS, _ROWS, _LIMITS, _ROWS, _ROWS, _ROWS, _ROWS, _ROWS),
+    types.void(
+        _POINTS,
+        _POINTS,
+        _POINTS,
+        _ROWS,
+        _LIMITS,
+        _ROWS,
+        _ROWS,
+        _ROWS,
+        _ROWS,
+        _ROWS,
+        _ROWS,
+        _ROWS,
+        _ROWS,
+    ),
     cache=True,
     error_model="numpy",
 )
@@ -142,11 +156,15 @@ def _turn(
     body: np.ndarray,
     head_yaw: np.ndarray,
     head_pitch: np.ndarray,
+    new_body: np.ndarray,
+    new_head_yaw: np.ndarray,
+    new_head_pitch: np.ndarray,
     cos: np.ndarray,
     sin: np.ndarray,
 ) -> None:
-    """One frame of every row, in place: the body (``body``, wrapped) turned toward ``heads``,
-    its ``cos`` and ``sin``, then the head (``head_yaw``, ``head_pitch``) toward ``gaze``."""
+    """One frame of every row: the body (``body`` -> ``new_body``, wrapped) turned toward
+    ``heads``, its ``cos`` and ``sin``, then the head (``head_yaw``, ``head_pitch`` -> the new
+    ones) toward ``gaze``."""
     body_gain, body_step, head_gain, head_step, yaw_limit, pitch_limit = (
         limits[0],
         limits[1],
@@ -156,16 +174,17 @@ def _turn(
         limits[5],
     )
     lx, ly, lz = offset[0], offset[1], offset[2]
-    # Flat views indexed 3 i + axis, and four simple loops through two scratch rows: so numba
-    # vectorises each loop (it does not with [i, axis], nor all of it in one loop).
+    # Flat views indexed 3 i + axis, and four simple loops through two scratch rows (the new
+    # head angles, written last): so numba vectorises each loop (it does not with [i, axis],
+    # nor all of it in one loop).
     r, h, g = roots.ravel(), heads.ravel(), gaze.ravel()
     n = body.shape[0]
-    goal, pitch = np.empty(n), np.empty(n)
+    goal, pitch = new_head_yaw, new_head_pitch
     for i in range(n):
         goal[i] = atan2(h[3 * i] - r[3 * i], h[3 * i + 2] - r[3 * i + 2])
     for i in range(n):
         yaw = _wrap(body[i] + _clip(_wrap(goal[i] - body[i]) * body_gain, body_step))
-        body[i] = yaw
+        new_body[i] = yaw
         sin[i], cos[i] = sin_cos(yaw)
     for i in range(n):
         c, s = cos[i], sin[i]
@@ -174,11 +193,13 @@ def _turn(
         goal[i] = atan2(hx, hz)
         pitch[i] = atan2(ly - (g[3 * i + 1] - r[3 * i + 1]), math.sqrt(hx * hx + hz * hz))
     for i in range(n):
-        rel = _clip(_wrap(goal[i] - body[i]), yaw_limit)
+        rel = _clip(_wrap(goal[i] - new_body[i]), yaw_limit)
         yaw_step = head_yaw[i] + _clip((rel - head_yaw[i]) * head_gain, head_step)
-        head_yaw[i] = _clip(yaw_step, yaw_limit)
         goal_pitch = _clip(pitch[i], pitch_limit)
-        head_pitch[i] += _clip((goal_pitch - head_pitch[i]) * head_gain, head_step)
+        new_head_yaw[i] = _clip(yaw_step, yaw_limit)
+        new_head_pitch[i] = head_pitch[i] + _clip(
+            (goal_pitch - head_pitch[i]) * head_gain, head_step
+        )
 
 
 @njit(
@@ -206,7 +227,8 @@ def _face(
 
 
 class OrientationController:
-    """Body yaw (N,), head yaw relative to the body (N,) and head pitch (N,), row-aligned.
+    """Body yaw (N,), head yaw relative to the body (N,) and head pitch (N,), row-aligned:
+    new arrays each update, never changed afterwards (a frame's outputs may keep them).
 
     A joining copy starts already facing its participant (body and head).
     """
@@ -278,7 +300,7 @@ class OrientationController:
         ``participant_head`` (N, 3) world, ``head_offset`` (3,) the copy's head in its frame.
         Returns the copies' facing frames after the turn."""
         n = len(roots)
-        cos, sin = np.empty(n), np.empty(n)
+        body, head_yaw, head_pitch, cos, sin = (np.empty(n) for _ in range(5))
         heads = _points(participant_head)
         _turn(
             _points(roots),
@@ -289,10 +311,15 @@ class OrientationController:
             self.body_yaw,
             self.head_yaw,
             self.head_pitch,
+            body,
+            head_yaw,
+            head_pitch,
             cos,
             sin,
         )
-        return CopyFrames(roots, self.body_yaw.copy(), cos, sin)
+        # New arrays every frame: a frame's angles stay as they were after the next update.
+        self.body_yaw, self.head_yaw, self.head_pitch = body, head_yaw, head_pitch
+        return CopyFrames(roots, body, cos, sin)
 
 
 def _points(a: np.ndarray) -> np.ndarray:

@@ -100,7 +100,7 @@ class ReachingInteraction(HandInteraction):
     def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
         assert ctx.participants is not None
         world = self._target_world(ctx.participants, rows)
-        self._target = ctx.copies.subset(rows).to_local(world)
+        self._target = ctx.copies.to_local_rows(world, rows)
         self._engaged = engagement(ctx.performer)
         own = ctx.performer.points[RIGHT_HAND]
         return own + self._engaged * (self._target - own)

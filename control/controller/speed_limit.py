@@ -13,7 +13,7 @@ is shortened to that length along the same direction (exact in copy frames, chea
 conversions); the hand catches up in the next frames. It rarely acts (the tracker keeps the sum
 under the limit except when the performer-driven part is fast), and then the path it makes
 depends on the frame times, as any speed clamp does. One compiled pass over the rows
-(:func:`_limit_rows`) clamps and keeps the last frame's hands and yaws.
+(:func:`_limit_rows`) clamps; the frame's hands and yaws are kept (not copied) for the next.
 """
 
 from __future__ import annotations
@@ -69,6 +69,9 @@ class SpeedGuard:
         yaw = np.ascontiguousarray(yaw, dtype=float)
         reach = max(self.max_speed, own) * dt if math.isfinite(dt) and dt > 0 else math.nan
         self.clamped += _limit_rows(out, yaw, reach, self.last, self.last_yaw)
+        # This frame's arrays are the next frame's last ones (kept, not copied: a frame's
+        # outputs are never changed after its update).
+        self.last, self.last_yaw = out, yaw
         return out
 
 
@@ -87,26 +90,23 @@ def _limit_rows(
     hands: np.ndarray, yaw: np.ndarray, reach: float, last: np.ndarray, last_yaw: np.ndarray
 ) -> int:
     """Shorten in ``hands`` every row's step from ``last`` longer than ``reach`` metres (NaN:
-    no clamp, the first frame) less its turn's sweep; then ``last``, ``last_yaw`` <- this
-    frame. Returns how many rows were shortened."""
+    no clamp, the first frame) less its turn's sweep. Returns how many rows were shortened."""
     clamped = 0
-    clamp = not math.isnan(reach)
+    if math.isnan(reach):
+        return clamped
     h, p = hands.ravel(), last.ravel()
     for i in range(yaw.shape[0]):
-        if clamp:
-            lx, ly, lz = p[3 * i], p[3 * i + 1], p[3 * i + 2]
-            sx, sy, sz = h[3 * i] - lx, h[3 * i + 1] - ly, h[3 * i + 2] - lz
-            turn = abs(yaw[i] - last_yaw[i])
-            # (sqrt, not math.hypot: numba's hypot is a slow libm call, ~100 ns)
-            turn = min(turn, 2 * math.pi - turn) * math.sqrt(lx * lx + lz * lz)
-            length = math.sqrt(sx * sx + sy * sy + sz * sz)
-            allowed = max(reach - turn, 0.0)
-            if length > allowed:  # NaN (a joiner's first frame) is not
-                scale = allowed / length
-                h[3 * i] = lx + sx * scale
-                h[3 * i + 1] = ly + sy * scale
-                h[3 * i + 2] = lz + sz * scale
-                clamped += 1
-        p[3 * i], p[3 * i + 1], p[3 * i + 2] = h[3 * i], h[3 * i + 1], h[3 * i + 2]
-        last_yaw[i] = yaw[i]
+        lx, ly, lz = p[3 * i], p[3 * i + 1], p[3 * i + 2]
+        sx, sy, sz = h[3 * i] - lx, h[3 * i + 1] - ly, h[3 * i + 2] - lz
+        turn = abs(yaw[i] - last_yaw[i])
+        # (sqrt, not math.hypot: numba's hypot is a slow libm call, ~100 ns)
+        turn = min(turn, 2 * math.pi - turn) * math.sqrt(lx * lx + lz * lz)
+        length = math.sqrt(sx * sx + sy * sy + sz * sz)
+        allowed = max(reach - turn, 0.0)
+        if length > allowed:  # NaN (a joiner's first frame) is not
+            scale = allowed / length
+            h[3 * i] = lx + sx * scale
+            h[3 * i + 1] = ly + sy * scale
+            h[3 * i + 2] = lz + sz * scale
+            clamped += 1
     return clamped
