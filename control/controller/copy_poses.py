@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 
@@ -11,6 +10,7 @@ from fanfive.capture.errors import InputError
 
 from .contact import ContactEvents
 from .interaction import CopyFrames, PerformerFrame
+from .lazy import lazy
 from .limbs import LimbPose
 from .orientation import yaw_pitch_quaternion
 
@@ -66,7 +66,7 @@ class CopyPoses:
     def __len__(self) -> int:
         return len(self.ids)
 
-    @cached_property
+    @lazy
     def head_rotation(self) -> np.ndarray:
         """(N, 4) world head rotations (x, y, z, w), looking at the participants' heads."""
         return yaw_pitch_quaternion(self.body_yaw + self.head_yaw, self.head_pitch)

@@ -51,6 +51,7 @@ class EpisodeDetector:
         self, kind: str, on: float, off: float, gap_s: float, sweep_min: float | None = None
     ) -> None:
         self.kind, self.on, self.off, self.gap_s, self.sweep_min = kind, on, off, gap_s, sweep_min
+        self._limits = np.array([on, off, gap_s, np.nan if sweep_min is None else sweep_min])
         self._t = np.nan
         self.reset()
 
@@ -118,16 +119,13 @@ class EpisodeDetector:
         k = len(index)
         done = np.empty(k, np.intp)
         start, end, speed, count = np.empty(k), np.empty(k), np.empty(k), np.empty(k, np.int64)
-        limits = np.array(
-            [self.on, self.off, self.gap_s, np.nan if self.sweep_min is None else self.sweep_min]
-        )
         found = _advance(
             index,
             distance,
             np.ascontiguousarray(sweep, dtype=float) if strokes else _NO_SWEEP,
             t,
             dt,
-            limits,
+            self._limits,
             st["distance"],
             st["touching"],
             st["open"],

@@ -64,9 +64,9 @@ class HeadPat(ReachingInteraction):
     def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
         # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
         # beside the head is not on it (infinitely far).
-        d = reached - target
-        over = np.hypot(d[:, 0], d[:, 2]) <= HEAD_RADIUS_M
-        return np.where(over, np.abs(d[:, 1]), np.inf)
+        out = np.empty(len(reached))
+        _over_head(np.ascontiguousarray(reached), target, out)
+        return out
 
     def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         return reached[:, 0] - target[:, 0]
@@ -100,3 +100,17 @@ def _arc(
         out[i, 0] = tracked[i, 0] + offset[0]
         out[i, 1] = (tracked[i, 1] + offset[1]) + height * far
         out[i, 2] = tracked[i, 2] + offset[2]
+
+
+@njit(
+    [types.void(points, _POINTS, types.float64[::1]) for points in (_POINTS, _READ_ONLY_POINTS)],
+    cache=True,
+    error_model="numpy",
+)
+def _over_head(hands: np.ndarray, top: np.ndarray, out: np.ndarray) -> None:
+    """``out`` <- each hand's height (k,) above the top of the head while within
+    :data:`HEAD_RADIUS_M` of its centre line across, else infinity."""
+    for i in range(hands.shape[0]):
+        dx, dz = hands[i, 0] - top[i, 0], hands[i, 2] - top[i, 2]
+        over = math.sqrt(dx * dx + dz * dz) <= HEAD_RADIUS_M
+        out[i] = abs(hands[i, 1] - top[i, 1]) if over else math.inf

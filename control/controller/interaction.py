@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,6 +31,7 @@ from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton, SkeletonPose
 
 from .angles import cos_sin_rows
 from .contact import ContactEvents
+from .lazy import lazy
 
 if TYPE_CHECKING:  # performer_motion imports this module
     from .performer_motion import PerformerSignals
@@ -132,7 +132,7 @@ class PerformerFrame:
             hand[0] + hand[1] + hand[2]
         )
 
-    @cached_property
+    @lazy
     def right_hand_world(self) -> np.ndarray:
         """(3,) the right hand in the world frame, metres."""
         x, y, z = self.points[RIGHT_HAND].tolist()
@@ -140,7 +140,7 @@ class PerformerFrame:
         ox, oy, oz = self.origin.tolist()
         return np.array([ox + (c * x + s * z), oy + y, oz + (c * z - s * x)])
 
-    @cached_property
+    @lazy
     def right_hand_from_shoulder(self) -> tuple[float, float, float]:
         """The right hand from the right shoulder (UpperArm) joint, body frame, metres."""
         hx, hy, hz = self.points[RIGHT_HAND].tolist()
@@ -391,7 +391,7 @@ class FrameContext:
     participant_right_hand: np.ndarray
     participants: ParticipantRows | None = None
 
-    @cached_property
+    @lazy
     def participant_right_hand_local(self) -> np.ndarray:
         """(N, 3) each participant's right hand in their copy's frame, metres."""
         return self.copies.to_local(self.participant_right_hand)

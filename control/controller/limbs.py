@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from numba import njit, types
@@ -20,6 +19,7 @@ from fanfive.pose.body.ik import solve_two_bone
 from fanfive.pose.body.skeleton import BONE, Skeleton
 
 from .interaction import CopyFrames
+from .lazy import lazy
 
 ARM_BONES: dict[str, tuple[str, str, str]] = {
     "right_arm": ("RightUpperArm", "RightLowerArm", "RightHand"),
@@ -99,40 +99,40 @@ class LimbPose:
         if self.target_local.shape != (n, 3) or self.hand_local.shape != (n, 3):
             raise InputError(f"LimbPose: target_local and hand_local must have shape ({n}, 3)")
 
-    @cached_property
+    @lazy
     def target(self) -> np.ndarray:
         """(N, 3) effector targets, metres, world frame."""
         return self.copies.to_world(self.target_local)
 
-    @cached_property
+    @lazy
     def hand(self) -> np.ndarray:
         """(N, 3) where the wrists got to, metres, world frame."""
         return self.copies.to_world(self.hand_local)
 
-    @cached_property
+    @lazy
     def shoulder(self) -> np.ndarray:
         """(N, 3) shoulder (UpperArm) joints, metres, world frame."""
         return self.copies.to_world(self.shoulder_local)
 
-    @cached_property
+    @lazy
     def pole(self) -> np.ndarray:
         """(N, 3) directions the elbows bend toward (:data:`ELBOW_HINT`), world frame."""
         return (
             self.copies.to_world(self.shoulder_local + ELBOW_HINT * self.rig.mirror) - self.shoulder
         )
 
-    @cached_property
+    @lazy
     def elbow(self) -> np.ndarray:
         """(N, 3) elbow (LowerArm) joints, metres, world frame."""
         rig = self.rig
         return solve_two_bone(self.shoulder, self.target, self.pole, rig.upper, rig.lower)[0]
 
-    @cached_property
+    @lazy
     def positions(self) -> np.ndarray:
         """(N, 3, 3) shoulder, elbow and wrist joints, metres, world frame."""
         return np.stack([self.shoulder, self.elbow, self.hand], axis=1)
 
-    @cached_property
+    @lazy
     def rotations(self) -> np.ndarray:
         """(N, 2, 4) world rotations (x, y, z, w) of the upper and lower arm bones relative to
         the rest pose (T-pose facing +z), as ``SkeletonPose`` world rotations."""

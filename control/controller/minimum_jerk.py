@@ -187,6 +187,9 @@ _BLOCK_COLUMNS = 32768
 
 def _matmul_blocks(matrix: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``out[:] = matrix @ x`` for 2-D ``x`` with many columns, block by block of columns."""
+    if x.shape[1] <= _BLOCK_COLUMNS:
+        np.matmul(matrix, x, out=out)
+        return
     for start in range(0, x.shape[1], _BLOCK_COLUMNS):
         cols = slice(start, start + _BLOCK_COLUMNS)
         np.matmul(matrix, x[:, cols], out=out[:, cols])
@@ -584,20 +587,24 @@ class MinimumJerkTracker:
         np.copyto(self._view("state")[GOAL], goal)
         np.copyto(self._view("scratch")[GOAL], goal)
 
+    def _state(self, k: int) -> np.ndarray:
+        """Read-only view of state row ``k`` (0 position, 1 velocity, 2 acceleration)."""
+        return self._read_only(self._rows["state"][k, : self._n])
+
     @property
     def position(self) -> np.ndarray:
         """Avatar hand positions (N, 3), metres."""
-        return self._read_only(self._view("state")[0])
+        return self._state(0)
 
     @property
     def velocity(self) -> np.ndarray:
         """Avatar hand velocities (N, 3), m/s."""
-        return self._read_only(self._view("state")[1])
+        return self._state(1)
 
     @property
     def acceleration(self) -> np.ndarray:
         """Avatar hand accelerations (N, 3), m/s^2."""
-        return self._read_only(self._view("state")[2])
+        return self._state(2)
 
     @property
     def goal(self) -> np.ndarray:

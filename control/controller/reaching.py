@@ -14,9 +14,11 @@ there does not touch).
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 
 import numpy as np
+from numba import njit, types
 
 from fanfive.capture.points import RIGHT_HAND
 from fanfive.control.participants.table import Membership
@@ -63,8 +65,9 @@ class ReachingInteraction(HandInteraction):
 
     def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
         """(k,) metres from the hands (k, 3) to the touched surface at ``target`` (k, 3)."""
-        d = reached - target
-        return np.sqrt(np.einsum("ij,ij->i", d, d))
+        out = np.empty(len(reached))
+        _distances(np.ascontiguousarray(reached), target, out)
+        return out
 
     def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         """(k,) the coordinate strokes are counted along, or None."""
@@ -102,8 +105,9 @@ class ReachingInteraction(HandInteraction):
         world = self._target_world(ctx.participants, rows)
         self._target = ctx.copies.to_local_rows(world, rows)
         self._engaged = engagement(ctx.performer)
-        own = ctx.performer.points[RIGHT_HAND]
-        return own + self._engaged * (self._target - own)
+        goal = np.empty((len(world), 3))
+        _toward(ctx.performer.points[RIGHT_HAND], self._engaged, self._target, goal)
+        return goal
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
         return tracked + self.offset(ctx.performer)
@@ -114,3 +118,31 @@ class ReachingInteraction(HandInteraction):
         if self.engaged < self.touch_from:
             distance = np.full(len(distance), np.inf)
         return self.episodes.update(ctx.t, rows, distance, ctx.ids, self.sweep(reached, target))
+
+
+_POINTS = types.float64[:, ::1]
+_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(
+    types.void(types.float64[::1], types.float64, _POINTS, _POINTS),
+    cache=True,
+    error_model="numpy",
+)
+def _toward(own: np.ndarray, share: float, target: np.ndarray, out: np.ndarray) -> None:
+    """``out`` <- ``own`` (3,) moved the ``share`` of the way to each ``target`` (k, 3)."""
+    for i in range(target.shape[0]):
+        for x in range(3):
+            out[i, x] = own[x] + share * (target[i, x] - own[x])
+
+
+@njit(
+    [types.void(points, _POINTS, types.float64[::1]) for points in (_POINTS, _READ_ONLY_POINTS)],
+    cache=True,
+    error_model="numpy",
+)
+def _distances(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out`` <- the distances (k,) between the rows of ``a`` and ``b`` (k, 3)."""
+    for i in range(a.shape[0]):
+        dx, dy, dz = a[i, 0] - b[i, 0], a[i, 1] - b[i, 1], a[i, 2] - b[i, 2]
+        out[i] = math.sqrt(dx * dx + dy * dy + dz * dz)
