@@ -34,7 +34,6 @@ from .interaction import (
     ParticipantRows,
     Rows,
     put_rows,
-    take_rows,
 )
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
 from .performer_motion import PerformerSmoother
@@ -210,23 +209,19 @@ class ChosenInteractions(Interaction):
         for plugin in self.plugins:
             plugin.observe(ctx, signals)
         n = len(ctx.ids)
-        if len(self._groups) == 1:
-            plugin, rows = self._groups[0]
-            tracked = self.tracker.update(ctx.t, plugin.goal(ctx, rows))
-            return plugin.compose(ctx, rows, tracked)
         goal = np.empty((n, 3))
         for plugin, rows in self._groups:
-            put_rows(goal, rows, plugin.goal(ctx, rows))
-        tracked = np.ascontiguousarray(self.tracker.update(ctx.t, goal))
+            plugin.goal(ctx, rows, goal)
+        tracked = self.tracker.update(ctx.t, goal)
         out = np.empty((n, 3))
         for plugin, rows in self._groups:
-            put_rows(out, rows, plugin.compose(ctx, rows, take_rows(tracked, rows)))
+            plugin.compose(ctx, rows, tracked, out)
         return out
 
     def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
         parts, self._pending = self._pending, []
         for plugin, rows in self._groups:
-            parts.append(plugin.events(ctx, rows, take_rows(reached, rows)))
+            parts.append(plugin.events(ctx, rows, reached))
         return ContactEvents.concat(parts)
 
     def finish(self, t: float, ids: tuple[str, ...]) -> ContactEvents:

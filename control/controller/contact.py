@@ -141,15 +141,17 @@ class ContactDetector:
         rows: np.ndarray | None = None,
     ) -> ContactEvents:
         """Events of this frame from effector positions ``a``, ``b`` (N, 3), metres (in one
-        frame per row, the same frame over time; distances do not depend on which); with
-        ``rows`` (k indices), ``a`` and ``b`` are (k, 3), those rows' only."""
+        frame per row, the same frame over time; distances do not depend on which), of every
+        row or of ``rows`` (indices) only."""
         dt = t - self._t
         self._t = t
         if not dt > 0:
-            self.relative[slice(None) if rows is None else rows] = a - b
+            served = slice(None) if rows is None else rows
+            self.relative[served] = a[served] - b[served]
             return ContactEvents.none()
         index = _NO_INDEX if rows is None else np.ascontiguousarray(rows, dtype=np.intp)
-        hit, when, speed = np.empty(len(a), np.intp), np.empty(len(a)), np.empty(len(a))
+        k = len(a) if rows is None else len(index)
+        hit, when, speed = np.empty(k, np.intp), np.empty(k), np.empty(k)
         k = _contacts(
             np.ascontiguousarray(a, dtype=float),
             np.ascontiguousarray(b, dtype=float),
@@ -208,16 +210,16 @@ def _contacts(
     when: np.ndarray,
     speed: np.ndarray,
 ) -> int:
-    """One frame of the rows ``index`` (empty: every row; ``a``, ``b`` (k, 3) in that order):
-    the state updated, hits written to ``hit`` (rows), ``when`` and ``speed``; returns how many.
+    """One frame of the rows ``index`` (empty: every row) of ``a``, ``b`` (N, 3): the state
+    updated, hits written to ``hit`` (rows), ``when`` and ``speed``; returns how many.
     ``limits``: distance, closing speed, rearm distance, refractory."""
     distance2, closing_speed = limits[0] ** 2, limits[1]
     rearm2, refractory = limits[2] ** 2, limits[3]
     every = index.shape[0] == 0
     k = 0
-    for j in range(a.shape[0]):
+    for j in range(a.shape[0] if every else index.shape[0]):
         r = j if every else index[j]
-        rx, ry, rz = a[j, 0] - b[j, 0], a[j, 1] - b[j, 1], a[j, 2] - b[j, 2]
+        rx, ry, rz = a[r, 0] - b[r, 0], a[r, 1] - b[r, 1], a[r, 2] - b[r, 2]
         px, py, pz = relative[r, 0], relative[r, 1], relative[r, 2]
         relative[r, 0], relative[r, 1], relative[r, 2] = rx, ry, rz
         sx, sy, sz = rx - px, ry - py, rz - pz

@@ -19,7 +19,15 @@ import numpy as np
 from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows, take_rows
+from .interaction import (
+    FrameContext,
+    ParticipantRows,
+    PerformerFrame,
+    Rows,
+    nth_row,
+    row_index,
+    take_rows,
+)
 from .performer_motion import PerformerSignals
 from .reaching import ReachingInteraction
 
@@ -70,11 +78,10 @@ class Handshake(ReachingInteraction):
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([0.0, self._shake, 0.0])
 
-    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
         lock = min(max((self._engaged - LOCK_FROM) / (1.0 - LOCK_FROM), 0.0), 1.0)
-        out = np.empty((len(tracked), 3))
-        _grip(self._target, np.ascontiguousarray(tracked), lock, self.offset(ctx.performer), out)
-        return out
+        shake = self.offset(ctx.performer)
+        _grip(self._target, np.ascontiguousarray(tracked), lock, shake, row_index(rows), out)
 
 
 _READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
@@ -82,26 +89,33 @@ _READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
 
 @njit(
     [
-        types.void(_POINTS, points, types.float64, types.float64[::1], _POINTS)
+        types.void(_POINTS, points, types.float64, types.float64[::1], types.intp[::1], _POINTS)
         for points in (_POINTS, _READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",
 )
 def _grip(
-    target: np.ndarray, tracked: np.ndarray, lock: float, shake: np.ndarray, out: np.ndarray
+    target: np.ndarray,
+    tracked: np.ndarray,
+    lock: float,
+    shake: np.ndarray,
+    index: np.ndarray,
+    out: np.ndarray,
 ) -> None:
-    """The gripping hands (k, 3): each tracked point pulled onto its target (the
-    participant's hand) by its closeness within :data:`GRIP_RADIUS_M`, times ``lock``, with
-    the ``shake`` (3,) on top, copy frames."""
-    for i in range(tracked.shape[0]):
+    """The gripping hands: rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <-
+    their tracked points (``tracked`` (N, 3)) pulled onto their targets (``target`` (k, 3), the
+    participants' hands) by closeness within :data:`GRIP_RADIUS_M`, times ``lock``, with the
+    ``shake`` (3,) on top, copy frames."""
+    for j in range(target.shape[0]):
+        r = nth_row(index, j)
         gx, gy, gz = (
-            target[i, 0] - tracked[i, 0],
-            target[i, 1] - tracked[i, 1],
-            target[i, 2] - tracked[i, 2],
+            target[j, 0] - tracked[r, 0],
+            target[j, 1] - tracked[r, 1],
+            target[j, 2] - tracked[r, 2],
         )
         closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / GRIP_RADIUS_M
         grip = min(max(closeness, 0.0), 1.0) * lock
-        out[i, 0] = tracked[i, 0] + grip * (gx + shake[0])
-        out[i, 1] = tracked[i, 1] + grip * (gy + shake[1])
-        out[i, 2] = tracked[i, 2] + grip * (gz + shake[2])
+        out[r, 0] = tracked[r, 0] + grip * (gx + shake[0])
+        out[r, 1] = tracked[r, 1] + grip * (gy + shake[1])
+        out[r, 2] = tracked[r, 2] + grip * (gz + shake[2])

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows
+from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows, nth_row, row_index
 from .participant_body import head_top
 from .performer_motion import lift, stroke
 from .reaching import ReachingInteraction
@@ -53,23 +53,22 @@ class HeadPat(ReachingInteraction):
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([stroke(performer), lift(performer), 0.0])
 
-    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
         # The hand comes down onto the head from above: held up by ARC_M while the tracked
         # point is ARC_RADIUS_M or more from the top of the head, less as it nears.
-        out = np.empty((len(tracked), 3))
         offset = self.offset(ctx.performer)
-        _arc(self._target, np.ascontiguousarray(tracked), offset, self.engaged * ARC_M, out)
-        return out
+        height = self.engaged * ARC_M
+        _arc(self._target, np.ascontiguousarray(tracked), offset, height, row_index(rows), out)
 
-    def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def distance(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray:
         # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
         # beside the head is not on it (infinitely far).
-        out = np.empty(len(reached))
-        _over_head(np.ascontiguousarray(reached), target, out)
+        out = np.empty(len(target))
+        _over_head(np.ascontiguousarray(reached), row_index(rows), target, out)
         return out
 
-    def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
-        return reached[:, 0] - target[:, 0]
+    def sweep(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray | None:
+        return reached[rows, 0] - target[:, 0]
 
 
 _POINTS = types.float64[:, ::1]
@@ -78,39 +77,51 @@ _READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
 
 @njit(
     [
-        types.void(_POINTS, points, types.float64[::1], types.float64, _POINTS)
+        types.void(_POINTS, points, types.float64[::1], types.float64, types.intp[::1], _POINTS)
         for points in (_POINTS, _READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",
 )
 def _arc(
-    target: np.ndarray, tracked: np.ndarray, offset: np.ndarray, height: float, out: np.ndarray
+    target: np.ndarray,
+    tracked: np.ndarray,
+    offset: np.ndarray,
+    height: float,
+    index: np.ndarray,
+    out: np.ndarray,
 ) -> None:
-    """The patting hands (k, 3): each tracked point plus the ``offset`` (3,), held up by
-    ``height`` metres while :data:`ARC_RADIUS_M` or more from its ``target``, less as it
-    nears, copy frames."""
-    for i in range(tracked.shape[0]):
+    """The patting hands: rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- their
+    tracked points (``tracked`` (N, 3)) plus the ``offset`` (3,), held up by ``height`` metres
+    while :data:`ARC_RADIUS_M` or more from their ``target`` (k, 3), less as they near, copy
+    frames."""
+    for j in range(target.shape[0]):
+        r = nth_row(index, j)
         gx, gy, gz = (
-            tracked[i, 0] - target[i, 0],
-            tracked[i, 1] - target[i, 1],
-            tracked[i, 2] - target[i, 2],
+            tracked[r, 0] - target[j, 0],
+            tracked[r, 1] - target[j, 1],
+            tracked[r, 2] - target[j, 2],
         )
         far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / ARC_RADIUS_M, 1.0)
-        out[i, 0] = tracked[i, 0] + offset[0]
-        out[i, 1] = (tracked[i, 1] + offset[1]) + height * far
-        out[i, 2] = tracked[i, 2] + offset[2]
+        out[r, 0] = tracked[r, 0] + offset[0]
+        out[r, 1] = (tracked[r, 1] + offset[1]) + height * far
+        out[r, 2] = tracked[r, 2] + offset[2]
 
 
 @njit(
-    [types.void(points, _POINTS, types.float64[::1]) for points in (_POINTS, _READ_ONLY_POINTS)],
+    [
+        types.void(points, types.intp[::1], _POINTS, types.float64[::1])
+        for points in (_POINTS, _READ_ONLY_POINTS)
+    ],
     cache=True,
     error_model="numpy",
 )
-def _over_head(hands: np.ndarray, top: np.ndarray, out: np.ndarray) -> None:
-    """``out`` <- each hand's height (k,) above the top of the head while within
-    :data:`HEAD_RADIUS_M` of its centre line across, else infinity."""
-    for i in range(hands.shape[0]):
-        dx, dz = hands[i, 0] - top[i, 0], hands[i, 2] - top[i, 2]
+def _over_head(hands: np.ndarray, index: np.ndarray, top: np.ndarray, out: np.ndarray) -> None:
+    """``out`` (k,) <- the height of the hands of rows ``index`` (``hands`` (N, 3)) above the
+    top of the head (``top`` (k, 3)) while within :data:`HEAD_RADIUS_M` of its centre line
+    across, else infinity."""
+    for j in range(out.shape[0]):
+        r = nth_row(index, j)
+        dx, dz = hands[r, 0] - top[j, 0], hands[r, 2] - top[j, 2]
         over = math.sqrt(dx * dx + dz * dz) <= HEAD_RADIUS_M
-        out[i] = abs(hands[i, 1] - top[i, 1]) if over else math.inf
+        out[j] = abs(hands[r, 1] - top[j, 1]) if over else math.inf

@@ -16,7 +16,16 @@ from fanfive.capture.points import RIGHT_HAND
 from fanfive.control.participants.table import Membership
 
 from .contact import ContactDetector, ContactEvents, ContactThresholds
-from .interaction import FrameContext, HandInteraction, ParticipantRows, Rows, take_rows
+from .interaction import (
+    FrameContext,
+    HandInteraction,
+    ParticipantRows,
+    Rows,
+    copy_rows,
+    nth_row,
+    row_index,
+    rows_served,
+)
 
 
 class HighFive(HandInteraction):
@@ -40,34 +49,35 @@ class HighFive(HandInteraction):
     def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
         return None  # the face
 
-    def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> None:
         # The tracker follows the participant's hand in all three axes; its z is then replaced
         # by the performer's.
-        return take_rows(ctx.participant_right_hand_local, rows)
+        copy_rows(ctx.participant_right_hand_local, rows, out)
 
-    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
-        local = np.empty((len(tracked), 3))
-        _with_z(np.ascontiguousarray(tracked), float(ctx.performer.points[RIGHT_HAND, 2]), local)
-        return local
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
+        z = float(ctx.performer.points[RIGHT_HAND, 2])
+        _with_z(np.ascontiguousarray(tracked), z, row_index(rows), out)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
-        theirs = take_rows(ctx.participant_right_hand_local, rows)
+        theirs = ctx.participant_right_hand_local
         index = None if isinstance(rows, slice) else rows
         return self.contact.update(ctx.t, reached, theirs, ctx.ids, index)
 
 
+_POINTS = types.float64[:, ::1]
 _READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
 
 
 @njit(
     [
-        types.void(_READ_ONLY_POINTS, types.float64, types.float64[:, ::1]),
-        types.void(types.float64[:, ::1], types.float64, types.float64[:, ::1]),
+        types.void(points, types.float64, types.intp[::1], _POINTS)
+        for points in (_POINTS, _READ_ONLY_POINTS)
     ],
     cache=True,
 )
-def _with_z(points: np.ndarray, z: float, out: np.ndarray) -> None:
-    """``out`` <- ``points`` (k, 3) with every z replaced by ``z``, in one pass."""
-    p, o = points.ravel(), out.ravel()
-    for i in range(points.shape[0]):
-        o[3 * i], o[3 * i + 1], o[3 * i + 2] = p[3 * i], p[3 * i + 1], z
+def _with_z(points: np.ndarray, z: float, index: np.ndarray, out: np.ndarray) -> None:
+    """Rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- those of ``points``
+    (N, 3) with z replaced by ``z``."""
+    for j in range(rows_served(index, points.shape[0])):
+        r = nth_row(index, j)
+        out[r, 0], out[r, 1], out[r, 2] = points[r, 0], points[r, 1], z

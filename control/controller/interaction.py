@@ -301,8 +301,36 @@ def _to_world(
 
 Rows = slice | np.ndarray
 """Which rows a :class:`HandInteraction` serves this frame: ``slice(None)`` (every row) or an
-index array; per-row arrays are indexed with it (points (N, 3) with :func:`take_rows` and
-:func:`put_rows`)."""
+index array (intp, increasing); per-row arrays are indexed with it (points (N, 3) with
+:func:`take_rows` and :func:`put_rows`, or inside a compiled kernel with :func:`row_index`)."""
+
+EVERY_ROW = np.zeros(0, dtype=np.intp)
+"""The index a kernel takes for every row (:func:`row_index`, :func:`nth_row`)."""
+
+
+def row_index(rows: Rows) -> np.ndarray:
+    """``rows`` as a compiled kernel takes them: the index array, or :data:`EVERY_ROW`."""
+    return EVERY_ROW if isinstance(rows, slice) else rows
+
+
+@njit(inline="always")
+def rows_served(index: np.ndarray, n: int) -> int:
+    """How many rows a kernel with ``index`` (:func:`row_index`) serves of ``n``."""
+    return n if index.shape[0] == 0 else index.shape[0]
+
+
+@njit(inline="always")
+def nth_row(index: np.ndarray, j: int) -> int:
+    """The row of the ``j``-th served row (:func:`row_index`)."""
+    return j if index.shape[0] == 0 else index[j]
+
+
+def copy_rows(points: np.ndarray, rows: Rows, out: np.ndarray) -> None:
+    """``out[rows] = points[rows]`` for points (N, 3), ``out`` (N, 3) contiguous."""
+    if isinstance(rows, slice):
+        out[rows] = points[rows]
+        return
+    _copy_rows(_rows3(points), rows, out)
 
 
 def take_rows(points: np.ndarray, rows: Rows) -> np.ndarray:
@@ -337,6 +365,19 @@ def _take_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
     for j in range(rows.shape[0]):
         r = rows[j]
         out[j, 0], out[j, 1], out[j, 2] = points[r, 0], points[r, 1], points[r, 2]
+
+
+@njit(
+    [
+        types.void(_POINTS, types.intp[::1], _POINTS),
+        types.void(_READ_ONLY_POINTS, types.intp[::1], _POINTS),
+    ],
+    cache=True,
+)
+def _copy_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        out[r, 0], out[r, 1], out[r, 2] = points[r, 0], points[r, 1], points[r, 2]
 
 
 @njit(types.void(_POINTS, types.intp[::1], _POINTS), cache=True)
@@ -447,6 +488,9 @@ class HandInteraction(ABC):
     :meth:`goal` (what the shared, speed-limited minimum-jerk tracker follows, copy frames),
     :meth:`compose` (the hand target: the tracked point plus what the performer's own hand
     drives exactly, at the performer's speed), :meth:`events` (given where IK got the hand).
+    :meth:`goal` and :meth:`compose` write their rows of arrays of every row, and
+    :meth:`events` reads its rows of one, so that the plug-ins side by side need no gathers
+    and scatters of their own.
     Per-row state is row-aligned with the whole table (:meth:`apply`), whichever rows use it;
     :meth:`enter` and :meth:`leave` tell it which rows start and stop using it.
 
@@ -488,13 +532,16 @@ class HandInteraction(ABC):
         right hand stays on the participant's left, within reach.)"""
 
     @abstractmethod
-    def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
-        """(k, 3) what the hand tracker of ``rows`` follows, copy frames, metres."""
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> None:
+        """What the hand tracker of ``rows`` follows, copy frames, metres: written to those
+        rows of ``out`` (N, 3)."""
 
     @abstractmethod
-    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
-        """(k, 3) hand targets of ``rows`` from the tracked points (k, 3), copy frames."""
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
+        """The hand targets of ``rows`` from the tracked points (``tracked`` (N, 3), every
+        row), copy frames: written to those rows of ``out`` (N, 3)."""
 
     @abstractmethod
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
-        """Events of ``rows`` this frame given where their hands got to (k, 3), copy frames."""
+        """Events of ``rows`` this frame given where the hands got to (``reached`` (N, 3),
+        every row), copy frames."""

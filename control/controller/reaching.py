@@ -25,7 +25,16 @@ from fanfive.control.participants.table import Membership
 
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, HandInteraction, ParticipantRows, PerformerFrame, Rows
+from .interaction import (
+    FrameContext,
+    HandInteraction,
+    ParticipantRows,
+    PerformerFrame,
+    Rows,
+    nth_row,
+    row_index,
+    rows_served,
+)
 from .performer_motion import PerformerSignals, engagement
 
 TOUCH_FROM = 0.9
@@ -63,14 +72,15 @@ class ReachingInteraction(HandInteraction):
         """(3,) the offset added to the tracked point this frame, copy frame."""
         return self.engaged * self.action(performer)
 
-    def distance(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """(k,) metres from the hands (k, 3) to the touched surface at ``target`` (k, 3)."""
-        out = np.empty(len(reached))
-        _distances(np.ascontiguousarray(reached), target, out)
+    def distance(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray:
+        """(k,) metres from the hands of ``rows`` (``reached`` (N, 3), every row) to the
+        touched surface at ``target`` (k, 3)."""
+        out = np.empty(len(target))
+        _distances(np.ascontiguousarray(reached), row_index(rows), target, out)
         return out
 
-    def sweep(self, reached: np.ndarray, target: np.ndarray) -> np.ndarray | None:
-        """(k,) the coordinate strokes are counted along, or None."""
+    def sweep(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray | None:
+        """(k,) the coordinate strokes are counted along, or None (as :meth:`distance`)."""
         return None
 
     def reset(self) -> None:
@@ -100,24 +110,25 @@ class ReachingInteraction(HandInteraction):
             self._world_of = participants
         return self._world
 
-    def goal(self, ctx: FrameContext, rows: Rows) -> np.ndarray:
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> None:
         assert ctx.participants is not None
         world = self._target_world(ctx.participants, rows)
         self._target = ctx.copies.to_local_rows(world, rows)
         self._engaged = engagement(ctx.performer)
-        goal = np.empty((len(world), 3))
-        _toward(ctx.performer.points[RIGHT_HAND], self._engaged, self._target, goal)
-        return goal
+        own = ctx.performer.points[RIGHT_HAND]
+        _toward(own, self._engaged, self._target, row_index(rows), out)
 
-    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray) -> np.ndarray:
-        return tracked + self.offset(ctx.performer)
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
+        offset = self.offset(ctx.performer)
+        _offset_rows(np.ascontiguousarray(tracked), offset, row_index(rows), out)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         target = self._target
-        distance = self.distance(reached, target)
+        distance = self.distance(reached, rows, target)
         if self.engaged < self.touch_from:
             distance = np.full(len(distance), np.inf)
-        return self.episodes.update(ctx.t, rows, distance, ctx.ids, self.sweep(reached, target))
+        sweep = self.sweep(reached, rows, target)
+        return self.episodes.update(ctx.t, rows, distance, ctx.ids, sweep)
 
 
 _POINTS = types.float64[:, ::1]
@@ -125,24 +136,50 @@ _READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
 
 
 @njit(
-    types.void(types.float64[::1], types.float64, _POINTS, _POINTS),
+    types.void(types.float64[::1], types.float64, _POINTS, types.intp[::1], _POINTS),
     cache=True,
     error_model="numpy",
 )
-def _toward(own: np.ndarray, share: float, target: np.ndarray, out: np.ndarray) -> None:
-    """``out`` <- ``own`` (3,) moved the ``share`` of the way to each ``target`` (k, 3)."""
-    for i in range(target.shape[0]):
+def _toward(
+    own: np.ndarray, share: float, target: np.ndarray, index: np.ndarray, out: np.ndarray
+) -> None:
+    """Rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- ``own`` (3,) moved the
+    ``share`` of the way to each of theirs of ``target`` (k, 3)."""
+    for j in range(rows_served(index, out.shape[0])):
+        r = nth_row(index, j)
         for x in range(3):
-            out[i, x] = own[x] + share * (target[i, x] - own[x])
+            out[r, x] = own[x] + share * (target[j, x] - own[x])
 
 
 @njit(
-    [types.void(points, _POINTS, types.float64[::1]) for points in (_POINTS, _READ_ONLY_POINTS)],
+    [
+        types.void(points, types.float64[::1], types.intp[::1], _POINTS)
+        for points in (_POINTS, _READ_ONLY_POINTS)
+    ],
     cache=True,
     error_model="numpy",
 )
-def _distances(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out`` <- the distances (k,) between the rows of ``a`` and ``b`` (k, 3)."""
-    for i in range(a.shape[0]):
-        dx, dy, dz = a[i, 0] - b[i, 0], a[i, 1] - b[i, 1], a[i, 2] - b[i, 2]
-        out[i] = math.sqrt(dx * dx + dy * dy + dz * dz)
+def _offset_rows(
+    points: np.ndarray, offset: np.ndarray, index: np.ndarray, out: np.ndarray
+) -> None:
+    """Rows ``index`` of ``out`` <- those of ``points`` (N, 3) plus ``offset`` (3,)."""
+    for j in range(rows_served(index, points.shape[0])):
+        r = nth_row(index, j)
+        for x in range(3):
+            out[r, x] = points[r, x] + offset[x]
+
+
+@njit(
+    [
+        types.void(points, types.intp[::1], _POINTS, types.float64[::1])
+        for points in (_POINTS, _READ_ONLY_POINTS)
+    ],
+    cache=True,
+    error_model="numpy",
+)
+def _distances(a: np.ndarray, index: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out`` (k,) <- the distances from the rows ``index`` of ``a`` (N, 3) to ``b`` (k, 3)."""
+    for j in range(out.shape[0]):
+        r = nth_row(index, j)
+        dx, dy, dz = a[r, 0] - b[j, 0], a[r, 1] - b[j, 1], a[r, 2] - b[j, 2]
+        out[j] = math.sqrt(dx * dx + dy * dy + dz * dz)
