@@ -25,7 +25,14 @@ from fanfive.pose.body.skeleton import BONE, Skeleton, SkeletonPose
 from .chosen import ChosenInteractions
 from .contact import ContactEvents
 from .copy_poses import CopyPoses, FrameOutput
-from .interaction import LIMBS, FrameContext, Interaction, ParticipantRows, PerformerFrame
+from .interaction import (
+    LIMBS,
+    FrameContext,
+    Interaction,
+    ParticipantRows,
+    PerformerFrame,
+    rest_from_hips,
+)
 from .limbs import ARM_BONES, ArmRig, LimbPose, within_reach
 from .orientation import OrientationController
 from .placement import Placement
@@ -72,7 +79,7 @@ class CopiesController:
         self.orientation = orientation or OrientationController()
         self.table = ParticipantTable(capacity)
         self._rigs = {limb: ArmRig.of(skeleton, limb) for limb in limbs}
-        self._rest = skeleton.rest_positions()
+        self._rest_from_hips = rest_from_hips(skeleton)
         self.reset()
 
     def reset(self) -> None:
@@ -88,7 +95,7 @@ class CopiesController:
     def _performer_frame(
         self, sample: SixPoints, pose: SkeletonPose | None
     ) -> tuple[PerformerFrame, bool]:
-        frame = PerformerFrame.from_six_points(sample, self.skeleton, pose, self._rest)
+        frame = PerformerFrame.from_six_points(sample, self.skeleton, pose, self._rest_from_hips)
         if frame.complete:
             self._performer = frame
             return frame, False

@@ -41,6 +41,7 @@ LIMBS: tuple[str, ...] = ("right_arm", "left_arm")
 PERFORMER_DEFAULT_YAW = math.pi
 """Facing when no point tells it: the performer faces the camera, world -z."""
 _RIGHT_SHOULDER = BONE["RightUpperArm"]
+_HIPS = BONE["Hips"]
 
 
 def rotate_yaw(v: np.ndarray, cos: np.ndarray | float, sin: np.ndarray | float) -> np.ndarray:
@@ -85,7 +86,7 @@ class PerformerFrame:
         sample: SixPoints,
         skeleton: Skeleton,
         pose: SkeletonPose | None = None,
-        rest: np.ndarray | None = None,
+        from_hips: np.ndarray | None = None,
     ) -> PerformerFrame:
         """The body frame of a sample.
 
@@ -94,8 +95,8 @@ class PerformerFrame:
         under the waist (or the head when the waist is unseen), facing from the waist's
         rotation, else the head's (point rotations relative to the rest pose, which faces +z,
         as in :mod:`fanfive.pose.body.skeleton`), else :data:`PERFORMER_DEFAULT_YAW`; ``joints`` the
-        skeleton's rest pose standing at the waist (``rest``: the skeleton's rest positions,
-        if the caller has them already).
+        skeleton's rest pose standing at the waist (``from_hips``: :func:`rest_from_hips` of the
+        skeleton, if the caller has it already).
         """
         p = sample.positions
         waist = p[WAIST]
@@ -117,9 +118,10 @@ class PerformerFrame:
         c, s = math.cos(yaw), -math.sin(yaw)
         points = _turned(p, origin, c, s)
         if pose is None:
-            rest = skeleton.rest_positions() if rest is None else rest
-            hips = points[WAIST] if waist_seen else rest[BONE["Hips"]]
-            joints = hips + rest - rest[BONE["Hips"]]
+            if from_hips is None:
+                from_hips = rest_from_hips(skeleton)
+            hips = points[WAIST] if waist_seen else skeleton.rest_positions()[_HIPS]
+            joints = hips + from_hips
         else:
             joints = _turned(pose.joint_positions, origin, c, s)
         return cls(sample.t, origin, yaw, points, joints)
@@ -146,6 +148,12 @@ class PerformerFrame:
         hx, hy, hz = self.points[RIGHT_HAND].tolist()
         sx, sy, sz = self.joints[_RIGHT_SHOULDER].tolist()
         return hx - sx, hy - sy, hz - sz
+
+
+def rest_from_hips(skeleton: Skeleton) -> np.ndarray:
+    """(J, 3) the skeleton's rest joints relative to its Hips joint, metres."""
+    rest = skeleton.rest_positions()
+    return rest - rest[_HIPS]
 
 
 def _turned(v: np.ndarray, origin: np.ndarray, cos: float, sin: float) -> np.ndarray:

@@ -174,12 +174,11 @@ def _turn(
         limits[5],
     )
     lx, ly, lz = offset[0], offset[1], offset[2]
-    # Flat views indexed 3 i + axis, and four simple loops through two scratch rows (the new
-    # head angles, written last): so numba vectorises each loop (it does not with [i, axis],
-    # nor all of it in one loop).
+    # Flat views indexed 3 i + axis, and four simple loops through two scratch rows: so numba
+    # vectorises each loop (it does not with [i, axis], nor all of it in one loop).
     r, h, g = roots.ravel(), heads.ravel(), gaze.ravel()
     n = body.shape[0]
-    goal, pitch = new_head_yaw, new_head_pitch
+    goal, pitch = np.empty(n), np.empty(n)
     for i in range(n):
         goal[i] = atan2(h[3 * i] - r[3 * i], h[3 * i + 2] - r[3 * i + 2])
     for i in range(n):
@@ -241,16 +240,9 @@ class OrientationController:
         self.body_yaw = np.zeros(0)
         self.head_yaw = np.zeros(0)
         self.head_pitch = np.zeros(0)
-        self._limits_of: tuple[float, np.ndarray] | None = None  # the last frame time's
 
     def _limits(self, dt: float) -> np.ndarray:
-        """The kernels' gains and limits for a frame of ``dt`` seconds (the last one kept:
-        frame times mostly repeat)."""
-        if self._limits_of is None or self._limits_of[0] != dt:
-            self._limits_of = dt, self._limits_for(dt)
-        return self._limits_of[1]
-
-    def _limits_for(self, dt: float) -> np.ndarray:
+        """The kernels' gains and limits for a frame of ``dt`` seconds."""
         lim = self.limits
         return np.array(
             [
@@ -300,7 +292,7 @@ class OrientationController:
         ``participant_head`` (N, 3) world, ``head_offset`` (3,) the copy's head in its frame.
         Returns the copies' facing frames after the turn."""
         n = len(roots)
-        body, head_yaw, head_pitch, cos, sin = (np.empty(n) for _ in range(5))
+        body, head_yaw, head_pitch, cos, sin = np.empty((5, n))
         heads = _points(participant_head)
         _turn(
             _points(roots),
