@@ -264,6 +264,24 @@ def test_a_participants_copy_does_not_depend_on_who_else_is_there() -> None:
     np.testing.assert_allclose(np.array(mine), np.array(solo), atol=1e-12)
 
 
+def test_a_frames_outputs_stay_as_they_were_after_later_updates() -> None:
+    """Outputs may be kept (a recording queue, the browser's sender thread): every array of
+    a frame's copies is the same after the following updates, a mixed crowd turning and
+    reaching, as when it was made."""
+    crowd = SimulatedCrowd(30, seed=4, mix={"high_five": 0.5, "handshake": 0.2, "head_pat": 0.3})
+    c = controller()
+    kept = []
+    for k in range(90):
+        t = k / 30
+        out = c.update(t, performer(t, 0.3 + 0.2 * math.sin(2 * t)), crowd.sample(t)).copies
+        arm = out.limbs["right_arm"]
+        arrays = (out.body_yaw, out.head_yaw, out.head_pitch, arm.target_local, arm.hand_local)
+        kept.append((arrays, [a.copy() for a in arrays]))
+    for arrays, copies in kept:
+        for a, b in zip(arrays, copies, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 # ---- a second interaction --------------------------------------------------------------------
 
 
