@@ -44,6 +44,9 @@ _ACCELERATION_GAIN = 0.06779  # max over s of |A'(s)|, A = s^2/2 - 1.5 s^3 + 1.5
 _DURATION_RATIO = 1.15  # the ladder of plan durations tried when the quick bound fails
 _DURATION_STEPS = 24  # 0.4 s * 1.15^23: up to about 10 s
 _SPEED_SAMPLES = np.linspace(0.0, 1.0, 41)[1:]  # s where the checked plan's speed is sampled
+# ... checked from the middle outward, where a move's speed peaks (s = 0.5), so that a duration
+# too short fails at its first sample or so; whether all clear does not depend on the order.
+_CHECK_ORDER = _SPEED_SAMPLES[np.argsort(np.abs(_SPEED_SAMPLES - 0.5), kind="stable")]
 _SPEED_MARGIN = 0.99  # sampled peak kept this far under the limit (the peak between samples)
 
 Mode = Literal["feedback", "superposition", "constant_horizon"]
@@ -211,9 +214,7 @@ def limited_durations(
     """
     out = np.empty(len(e))
     ladder = duration * _DURATION_RATIO ** np.arange(_DURATION_STEPS)
-    _limited_durations(
-        _rows3(e), _rows3(v), _rows3(a), ladder, _SPEED_SAMPLES, float(max_speed), out
-    )
+    _limited_durations(_rows3(e), _rows3(v), _rows3(a), ladder, _CHECK_ORDER, float(max_speed), out)
     return out
 
 
@@ -261,7 +262,7 @@ def _limited_durations(
     out: np.ndarray,
 ) -> None:
     """:func:`limited_durations` row by row: a ladder step fails at its first sample over the
-    margin; only a row no step clears computes every step's whole peak (for the lowest)."""
+    margin; only a row no step clears compares the steps' peaks (for the lowest)."""
     duration = ladder[0]
     margin = _SPEED_MARGIN * max_speed
     for i in range(e.shape[0]):
@@ -281,12 +282,16 @@ def _limited_durations(
                 pick = k
                 break
         if pick < 0:
+            # The first step of the lowest peak, longest first (where it usually is): a step
+            # stops at its first sample faster than the lowest peak so far.
             lowest = math.inf
-            for k in range(ladder.shape[0]):
+            for k in range(ladder.shape[0] - 1, -1, -1):
                 peak = 0.0
                 for s in samples:
                     peak = max(peak, _plan_speed(e[i], v[i], a[i], ladder[k], s))
-                if peak < lowest:
+                    if peak > lowest:
+                        break
+                if peak <= lowest:
                     lowest, pick = peak, k
         out[i] = ladder[pick]
 
