@@ -211,7 +211,7 @@ class ChosenInteractions(Interaction):
         n = len(ctx.ids)
         goal = np.empty((n, 3))
         for plugin, rows in self._groups:
-            plugin.goal(ctx, rows, goal)
+            goal = plugin.goal(ctx, rows, goal)  # its own array only if it serves every row
         tracked = self.tracker.update(ctx.t, goal)
         out = np.empty((n, 3))
         for plugin, rows in self._groups:

@@ -49,10 +49,13 @@ class HighFive(HandInteraction):
     def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
         return None  # the face
 
-    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> None:
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
         # The tracker follows the participant's hand in all three axes; its z is then replaced
         # by the performer's.
+        if isinstance(rows, slice):
+            return ctx.participant_right_hand_local
         copy_rows(ctx.participant_right_hand_local, rows, out)
+        return out
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
         z = float(ctx.performer.points[RIGHT_HAND, 2])

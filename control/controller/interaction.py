@@ -540,9 +540,10 @@ class HandInteraction(ABC):
         right hand stays on the participant's left, within reach.)"""
 
     @abstractmethod
-    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> None:
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
         """What the hand tracker of ``rows`` follows, copy frames, metres: written to those
-        rows of ``out`` (N, 3)."""
+        rows of ``out`` (N, 3), which is returned; or, serving every row, an array (N, 3) of
+        the plug-in's own may be returned instead (read, not changed)."""
 
     @abstractmethod
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:

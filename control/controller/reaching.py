@@ -110,13 +110,14 @@ class ReachingInteraction(HandInteraction):
             self._world_of = participants
         return self._world
 
-    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> None:
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
         assert ctx.participants is not None
         world = self._target_world(ctx.participants, rows)
         self._target = ctx.copies.to_local_rows(world, rows)
         self._engaged = engagement(ctx.performer)
         own = ctx.performer.points[RIGHT_HAND]
         _toward(own, self._engaged, self._target, row_index(rows), out)
+        return out
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
         offset = self.offset(ctx.performer)
