@@ -29,7 +29,7 @@ from fanfive.capture.frame import Frame
 from fanfive.capture.points import SixPoints
 from fanfive.capture.sources.base import FrameSource
 
-from .latency import LatencyStats
+from .latency import LATENCY_STAGE, LatencyStats
 from .latest import LatestSlot
 from .outputs import send_each
 from .recording import SessionRecorder
@@ -100,6 +100,8 @@ class LiveLoop:
         recorder: records every captured frame and every processed result, or None.
         seconds: stop after this much session time, or None.
         status_interval: seconds between status lines in the log.
+        stats: where the loop measures its rates and latencies (default a new one); a stage
+            view reads the same one.
     """
 
     def __init__(
@@ -112,11 +114,12 @@ class LiveLoop:
         seconds: float | None = None,
         status_interval: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
+        stats: LatencyStats | None = None,
     ) -> None:
         self.source, self.pipeline, self.outputs = source, pipeline, list(outputs)
         self.participants, self.recorder = participants, recorder
         self.seconds, self.status_interval, self.clock = seconds, status_interval, clock
-        self.stats = LatencyStats()
+        self.stats = stats if stats is not None else LatencyStats()
         self.failed = 0
         self._slot: LatestSlot[tuple[int | None, float, Frame]] = LatestSlot()
         self._stop = threading.Event()
@@ -169,14 +172,14 @@ class LiveLoop:
         if self.recorder is not None:
             self.recorder.processed(number, frame.t, took, result.points, snapshot)
         stages = dict(result.stage_seconds)
-        stages["capture->send"] = sent - captured
+        stages[LATENCY_STAGE] = sent - captured
         stages["wait"] = took - captured
         self.stats.frame_out(sent, stages)
         self._points_seen = int((result.points.confidence > 0).sum())
         self._participants_seen = len(getattr(snapshot, "ids", ()) or ())
 
-    def _status(self) -> str:
-        s = self.stats
+    def _status(self, now: float) -> str:
+        s = self.stats.recent(now)
         rec = self.recorder
         recording = ""
         if rec is not None and rec.stopped is not None:
@@ -184,9 +187,9 @@ class LiveLoop:
         elif rec is not None and rec.unrecorded:
             recording = f" | unrecorded {rec.unrecorded}"
         return (
-            f"fps in {s.fps_in():5.1f} out {s.fps_out():5.1f} | capture->send p50 "
-            f"{1e3 * s.percentile('capture->send', 50):5.1f} ms p95 "
-            f"{1e3 * s.percentile('capture->send', 95):5.1f} ms | skipped {self._slot.dropped} "
+            f"fps in {s.fps_in:5.1f} out {s.fps_out:5.1f} | {LATENCY_STAGE} p50 "
+            f"{1e3 * s.latency_p50:5.1f} ms p95 {1e3 * s.latency_p95:5.1f} ms (last "
+            f"{s.seconds:g} s) | skipped {self._slot.dropped} "
             f"| failed {self.failed} | points {self._points_seen}/6 "
             f"| participants {self._participants_seen}{recording}"
         )
@@ -210,7 +213,7 @@ class LiveLoop:
                 if self.seconds is not None and now - start >= self.seconds:
                     break
                 if now >= next_status:
-                    log.info("%s", self._status())
+                    log.info("%s", self._status(now))
                     next_status = now + self.status_interval
         except KeyboardInterrupt:
             log.info("interrupted")
@@ -235,7 +238,7 @@ class LiveLoop:
             frames_out=s.frames_out,
             dropped=self._slot.dropped,
             failed=self.failed,
-            latency_p50_ms=1e3 * s.percentile("capture->send", 50),
-            latency_p95_ms=1e3 * s.percentile("capture->send", 95),
+            latency_p50_ms=1e3 * s.percentile(LATENCY_STAGE, 50),
+            latency_p95_ms=1e3 * s.percentile(LATENCY_STAGE, 95),
             stage_p50_ms={k: 1e3 * s.percentile(k, 50) for k in s.stages()},
         )

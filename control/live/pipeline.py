@@ -62,6 +62,8 @@ class LiveResult:
         events: high-five contacts in this frame, None when there are no copies.
         participant_hands: (N, 3) the participants' right hands in ``copies.ids`` order.
         stage_seconds: time each stage took (``track``, ``filter``, ``ik``, ``control``).
+        frame: the frame it came from (the stage view draws its image and ``raw`` on it),
+            None where no frame was processed here (an edge's results).
     """
 
     t: float
@@ -72,6 +74,7 @@ class LiveResult:
     events: ContactEvents | None = None
     participant_hands: np.ndarray | None = None
     stage_seconds: dict[str, float] = field(default_factory=dict)
+    frame: Frame | None = None
 
 
 class LivePipeline:
@@ -172,9 +175,9 @@ class LivePipeline:
         if not self.frozen:
             self._calibrate(points)
         if self.solver is None:
-            return LiveResult(frame.t, raw, points, stage_seconds=stages)
+            return LiveResult(frame.t, raw, points, stage_seconds=stages, frame=frame)
         if not np.any(points.confidence > 0):  # nobody in view: no body to send, not a guess
-            return LiveResult(frame.t, raw, points, stage_seconds=stages)
+            return LiveResult(frame.t, raw, points, stage_seconds=stages, frame=frame)
         pose = self.solver.solve(points, None if self.joint_hints is None else self.joint_hints())
         t3 = clock()
         stages["ik"] = t3 - t2
@@ -187,4 +190,4 @@ class LivePipeline:
             except PerformerUnseen:
                 pass
             stages["control"] = clock() - t3
-        return LiveResult(frame.t, raw, points, pose, copies, events, hands, stages)
+        return LiveResult(frame.t, raw, points, pose, copies, events, hands, stages, frame)

@@ -42,6 +42,7 @@ from fanfive.pose.body.marker_placement import parse_head_marker
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
 
 from .calibration_record import calibration_writer, check_replayed, replay_calibration
+from .latency import LatencyStats
 from .loop import LiveLoop, LiveSummary, Output
 from .outputs import AvatarsCsvOutput, network_outputs
 from .pipeline import LivePipeline, LiveResult
@@ -229,6 +230,7 @@ def run_show(
             pipeline.on_calibrated = calibration_writer(recorder.dir)
             if pipeline.frozen and pipeline.calibration is not None:
                 pipeline.on_calibrated(pipeline.calibration)
+        stats = LatencyStats()  # the loop measures, the stage view shows
         serving = serve_participants(
             crowd=crowd,
             listen=_address(settings.endpoint("listen")),
@@ -237,6 +239,7 @@ def run_show(
             max_participants=settings.max_participants,
             join_key=settings.join_key,
             avatar=avatar,
+            stats=stats,
         )
         if serving is not None:
             outputs.append(serving)
@@ -255,6 +258,7 @@ def run_show(
                 participants=serving,
                 recorder=recorder,
                 seconds=settings.seconds or None,
+                stats=stats,
             )
             if not pipeline.frozen:
                 log.info(

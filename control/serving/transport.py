@@ -29,6 +29,7 @@ from fanfive.control.participants.table import ParticipantsSample
 if TYPE_CHECKING:
     from fanfive.control.web.avatar.model import AvatarModel
     from fanfive.control.web.bridge import WebParticipants
+    from fanfive.control.web.live_status import MeasuredRates
 
 log = logging.getLogger(__name__)
 
@@ -169,11 +170,12 @@ def serve_participants(
     max_participants: int = DEFAULT_MAX_PARTICIPANTS,
     join_key: str = "",
     avatar: AvatarModel | None = None,
+    stats: MeasuredRates | None = None,
 ) -> ParticipantServing | None:
     """Open the transports asked for: a simulated ``crowd`` (ids after ``crowd_prefix``), or
     OSC on ``listen`` (host, port) and the browser page on ``web`` (host, port), both into
-    ``table`` (a new one if None; ``max_participants``, ``join_key`` and ``avatar`` are the
-    page's).
+    ``table`` (a new one if None; ``max_participants``, ``join_key``, ``avatar`` and the live
+    loop's ``stats``, for the stage view's status line, are the page's).
     None when nothing is asked for. A transport that fails to open closes those opened before
     it and raises (an :class:`~fanfive.capture.errors.InputError` naming the option)."""
     if crowd is not None:
@@ -189,7 +191,9 @@ def serve_participants(
         if web is not None:
             from fanfive.control.web.bridge import WebParticipants
 
-            page = WebParticipants(table, *web, max_participants, join_key, avatar=avatar)
+            page = WebParticipants(
+                table, *web, max_participants, join_key, avatar=avatar, stats=stats
+            )
             opened.append(WebTransport(page))
     except BaseException:
         ParticipantServing(TableFeed(table), opened).close()

@@ -6,7 +6,10 @@ crowd: it writes into the same :class:`~fanfive.control.participants.osc.LivePar
 (so browser participants are rate-limited, timed out, recorded and replayed exactly as OSC
 ones), and it is an output of the live loop (``send(result)`` each processed frame). Nothing it
 does waits on the page: frames go through a one-slot mailbox to a sender thread (a newer frame
-replaces one not yet sent), and the tabs' inputs arrive on a reader thread.
+replaces one not yet sent), and the tabs' inputs arrive on a reader thread. The sender thread
+also makes the stage view's camera image (:mod:`~fanfive.control.web.camera_view`, at most
+10 a second) and its live status line (:mod:`~fanfive.control.web.live_status`, from the live
+loop's ``stats``); both go to the stage view only, never to a participant's page.
 """
 
 from __future__ import annotations
@@ -24,19 +27,17 @@ import numpy as np
 from fanfive.capture.errors import InputError
 from fanfive.control.participants.inputs import InputBatch
 from fanfive.control.participants.live_table import DEFAULT_MAX_PARTICIPANTS, LiveParticipants
+from fanfive.pose.body.skeleton import N_BONES
 
 from .avatar.model import AvatarModel
 from .body import copy_joints, performer_joints
+from .camera_view import CameraFeed, CameraImage
+from .live_status import WEB_PREFIX, MeasuredRates, status_line
 from .page import serve
 from .server import is_loopback
 from .stage import StageFrame
 
-WEB_PREFIX = "web-"
-"""Ids the page gives its participants; OSC ids with it are the page's to give (the listener
-refuses none today, so the page's numbering starts where no OSC sender would guess it)."""
 DEFAULT_WEB_PORT = 8080
-SHOWN_IDS = 24
-"""Browser participants the stage's status line names (for the operator's kick and ban)."""
 START_TIMEOUT_S = 60.0
 """How long the page's process may take to start (importing viser, binding the port)."""
 
@@ -54,6 +55,8 @@ class WebParticipants:
         join_key: when given, a tab joins only once it has entered it on the page.
         avatar: the user's avatar each tab sees its copy as (default: a capsule per bone).
         clock: the session clock the table's times are on.
+        stats: the live loop's measured rates and latencies, for the stage's status line
+            (None: the line has no rates).
     """
 
     def __init__(
@@ -65,10 +68,12 @@ class WebParticipants:
         join_key: str = "",
         clock: Callable[[], float] = time.monotonic,
         avatar: AvatarModel | None = None,
+        stats: MeasuredRates | None = None,
     ) -> None:
         if max_participants < 1:
             raise InputError(f"--max-participants: must be at least 1, got {max_participants}")
-        self.table, self.clock = table, clock
+        self.table, self.clock, self.stats = table, clock, stats
+        self.camera = CameraFeed()
         self.contacts: dict[str, int] = {}
         self.events = 0
         self.operator_token = secrets.token_urlsafe(9)
@@ -138,9 +143,8 @@ class WebParticipants:
 
     # ---- copies out (an output of the live loop) ---------------------------------------------
     def send(self, result: Any) -> None:
-        """Queue this frame's copies of the browser participants for their tabs."""
-        if result.copies is None or not len(result.copies):
-            return
+        """Queue this frame's copies of the browser participants for their tabs (and the stage:
+        every frame goes, before the first copies too)."""
         if result.events is not None:
             for pid in result.events.participant:
                 self.contacts[pid] = self.contacts.get(pid, 0) + 1
@@ -149,25 +153,34 @@ class WebParticipants:
             self._mailbox = result
             self._mail.notify()
 
+    def _status_line(self, ids: tuple[str, ...]) -> str:
+        """The stage's status line now (0.15 ms, load 7: made for every frame sent)."""
+        rates = self.stats.recent(self.clock()) if self.stats is not None else None
+        waiting = 0 if ids else self.table.present()
+        return status_line(rates, ids, self.events, waiting)
+
     def _message(self, result: Any) -> tuple[Any, ...]:
         """The page's frame message for ``result`` (on the sender thread, off the show's)."""
         copies = result.copies
-        joints = copy_joints(copies).astype(np.float32)
-        ids = np.array(copies.ids, dtype=str)
+        if copies is not None and len(copies):
+            joints = copy_joints(copies).astype(np.float32)
+            ids_all = tuple(copies.ids)
+            performer = performer_joints(copies.performer)
+        else:
+            joints, ids_all, performer = np.zeros((0, N_BONES, 3), np.float32), (), None
+        ids = np.array(ids_all, dtype=str)
         rows = np.flatnonzero(np.char.startswith(ids, WEB_PREFIX))
         mine = tuple(ids[rows].tolist())
         contacts = np.array([self.contacts.get(pid, 0) for pid in mine])
         hands = result.participant_hands
         if hands is None:
             hands = np.full((len(ids), 3), np.nan)
-        shown = ", ".join(mine[:SHOWN_IDS]) + (" ..." if len(mine) > SHOWN_IDS else "")
-        status = f"High-fives so far: {self.events}. Browser participants: {shown or 'none'}."
         flashing = None
         if result.events is not None:
             flashing = np.isin(ids, np.array(result.events.participant, dtype=str))
-        performer = performer_joints(copies.performer)
         hands = np.asarray(hands, float)
-        stage = StageFrame(result.t, copies.ids, joints, hands, status, flashing, performer)
+        status = self._status_line(ids_all)
+        stage = StageFrame(result.t, ids_all, joints, hands, status, flashing, performer)
         return ("frame", result.t, mine, joints[rows], contacts, stage)
 
     def _send_frames(self) -> None:
@@ -179,8 +192,23 @@ class WebParticipants:
                 result, self._mailbox = self._mailbox, None
             try:
                 self._to_page.send(self._message(result))
+                image = self._camera_image(result)
+                if image is not None:
+                    self._to_page.send(("camera", image))
             except OSError:
                 return
+
+    def _camera_image(self, result: Any) -> CameraImage | None:
+        """The stage's camera image of ``result``'s frame when one is due (an edge's results
+        have no frame); a frame that cannot be drawn is skipped, never the sender's end."""
+        frame = getattr(result, "frame", None)
+        if frame is None:
+            return None
+        try:
+            return self.camera.image(frame, result.raw)
+        except Exception:
+            log.exception("stage: camera image of frame %d not made", frame.index)
+            return None
 
     def close(self) -> None:
         with self._mail:

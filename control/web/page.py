@@ -18,7 +18,9 @@ Messages with the show (over two pipes, tuples):
 
 * from the show: ``("frame", t, ids, joints, events, stage)`` -- the browser participants' ids
   (N), their copies' joints (N, J, 3) float32 in fanfive's world, each one's contact count so
-  far, and the stage view's :class:`~fanfive.control.web.stage.StageFrame`; ``("stop",)``.
+  far, and the stage view's :class:`~fanfive.control.web.stage.StageFrame`;
+  ``("camera", image)`` -- the stage view's
+  :class:`~fanfive.control.web.camera_view.CameraImage`; ``("stop",)``.
 * to the show: ``("ready", port, stage port)`` or ``("error", line)`` once; then
   ``("inputs", rows)`` at :data:`INPUT_RATE_HZ` with one ``(id, head (3,), right hand (3,))``
   per participant, world frame, metres; ``("leave", id)`` when a tab closes.
@@ -459,6 +461,7 @@ def serve(
 
     copies = NewestFrame(page.server.get_event_loop(), lambda frame: page.show(*frame))
     staged = NewestFrame(stage.server.get_event_loop(), stage.show)
+    camera = NewestFrame(stage.server.get_event_loop(), stage.show_camera)
     sender = threading.Thread(target=send_inputs, name="inputs", daemon=True)
     sender.start()
     try:
@@ -471,6 +474,8 @@ def serve(
                 copies.put((ids, joints, contacts))
                 if not page.paused:
                     staged.put(stage_frame)
+            elif message[0] == "camera":  # the stage's only: a participant's page never has it
+                camera.put(message[1])
     except (EOFError, OSError):
         pass  # the show went away
     finally:

@@ -1,5 +1,7 @@
 """The stage view: every copy at its booth and every participant's hand, for the performer and
-the operator, on a port of its own (the participants' port + 1), in the web process.
+the operator, on a port of its own (the participants' port + 1), in the web process. A live
+show's stage also has the camera image with the tracked points drawn (:class:`CameraPanel`) and
+the live status line.
 
 A tab sees nothing until it gives the operator token the show printed at start (the viser app
 never sees a page's URL, so the token is asked on the page); a participant's page has no way
@@ -18,6 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .body import bone_instances, instance_rgb, unit_cylinder
+from .camera_view import CameraImage
 from .server import ask_secret, viser_server
 from .three_frame import to_three
 
@@ -112,6 +115,25 @@ def _status(frame: StageFrame) -> str:
     return f"**t = {frame.t:.1f} s**, {len(frame.ids)} copies. {frame.status}"
 
 
+class CameraPanel:
+    """The camera image in a folder of ``client``'s panel, which the operator folds away to
+    hide it: the newest :class:`~fanfive.control.web.camera_view.CameraImage`, as the show
+    encoded it (sent on as it is, never decoded here), labelled with its frame's time and the
+    points drawn."""
+
+    def __init__(self, client: Any) -> None:
+        self.client = client
+        self.folder = client.gui.add_folder("Camera")
+        with self.folder:
+            blank = np.full((9, 16, 3), 40, np.uint8)
+            self.image = client.gui.add_image(blank, label="waiting for the camera", format="jpeg")
+
+    def show(self, image: CameraImage) -> None:
+        with self.client.atomic():  # the image and its label reach the tab together
+            self.image._data = image.jpeg  # viser's encoded-image prop: no decode, no re-encode
+            self.image.label = f"t = {image.t:.2f} s, {image.points}/6 points"
+
+
 class Participants(Protocol):
     """What the operator's controls act on (the participants' page)."""
 
@@ -138,6 +160,7 @@ class StagePage:
         self.token, self.participants = token, participants
         self.server = viser_server(host, port)
         self._views: dict[int, StageScene] = {}
+        self._cameras: dict[int, CameraPanel] = {}
         self._lock = threading.Lock()
         self.server.on_client_connect(self._ask_token)
         self.server.on_client_disconnect(self._gone)
@@ -152,6 +175,7 @@ class StagePage:
 
     def _open(self, client: Any) -> None:
         view = StageScene(client)
+        camera = CameraPanel(client)
         client.camera.position = (0.0, 18.0, 28.0)
         client.camera.look_at = (0.0, 0.0, 0.0)
         plain = client.gui.add_checkbox("Plain background (OBS)", initial_value=False)
@@ -160,6 +184,7 @@ class StagePage:
         def _(_event: Any) -> None:
             view.floor.visible = not plain.value
             view.status.visible = not plain.value
+            camera.folder.visible = not plain.value
             colour = np.array(OBS_BACKGROUND if plain.value else (255, 255, 255), np.uint8)
             client.scene.set_background_image(np.broadcast_to(colour, (2, 2, 3)).copy())
 
@@ -167,6 +192,7 @@ class StagePage:
             self._controls(client, self.participants)
         with self._lock:
             self._views[client.client_id] = view
+            self._cameras[client.client_id] = camera
 
     @staticmethod
     def _controls(client: Any, participants: Participants) -> None:
@@ -198,6 +224,7 @@ class StagePage:
     def _gone(self, client: Any) -> None:
         with self._lock:
             self._views.pop(client.client_id, None)
+            self._cameras.pop(client.client_id, None)
 
     @property
     def watching(self) -> int:
@@ -212,6 +239,16 @@ class StagePage:
                 view.draw(frame)
             except Exception:
                 log.exception("stage: frame not shown")
+
+    def show_camera(self, image: CameraImage) -> None:
+        """Show every operator's tab the camera image (on the stage server's event loop)."""
+        with self._lock:
+            panels = list(self._cameras.values())
+        for panel in panels:
+            try:
+                panel.show(image)
+            except Exception:
+                log.exception("stage: camera image not shown")
 
     def stop(self) -> None:
         self.server.stop()
