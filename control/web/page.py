@@ -474,7 +474,7 @@ def serve(
                 copies.put((ids, joints, contacts))
                 if not page.paused:
                     staged.put(stage_frame)
-            elif message[0] == "camera":  # the stage's only: a participant's page never has it
+            elif message[0] == "camera" and not page.paused:  # the stage's only, never a tab's
                 camera.put(message[1])
     except (EOFError, OSError):
         pass  # the show went away

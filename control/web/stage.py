@@ -150,9 +150,10 @@ OBS_BACKGROUND = (0, 177, 64)
 
 class StagePage:
     """The stage's viser server (see the module docstring). With ``participants``, an
-    operator's tab also has the show's controls: pause (every browser copy and the stage hold
-    still; the show itself runs on and records), kick or ban a participant, and a plain
-    background for OBS (no floor, chroma-key green)."""
+    operator's tab also has the show's controls: pause (every browser copy and the stage, its
+    camera image and status too, hold still; the show itself runs on and records), kick or ban
+    a participant, and a plain background for OBS (no floor, status or camera; chroma-key
+    green)."""
 
     def __init__(
         self, host: str, port: int, token: str, participants: Participants | None = None

@@ -21,7 +21,15 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
-from browser import dismiss_notices, free_port, launch, require_browser, screenshot_dir, wait
+from browser import (
+    dismiss_notices,
+    free_port,
+    launch,
+    recorded_frames,
+    require_browser,
+    screenshot_dir,
+    wait,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -29,6 +37,8 @@ SOURCE = "synthetic:seconds=400,fps=20,size=640x360,script=session,mjpeg=85"
 """The synthetic performer as an MJPEG webcam sends it (so recording it costs next to nothing)."""
 STAGE: tuple[str, str] = ("", "")  # the stage view's URL and operator token, from the show
 SHOW: subprocess.Popen[str] | None = None  # the show's process
+LOG: list[str] = []  # what the show wrote to stderr so far
+TAB_FRAMES: list[bytes] = []  # every binary websocket frame the participant's tab received
 
 
 def _rows(path: Path, participant: str) -> list[dict[str, str]]:
@@ -59,6 +69,7 @@ def show(tmp_path_factory, request):
         stage = re.search(r"stage view: (\S+) \(operator token (\S+)\)", text)
         request.module.STAGE = stage[1], stage[2]
         request.module.SHOW = proc
+        request.module.LOG = lines
         yield url, rec
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -69,8 +80,9 @@ def show(tmp_path_factory, request):
 
 
 @pytest.fixture(scope="module")
-def tab(show):
-    """One tab on the page, joined, with every request it made."""
+def tab(show, request):
+    """One tab on the page, joined, with every request it made (and every websocket frame it
+    received: ``TAB_FRAMES``)."""
     from playwright.sync_api import sync_playwright
 
     url, rec = show
@@ -79,6 +91,7 @@ def tab(show):
         page = browser.new_page(viewport={"width": 640, "height": 720})
         requests: list[str] = []
         page.on("request", lambda r: requests.append(r.url))
+        request.module.TAB_FRAMES = recorded_frames(page)
         page.goto(url)
         wait(lambda: _rows(rec / "avatars.csv", "web-0"), "the tab's copy in avatars.csv")
         page.wait_for_timeout(3000)  # the copy reaches the page and is drawn
@@ -185,6 +198,172 @@ def test_the_stage_view_shows_nothing_without_the_operator_token_and_every_copy_
     stage.get_by_role("button", name="Enter").click()
     stage.get_by_text(re.compile(r"t = [\d.]+ s\*?\*?, 1 copies")).wait_for(timeout=60_000)
     stage.close()
+
+
+STATUS = re.compile(
+    r"t = ([\d.]+) s\*?\*?, (\d+) copies\. fps in ([\d.]+), out ([\d.]+); latency p50 ([\d.]+) ms, "
+    r"p95 ([\d.]+) ms \(last 5 s\); participants (\d+) \(OSC (\d+), browser (\d+)\); "
+    r"high-fives so far (\d+)"
+)
+LOGGED = re.compile(r"capture->send p50 +([\d.]+) ms p95 +([\d.]+) ms \(last 5 s\)")
+CAMERA_LABEL = re.compile(r"t = ([\d.]+) s, (\d)/6 points")
+
+
+def _operator_tab(browser):
+    """The stage view in a new tab, past the operator token, and every websocket frame it
+    receives."""
+    stage_url, token = STAGE
+    stage = browser.new_page(viewport={"width": 800, "height": 720})
+    frames = recorded_frames(stage)
+    stage.goto(stage_url)
+    stage.get_by_role("button", name="Enter").wait_for(timeout=60_000)
+    stage.get_by_role("textbox").first.fill(token)
+    stage.wait_for_timeout(1000)  # the field's value reaches the server
+    stage.get_by_role("button", name="Enter").click()
+    return stage, frames
+
+
+def _camera_images(frames: list[bytes]) -> list[tuple[float, int, bytes]]:
+    """Every camera image a stage tab was sent: its frame time, points drawn and JPEG."""
+    from fanfive.control.web.wire import decode
+
+    out = []
+    for raw in list(frames):
+        window = decode(raw)
+        jpeg, label = None, None
+        for m in window.of_type("GuiUpdateMessage"):
+            updates = m.get("updates") or {}
+            data = updates.get("_data")
+            if isinstance(data, dict) and "__binary_index" in data:
+                data = window.buffers[data["__binary_index"]]
+            jpeg = data if isinstance(data, bytes) else jpeg
+            label = updates.get("label", label)
+        found = CAMERA_LABEL.fullmatch(str(label))
+        if jpeg is not None and found:
+            out.append((float(found[1]), int(found[2]), jpeg))
+    return out
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _recorded_rates(rec: Path, t: float) -> tuple[float, float]:
+    """Frames in and out a second over the 5 s before the frame at ``t`` was processed, from
+    the recording alone: ``processed.csv``'s times the pipeline took each frame (session
+    clock) and each one's number in the video, which counts every frame captured."""
+    rows = [r for r in _csv(rec / "processed.csv") if r["frame"] != "-1"]
+    taken = np.array([float(r["taken"]) for r in rows])
+    number = np.array([int(r["frame"]) for r in rows])
+    at = np.flatnonzero(np.array([float(r["t"]) for r in rows]) <= t + 0.051)[-1]
+    window = np.flatnonzero((taken >= taken[at] - 5.0) & (taken <= taken[at]))
+    span = taken[window[-1]] - taken[window[0]]
+    return (number[window[-1]] - number[window[0]]) / span, (len(window) - 1) / span
+
+
+def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_status(
+    tab, tmp_path, figure
+):
+    import cv2
+
+    from fanfive.capture.camera_model import CameraModel
+    from fanfive.capture.points import POINT_NAMES
+    from fanfive.capture.sources.base import open_source
+    from fanfive.control.web.camera_view import POINT_COLOURS
+
+    page, _, rec = tab
+    stage, frames = _operator_tab(page.context.browser)
+    image = stage.locator('img[src^="blob:"]')
+    image.wait_for(timeout=60_000)
+    wait(lambda: image.bounding_box()["width"] > 200, "the camera image", 60)
+    dismiss_notices(stage)
+    stage.wait_for_timeout(1000)  # the notice slides away
+    shot_path = screenshot_dir(tmp_path) / "stage-live.png"
+    box = image.bounding_box()
+    stage.screenshot(path=str(shot_path), timeout=120_000)
+    stage.wait_for_timeout(1000)  # the frames that came meanwhile are handed over
+    shot = cv2.imread(str(shot_path))[:, :, ::-1]
+    x0, y0 = round(box["x"]), round(box["y"])
+    crop = shot[y0 : y0 + round(box["height"]), x0 : x0 + round(box["width"])]
+    images = _camera_images(frames)
+    assert len(images) >= 5, len(images)
+    images = images[-30:]  # the one on screen came last or just after (10 a second)
+    # the pixels at the image's place are one of the images the stage was sent
+    w, h = cv2.imdecode(np.frombuffer(images[0][2], np.uint8), cv2.IMREAD_COLOR).shape[1::-1]
+    assert (w, h) == (480, 270)
+    shown = cv2.resize(crop, (w, h), interpolation=cv2.INTER_AREA).astype(int)
+    differences = [
+        np.abs(
+            shown - cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+        ).mean()
+        for _, _, j in images
+    ]
+    best = int(np.argmin(differences))
+    figure(
+        f"stage camera image vs the one sent: mean |difference| {differences[best]:.1f} grey levels"
+    )
+    assert differences[best] < 10 and shown.std() > 20, (differences[best], shown.std())
+    # each drawn point's colour is where the synthetic performer's truth point is, on screen
+    t, drawn, _ = images[best]
+    truth = open_source(SOURCE).truth_at(t)
+    camera = CameraModel.load(rec / "camera.yaml")
+    px = camera.project(truth.positions) * (crop.shape[1] / camera.image_size[0])
+    palette = np.array([POINT_COLOURS[n] for n in POINT_NAMES], float)
+    at_truth = 0
+    for k, (x, y) in enumerate(px):
+        pixel = crop[round(y), round(x)].astype(float)
+        nearest = np.linalg.norm(palette - pixel, axis=1)
+        at_truth += int(np.argmin(nearest) == k and nearest[k] < 80)
+    figure(f"stage camera image: {at_truth} of the {drawn} drawn points at their truth, on screen")
+    assert drawn >= 4 and at_truth == drawn, (at_truth, drawn)
+
+    # the status line against the recording's own times and the show's log
+    figures = STATUS.search(stage.inner_text("body"))
+    assert figures, stage.inner_text("body")
+    logged = [tuple(map(float, m)) for m in LOGGED.findall("".join(LOG[-40:]))][-5:]
+    stage.get_by_role("checkbox").first.check()  # the plain background (OBS) hides the camera
+    image.wait_for(state="hidden", timeout=30_000)
+    stage.close()
+    t_shown, copies, fps_in, fps_out, p50, p95 = map(float, figures.groups()[:6])
+    participants, osc, browser, high_fives = map(int, figures.groups()[6:])
+    recorded_in, recorded_out = _recorded_rates(rec, t_shown)
+    figure(f"stage fps in {fps_in}, recorded {recorded_in:.1f}; out {fps_out}, {recorded_out:.1f}")
+    assert abs(fps_in - recorded_in) <= 0.1 * recorded_in, (fps_in, recorded_in)
+    assert abs(fps_out - recorded_out) <= 0.1 * recorded_out, (fps_out, recorded_out)
+    figure(f"stage latency p50 {p50} p95 {p95} ms vs the log's {logged}")
+    assert 0 < p50 <= p95 < 1000
+    assert min(m[0] for m in logged) / 2 - 5 <= p50 <= 2 * max(m[0] for m in logged) + 5
+    assert (copies, participants, osc, browser) == (1, 1, 0, 1)
+    events = [float(r["t"]) for r in _rows(rec / "events.csv", "web-0")]
+    assert (
+        sum(e <= t_shown - 0.05 for e in events)
+        <= high_fives
+        <= sum(e <= t_shown + 1 for e in events)
+    )
+
+
+def test_a_participants_page_never_receives_the_camera_image(tab):
+    """After the stage has been sent camera images (the test before), the participant's tab,
+    recording since it opened, has had none: no image element, no image bytes."""
+    from fanfive.control.web.wire import decode
+
+    assert TAB_FRAMES
+
+    def jpegs(value) -> int:
+        if isinstance(value, bytes):
+            return int(value[:3] == b"\xff\xd8\xff")
+        if isinstance(value, dict):
+            return sum(jpegs(v) for v in value.values())
+        if isinstance(value, list | tuple):
+            return sum(jpegs(v) for v in value)
+        return 0
+
+    assert _camera_images(TAB_FRAMES) == []  # what found the stage's images finds none here
+    windows = [decode(raw) for raw in TAB_FRAMES]
+    assert not any(w.of_type("GuiImageMessage") for w in windows)
+    assert sum(jpegs(w.messages) + jpegs(w.buffers) for w in windows) == 0
+    assert not any("_data" in (m.get("updates") or {}) for w in windows for m in w.messages)
 
 
 def test_a_port_in_use_is_one_line_and_exit_2():
