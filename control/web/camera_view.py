@@ -7,7 +7,7 @@ drawing and encoding release the interpreter):
 1. project the frame's measured points (world frame, metres) into its image with the frame's
    own calibrated camera model; a point not seen (NaN, confidence 0) or behind the camera is
    not drawn;
-2. downscale the image to at most :data:`MAX_WIDTH_PX` wide;
+2. downscale the image to at most :data:`MAX_WIDTH_PX` wide (:func:`downscale`);
 3. draw each point as a disc of its own colour (:data:`POINT_COLOURS`) in a dark ring;
 4. encode it as a JPEG.
 
@@ -28,8 +28,8 @@ from fanfive.capture.points import POINT_NAMES, SixPoints
 MAX_WIDTH_PX = 480
 """The stage's image is at most this wide (the operator's panel shows it about 300 px wide)."""
 RATE_HZ = 10.0
-"""Images a second at most: 10 JPEGs of 480x270 cost the sender thread about 1.5 % of a core
-(``CameraFeed.image`` took 1.3 ms on a 640x360 frame, idle machine)."""
+"""Images a second at most: 10 a second cost the sender thread about 2 % of a core
+(``CameraFeed.image``: 1.5 ms a 640x360 frame, 2.1 ms a 1280x720 one, load average 6.4)."""
 JPEG_QUALITY = 80
 POINT_COLOURS: dict[str, tuple[int, int, int]] = {
     "head": (255, 230, 0),
@@ -82,6 +82,20 @@ def draw_points(image: np.ndarray, px: np.ndarray) -> int:
     return drawn
 
 
+def downscale(image: np.ndarray, width: int, height: int) -> np.ndarray:
+    """``image`` downscaled to ``width`` x ``height``: averaging whole blocks of pixels (OpenCV's
+    fast integer-factor area path), then linearly by what is left, under 2x. At 1280x720 to
+    480x270, 1.8 ms against 8.2 ms for one area resize (load 7), the mean difference 0.2 grey
+    levels on a synthetic frame."""
+    h, w = image.shape[:2]
+    k = w // width
+    if k >= 2:
+        image = cv2.resize(image, (w // k, h // k), interpolation=cv2.INTER_AREA)
+    if image.shape[:2] == (height, width):
+        return image
+    return cv2.resize(image, (width, height), interpolation=cv2.INTER_LINEAR)
+
+
 class CameraFeed:
     """Makes the stage's :class:`CameraImage` of a processed frame at most ``rate_hz`` times a
     second (see the module docstring).
@@ -113,11 +127,7 @@ class CameraFeed:
         h, w = frame.image.shape[:2]
         width = min(w, self.max_width)
         height = max(1, round(h * width / w))
-        small = (
-            cv2.resize(frame.image, (width, height), interpolation=cv2.INTER_AREA)
-            if width < w
-            else frame.image.copy()
-        )
+        small = downscale(frame.image, width, height) if width < w else frame.image.copy()
         drawn = draw_points(small, image_points(frame, points, width))
         ok, jpeg = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         if not ok:

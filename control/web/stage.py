@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -160,8 +161,7 @@ class StagePage:
     ) -> None:
         self.token, self.participants = token, participants
         self.server = viser_server(host, port)
-        self._views: dict[int, StageScene] = {}
-        self._cameras: dict[int, CameraPanel] = {}
+        self._tabs: dict[int, tuple[StageScene, CameraPanel]] = {}
         self._lock = threading.Lock()
         self.server.on_client_connect(self._ask_token)
         self.server.on_client_disconnect(self._gone)
@@ -192,8 +192,7 @@ class StagePage:
         if self.participants is not None:
             self._controls(client, self.participants)
         with self._lock:
-            self._views[client.client_id] = view
-            self._cameras[client.client_id] = camera
+            self._tabs[client.client_id] = (view, camera)
 
     @staticmethod
     def _controls(client: Any, participants: Participants) -> None:
@@ -224,32 +223,29 @@ class StagePage:
 
     def _gone(self, client: Any) -> None:
         with self._lock:
-            self._views.pop(client.client_id, None)
-            self._cameras.pop(client.client_id, None)
+            self._tabs.pop(client.client_id, None)
 
     @property
     def watching(self) -> int:
         with self._lock:
-            return len(self._views)
+            return len(self._tabs)
 
     def show(self, frame: StageFrame) -> None:
-        with self._lock:
-            views = list(self._views.values())
-        for view in views:
-            try:
-                view.draw(frame)
-            except Exception:
-                log.exception("stage: frame not shown")
+        """Show every operator's tab ``frame`` (on the stage server's event loop)."""
+        self._each(lambda tab: tab[0].draw(frame), "frame")
 
     def show_camera(self, image: CameraImage) -> None:
         """Show every operator's tab the camera image (on the stage server's event loop)."""
+        self._each(lambda tab: tab[1].show(image), "camera image")
+
+    def _each(self, draw: Callable[[tuple[StageScene, CameraPanel]], None], what: str) -> None:
         with self._lock:
-            panels = list(self._cameras.values())
-        for panel in panels:
+            tabs = list(self._tabs.values())
+        for tab in tabs:  # one websocket per operator's tab
             try:
-                panel.show(image)
-            except Exception:
-                log.exception("stage: camera image not shown")
+                draw(tab)
+            except Exception:  # one tab's failure must not stop the others
+                log.exception("stage: %s not shown", what)
 
     def stop(self) -> None:
         self.server.stop()

@@ -76,3 +76,17 @@ def test_images_come_at_most_ten_a_second_by_the_frames_own_times():
     assert np.diff(times).min() >= 0.1 - 1e-9
     feed.reset()
     assert feed.image(*frames[0]) is not None
+
+
+def test_larger_frames_are_averaged_down_to_480_wide_as_an_area_resize_would():
+    from fanfive.control.web.camera_view import downscale
+
+    source = open_source("synthetic:seconds=1,size=1280x720,noise=4")
+    image = next(iter(source)).image
+    source.close()
+    for w, h in ((1280, 720), (1000, 562)):
+        frame = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+        small = downscale(frame, 480, round(h * 480 / w))
+        area = cv2.resize(frame, small.shape[1::-1], interpolation=cv2.INTER_AREA)
+        assert small.shape == area.shape
+        assert np.abs(small.astype(int) - area).mean() < 2
