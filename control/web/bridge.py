@@ -162,12 +162,14 @@ class WebParticipants:
     def _message(self, result: Any) -> tuple[Any, ...]:
         """The page's frame message for ``result`` (on the sender thread, off the show's)."""
         copies = result.copies
+        performer: np.ndarray | None
         if copies is not None and len(copies):
             joints = copy_joints(copies).astype(np.float32)
             ids_all = tuple(copies.ids)
             performer = performer_joints(copies.performer)
-        else:
-            joints, ids_all, performer = np.zeros((0, N_BONES, 3), np.float32), (), None
+        else:  # nobody yet: the performer's own solved pose, if any
+            joints, ids_all = np.zeros((0, N_BONES, 3), np.float32), ()
+            performer = None if result.pose is None else result.pose.joint_positions
         ids = np.array(ids_all, dtype=str)
         rows = np.flatnonzero(np.char.startswith(ids, WEB_PREFIX))
         mine = tuple(ids[rows].tolist())
