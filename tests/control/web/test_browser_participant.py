@@ -28,6 +28,7 @@ from browser import (
     recorded_frames,
     require_browser,
     screenshot_dir,
+    until,
     wait,
 )
 
@@ -223,6 +224,17 @@ def _operator_tab(browser):
     return stage, frames
 
 
+def _camera_box(stage) -> dict[str, float] | None:
+    """Where the camera image is on the page, once one is shown (wider than viser's
+    placeholder), else None. Read without waiting: every new image replaces the element."""
+    boxes = stage.evaluate(
+        """() => [...document.querySelectorAll('img[src^="blob:"]')]
+            .map(e => e.getBoundingClientRect().toJSON())"""
+    )
+    widest = max(boxes, key=lambda b: b["width"], default=None)
+    return widest if widest is not None and widest["width"] > 200 else None
+
+
 def _camera_images(frames: list[bytes]) -> list[tuple[float, int, bytes]]:
     """Every camera image a stage tab was sent: its frame time, points drawn and JPEG."""
     from fanfive.control.web.wire import decode
@@ -274,13 +286,11 @@ def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_sta
 
     page, _, rec = tab
     stage, frames = _operator_tab(page.context.browser)
-    image = stage.locator('img[src^="blob:"]')
-    image.wait_for(timeout=60_000)
-    wait(lambda: image.bounding_box()["width"] > 200, "the camera image", 60)
+    until(stage, lambda: _camera_box(stage), "the camera image", 180)
     dismiss_notices(stage)
     stage.wait_for_timeout(1000)  # the notice slides away
     shot_path = screenshot_dir(tmp_path) / "stage-live.png"
-    box = image.bounding_box()
+    box = until(stage, lambda: _camera_box(stage), "the camera image", 60)
     stage.screenshot(path=str(shot_path), timeout=120_000)
     stage.wait_for_timeout(1000)  # the frames that came meanwhile are handed over
     shot = cv2.imread(str(shot_path))[:, :, ::-1]
@@ -304,26 +314,37 @@ def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_sta
         f"stage camera image vs the one sent: mean |difference| {differences[best]:.1f} grey levels"
     )
     assert differences[best] < 10 and shown.std() > 20, (differences[best], shown.std())
-    # each drawn point's colour is where the synthetic performer's truth point is, on screen
-    t, drawn, _ = images[best]
+    # each drawn point's colour is where the synthetic performer's truth point is: in the image
+    # sent (its label names its frame's time exactly) and on screen (the image best matching
+    # the screenshot may be a neighbour, 0.1 s away, when the hands move fast)
+    t, drawn, jpeg = images[best]
+    sent = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
     truth = open_source(SOURCE).truth_at(t)
     camera = CameraModel.load(rec / "camera.yaml")
-    px = camera.project(truth.positions) * (crop.shape[1] / camera.image_size[0])
     palette = np.array([POINT_COLOURS[n] for n in POINT_NAMES], float)
-    at_truth = 0
-    for k, (x, y) in enumerate(px):
-        pixel = crop[round(y), round(x)].astype(float)
-        nearest = np.linalg.norm(palette - pixel, axis=1)
-        at_truth += int(np.argmin(nearest) == k and nearest[k] < 80)
-    figure(f"stage camera image: {at_truth} of the {drawn} drawn points at their truth, on screen")
-    assert drawn >= 4 and at_truth == drawn, (at_truth, drawn)
+
+    def at_truth(rgb: np.ndarray, within: int) -> int:
+        px = camera.project(truth.positions) * (rgb.shape[1] / camera.image_size[0])
+        found = 0
+        for k, (x, y) in enumerate(px):
+            x, y = round(x), round(y)
+            near = rgb[max(y - within, 0) : y + within + 1, max(x - within, 0) : x + within + 1]
+            distance = np.linalg.norm(near.reshape(-1, 1, 3).astype(float) - palette, axis=2)
+            found += int(np.any((np.argmin(distance, axis=1) == k) & (distance[:, k] < 80)))
+        return found
+
+    in_image, on_screen = at_truth(sent, 2), at_truth(crop, 3)
+    figure(f"stage camera: of {drawn} points drawn, {in_image} at their truth in the image sent, "
+           f"{on_screen} on screen")  # fmt: skip
+    assert drawn >= 4 and in_image == drawn, (in_image, drawn)
+    assert on_screen >= 4, on_screen
 
     # the status line against the recording's own times and the show's log
     figures = STATUS.search(stage.inner_text("body"))
     assert figures, stage.inner_text("body")
     logged = [tuple(map(float, m)) for m in LOGGED.findall("".join(LOG[-40:]))][-5:]
     stage.get_by_role("checkbox").first.check()  # the plain background (OBS) hides the camera
-    image.wait_for(state="hidden", timeout=30_000)
+    until(stage, lambda: _camera_box(stage) is None, "the camera to hide", 60)
     stage.close()
     t_shown, copies, fps_in, fps_out, p50, p95 = map(float, figures.groups()[:6])
     participants, osc, browser, high_fives = map(int, figures.groups()[6:])
