@@ -1,5 +1,7 @@
 """The stage view: every copy at its booth and every participant's hand, for the performer and
-the operator, on a port of its own (the participants' port + 1), in the web process.
+the operator, on a port of its own (the participants' port + 1), in the web process. A live
+show's stage also has the camera image with the tracked points drawn (:class:`CameraPanel`) and
+the live status line.
 
 A tab sees nothing until it gives the operator token the show printed at start (the viser app
 never sees a page's URL, so the token is asked on the page); a participant's page has no way
@@ -12,12 +14,14 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
 from .body import bone_instances, instance_rgb, unit_cylinder
+from .camera_view import CameraImage
 from .server import ask_secret, viser_server
 from .three_frame import to_three
 
@@ -112,6 +116,25 @@ def _status(frame: StageFrame) -> str:
     return f"**t = {frame.t:.1f} s**, {len(frame.ids)} copies. {frame.status}"
 
 
+class CameraPanel:
+    """The camera image in a folder of ``client``'s panel, which the operator folds away to
+    hide it: the newest :class:`~fanfive.control.web.camera_view.CameraImage`, as the show
+    encoded it (sent on as it is, never decoded here), labelled with its frame's time and the
+    points drawn."""
+
+    def __init__(self, client: Any) -> None:
+        self.client = client
+        self.folder = client.gui.add_folder("Camera")
+        with self.folder:
+            blank = np.full((9, 16, 3), 40, np.uint8)
+            self.image = client.gui.add_image(blank, label="waiting for the camera", format="jpeg")
+
+    def show(self, image: CameraImage) -> None:
+        with self.client.atomic():  # the image and its label reach the tab together
+            self.image._data = image.jpeg  # viser's encoded-image prop: no decode, no re-encode
+            self.image.label = f"t = {image.t:.2f} s, {image.points}/6 points"
+
+
 class Participants(Protocol):
     """What the operator's controls act on (the participants' page)."""
 
@@ -128,16 +151,17 @@ OBS_BACKGROUND = (0, 177, 64)
 
 class StagePage:
     """The stage's viser server (see the module docstring). With ``participants``, an
-    operator's tab also has the show's controls: pause (every browser copy and the stage hold
-    still; the show itself runs on and records), kick or ban a participant, and a plain
-    background for OBS (no floor, chroma-key green)."""
+    operator's tab also has the show's controls: pause (every browser copy and the stage, its
+    camera image and status too, hold still; the show itself runs on and records), kick or ban
+    a participant, and a plain background for OBS (no floor, status or camera; chroma-key
+    green)."""
 
     def __init__(
         self, host: str, port: int, token: str, participants: Participants | None = None
     ) -> None:
         self.token, self.participants = token, participants
         self.server = viser_server(host, port)
-        self._views: dict[int, StageScene] = {}
+        self._tabs: dict[int, tuple[StageScene, CameraPanel]] = {}
         self._lock = threading.Lock()
         self.server.on_client_connect(self._ask_token)
         self.server.on_client_disconnect(self._gone)
@@ -152,6 +176,7 @@ class StagePage:
 
     def _open(self, client: Any) -> None:
         view = StageScene(client)
+        camera = CameraPanel(client)
         client.camera.position = (0.0, 18.0, 28.0)
         client.camera.look_at = (0.0, 0.0, 0.0)
         plain = client.gui.add_checkbox("Plain background (OBS)", initial_value=False)
@@ -160,13 +185,14 @@ class StagePage:
         def _(_event: Any) -> None:
             view.floor.visible = not plain.value
             view.status.visible = not plain.value
+            camera.folder.visible = not plain.value
             colour = np.array(OBS_BACKGROUND if plain.value else (255, 255, 255), np.uint8)
             client.scene.set_background_image(np.broadcast_to(colour, (2, 2, 3)).copy())
 
         if self.participants is not None:
             self._controls(client, self.participants)
         with self._lock:
-            self._views[client.client_id] = view
+            self._tabs[client.client_id] = (view, camera)
 
     @staticmethod
     def _controls(client: Any, participants: Participants) -> None:
@@ -197,21 +223,29 @@ class StagePage:
 
     def _gone(self, client: Any) -> None:
         with self._lock:
-            self._views.pop(client.client_id, None)
+            self._tabs.pop(client.client_id, None)
 
     @property
     def watching(self) -> int:
         with self._lock:
-            return len(self._views)
+            return len(self._tabs)
 
     def show(self, frame: StageFrame) -> None:
+        """Show every operator's tab ``frame`` (on the stage server's event loop)."""
+        self._each(lambda tab: tab[0].draw(frame), "frame")
+
+    def show_camera(self, image: CameraImage) -> None:
+        """Show every operator's tab the camera image (on the stage server's event loop)."""
+        self._each(lambda tab: tab[1].show(image), "camera image")
+
+    def _each(self, draw: Callable[[tuple[StageScene, CameraPanel]], None], what: str) -> None:
         with self._lock:
-            views = list(self._views.values())
-        for view in views:
+            tabs = list(self._tabs.values())
+        for tab in tabs:  # one websocket per operator's tab
             try:
-                view.draw(frame)
-            except Exception:
-                log.exception("stage: frame not shown")
+                draw(tab)
+            except Exception:  # one tab's failure must not stop the others
+                log.exception("stage: %s not shown", what)
 
     def stop(self) -> None:
         self.server.stop()
