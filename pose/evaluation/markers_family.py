@@ -29,9 +29,10 @@ difference on the same clips. Time: median over frames of each method's time ove
 
 from __future__ import annotations
 
+import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -51,6 +52,8 @@ from fanfive.pose.markers.detection import (
     marker_poses,
 )
 from fanfive.pose.markers.marker_set import MarkerSet
+
+log = logging.getLogger(__name__)
 
 DISTANCE_BINS = (1.0, 2.0, 3.0, 4.0)
 SIZE_BINS = (0.06, 0.08, 0.10, 0.12)
@@ -237,10 +240,27 @@ def measure_family(
     if jobs <= 0:
         raise InputError("--jobs must be positive")
     work = [(seed, start + i, methods) for i in range(clips)]
+    t0 = time.perf_counter()
+    results: list[ClipResult] = []
+    for result in _measured(work, jobs):
+        results.append(result)
+        log.info(
+            "family seed %d: %d/%d clips measured, %.0f s",
+            seed,
+            len(results),
+            clips,
+            time.perf_counter() - t0,
+        )
+    return results
+
+
+def _measured(work: list[tuple[int, int, tuple[str, ...]]], jobs: int) -> Iterator[ClipResult]:
+    """Each clip of ``work`` measured, in order, as it finishes (``jobs`` processes)."""
     if jobs == 1:
-        return [_measure_index(w) for w in work]
+        yield from map(_measure_index, work)
+        return
     with ProcessPoolExecutor(jobs) as pool:
-        return list(pool.map(_measure_index, work))
+        yield from pool.map(_measure_index, work)
 
 
 def cell_of(spec: ClipSpec) -> tuple[int, int]:
