@@ -30,6 +30,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .corner_refinement_kernel import bilinear_kernel, fit_profiles_kernel, profile_points_kernel
+
 SAMPLES_PER_EDGE = 12
 """Profiles across each edge."""
 PROFILE_POINTS = 11
@@ -93,7 +95,7 @@ def refine_corners(gray: np.ndarray, corners: np.ndarray, cells: int) -> np.ndar
 
 
 def refine_edges(
-    gray: np.ndarray, corners: np.ndarray, cells: int, gamma: float = 1.0
+    gray: np.ndarray, corners: np.ndarray, cells: int, gamma: float = 1.0, compiled: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sub-pixel corners of detected markers and the blur of each of their edges, measured on
     the image with its encoding curve (a ``gamma`` power, :data:`WEBCAM_GAMMA` for a webcam)
@@ -105,6 +107,8 @@ def refine_edges(
         corners: (N, 4, 2) detected corners in pixels, ArUco order.
         cells: cells across a marker including its black border (6 for a 4x4 dictionary with
             a one-cell border); sets the profile length so that it stays inside the border.
+        compiled: the edge fits by the numba kernels (:mod:`.corner_refinement_kernel`);
+            False by their numpy reference (:func:`_fit_edges`), bit for bit the same.
 
     Returns:
         (N, 4, 2) float64 refined corners (a marker whose refinement fails keeps its
@@ -123,7 +127,7 @@ def refine_edges(
     ok = np.ones(n, dtype=bool)
     spread = np.full((n, 4), np.nan)
     for _ in range(PASSES):
-        point, direction, good, spread = _fit_edges(gray, linear, c, half_width)
+        point, direction, good, spread = _fit_edges(gray, linear, c, half_width, compiled)
         new = _intersect(point, direction)
         ok &= good & np.isfinite(new).all(axis=(1, 2))
         c = np.where(ok[:, None, None], new, c0)
@@ -137,19 +141,24 @@ def refine_edges(
     return np.where(ok[:, None, None], c, c0), np.where(ok[:, None], blur, np.nan)
 
 
-def _sample(img: np.ndarray, linear: np.ndarray | None, pts: np.ndarray) -> np.ndarray:
+def _sample(
+    img: np.ndarray, linear: np.ndarray | None, pts: np.ndarray, compiled: bool
+) -> np.ndarray:
     """``img`` (H, W) uint8 at pixel coordinates ``pts`` (..., 2), bilinear, the border
     replicated: with no curve (``linear`` None) by ``cv2.remap`` on the grey levels as they are
     (rounded to whole levels, as the stage always measured fanfive's own renders); else each
     sample's four neighbours mapped through ``linear`` (256,) (the curve undone) and then
     interpolated, so that only they go through the curve, not the whole frame (a LUT over a
-    1280x720 frame cost as much as the rest of the refinement)."""
+    1280x720 frame cost as much as the rest of the refinement); ``compiled``: that by
+    :func:`~.corner_refinement_kernel.bilinear_kernel`, else by :func:`_bilinear`."""
     if linear is None:
         flat = pts.reshape(-1, pts.shape[-2], 2).astype(np.float32)
         prof = cv2.remap(
             img, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
         )
         return prof.reshape(pts.shape[:-1]).astype(np.float64)
+    if compiled:
+        return bilinear_kernel(img, linear, pts)
     return _bilinear(img, linear, pts[..., 0], pts[..., 1])
 
 
@@ -169,11 +178,20 @@ def _bilinear(img: np.ndarray, linear: np.ndarray, x: np.ndarray, y: np.ndarray)
 
 
 def _fit_edges(
-    img: np.ndarray, linear: np.ndarray | None, c: np.ndarray, half_width: np.ndarray
+    img: np.ndarray,
+    linear: np.ndarray | None,
+    c: np.ndarray,
+    half_width: np.ndarray,
+    compiled: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The four fitted edge lines, each a point and a direction (N, 4, 2), whether all
     four edges of a marker were measurable (N,), and each edge's gradient spread (N, 4),
-    pixels (the strength-weighted mean over its profiles of their standard deviations)."""
+    pixels (the strength-weighted mean over its profiles of their standard deviations).
+    ``compiled``: by the numba kernels; the numpy body below is their reference."""
+    if compiled:
+        normal, pts = profile_points_kernel(c, half_width, _T, _U)
+        prof = _sample(img, linear, pts, compiled=True)
+        return fit_profiles_kernel(prof, c, normal, half_width, _T, _U, GRADIENT_FLOOR)
     a = c
     e = c[:, _NEXT] - a  # edge vectors (N, 4, 2)
     length = np.sqrt((e**2).sum(axis=2, keepdims=True))
@@ -184,7 +202,7 @@ def _fit_edges(
     base = a[:, :, None, :] + _T[:, None] * e[:, :, None, :]  # (N, 4, S, 2)
     s = half_width[:, None, None, None] * _U  # (N, 1, 1, P) offsets along the inward normal
     pts = base[..., None, :] + s[..., None] * normal[:, :, None, None, :]  # (N, 4, S, P, 2)
-    prof = _sample(img, linear, pts)  # (N, 4, S, P)
+    prof = _sample(img, linear, pts, compiled=False)  # (N, 4, S, P)
     # White outside to black border: the intensity falls going inward.
     fall = prof[..., :-1] - prof[..., 1:]  # (N, 4, S, P-1)
     # Only the falls well above the noise: pixel noise clipped at zero would otherwise add
