@@ -399,7 +399,7 @@ def _markers_accuracy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seed",
         type=int,
-        help="random seed (default 0; with --family 1, the family seed held out from tuning)",
+        help="random seed (default 0; with --family 2: seeds 0 and 1 were used in tuning)",
     )
     p.add_argument("--quick", action="store_true", help="one marker size, 5 frames per cell")
     p.add_argument(

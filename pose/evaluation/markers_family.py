@@ -63,8 +63,11 @@ BRIDGED = "fanfive-bridged"
 """Not a method of its own: ``fanfive-filtered``'s output on the frames it bridged."""
 REFERENCE = "opencv-apriltag"
 BOOTSTRAP = 1000
-HELD_OUT_SEED = 1
-"""The family seed the report is made on; seed 0 is the one the stage was developed on."""
+HELD_OUT_SEED = 2
+"""The family seed the report is made on by default: seeds 0 and 1 were used in tuning (the
+stage was developed on seed 0; the encoding gamma, :data:`WEBCAM_GAMMA`, and the edge noise
+floor were chosen on seed 1), so a report on them is not on held-apart clips."""
+TUNING_SEEDS = (0, 1)
 
 
 def apriltag3_missing() -> str:
@@ -593,6 +596,17 @@ def filtered_rows(results: list[ClipResult], seed: int = 0) -> list[FilteredRow]
     return out
 
 
+def _held_apart(seed: int) -> str:
+    """What the report's seed is to the tuning."""
+    if seed in TUNING_SEEDS:
+        return (
+            f"Seed {seed} was used in tuning (seed 0 to develop the stage, seed 1 to choose the "
+            "encoding gamma): these are not held-apart figures."
+        )
+    tuned = " and ".join(map(str, TUNING_SEEDS))
+    return f"Seed {seed} is held apart from the tuning (seeds {tuned})."
+
+
 def family_report(
     clips: int, seed: int = HELD_OUT_SEED, jobs: int = 1, fast_clips: int = 16
 ) -> str:
@@ -610,7 +624,7 @@ def family_report(
     lines = [
         f"Webcam family seed {seed}, clips 0-{clips - 1} ({cast} ray cast, the rest warped); "
         f"{len(results[0].spec.tracks)} markers x {results[0].spec.frames} frames a clip. "
-        f"Seed {HELD_OUT_SEED} is held out: the stage was developed on seed 0. 3D error of "
+        f"{_held_apart(seed)} 3D error of "
         "detected marker centres; det %: detections of markers wholly in view; 95 % "
         "intervals resample clips; 'lost' only where the interval of the difference lies "
         "above 0.",

@@ -40,13 +40,13 @@ EDGE_SPAN = (0.2, 0.8)
 """Fraction of the edge (from its first corner) the profiles cover; the ends are left out."""
 PASSES = 2
 GRADIENT_FLOOR = 0.1
-"""Fraction of a profile's steepest fall subtracted from every fall before the centroid.
-Trade-off, measured (raw median error; demo: ``fixtures/demo``, fanfive's renderer, mp4v; family:
-held-out seed 1, 40 clips, gamma 2.1): 0 / 0.03 / 0.1 read the demo's head 1.45 / 1.17 / 2.27 mm
-and its feet 1.56-1.69 / 1.20-1.27 / 1.00-1.11 mm, the family 6.6 / 6.0 / 5.6 mm (1-2 m: 6.6 /
-5.7 / 4.3). This floor is what moved the demo's head from 1.5 to 2.3 mm (not the blur-aware
-pose: without it, with and without that pose, the head reads 1.46 mm); it stays for the
-webcam-like family, whose noise on the white side it keeps out of the centroid."""
+"""Fraction of a profile's steepest fall subtracted from every fall before the centroid. Trade-off,
+measured (raw median error; demo: ``fixtures/demo``, fanfive's renderer, mp4v; family: seed 1, a
+tuning seed, 40 clips, gamma 2.1): 0 / 0.03 / 0.1 read the demo's head 1.45 / 1.17 / 2.27 mm and its
+feet 1.56-1.69 / 1.20-1.27 / 1.00-1.11 mm, the family 6.6 / 6.0 / 5.6 mm (1-2 m: 6.6 / 5.7 / 4.3).
+This floor is what moved the demo's head from 1.5 to 2.3 mm (not the blur-aware pose: without it,
+with and without that pose, the head reads 1.46 mm); it stays for the webcam-like family, whose
+noise on the white side it keeps out of the centroid."""
 MAX_SHIFT_CELLS = 0.6
 """A refined corner farther than this (in marker cells) from the detected one is rejected."""
 
@@ -58,24 +58,24 @@ _PREV = np.array([3, 0, 1, 2])
 
 
 WEBCAM_GAMMA = 2.1
-"""The encoding curve assumed for a camera (``--encoding-gamma`` sets the camera's own). Blur
-mixes light, not encoded grey levels: on encoded pixels the white side of a blurred edge looks
-wider, so a black square looks smaller (hence farther) by a fraction of its blur at every edge;
-the gradient centroid is unbiased only in linear light, so :func:`refine_edges` undoes the
-curve first. A curve undone too strongly makes the square look larger (nearer) instead, and
-the error grows with the blur: fast motion shows it most.
+"""The encoding curve assumed for a camera (``--encoding-gamma`` sets the camera's own). Blur mixes
+light, not encoded grey levels: on encoded pixels the white side of a blurred edge looks wider, so a
+black square looks smaller (hence farther) by a fraction of its blur at every edge; the gradient
+centroid is unbiased only in linear light, so :func:`refine_edges` undoes the curve first. A curve
+undone too strongly makes the square look larger (nearer) instead, and the error grows with the
+blur: fast motion shows it most.
 
 Why 2.1: webcams encode close to sRGB (about a 2.2 power), and the webcam family draws each
-camera's power from 1.8 to 2.4. On the family's held-out seed 1 (40 clips, the stage's raw
-output), 2.0 / 2.1 / 2.2 / 2.4 read 5.6 / 5.6 / 6.1 / 8.2 mm median, 29.4 / 28.0 / 28.3 / 30.8
+camera's power from 1.8 to 2.4. On the family's seed 1 (a tuning seed since; 40 clips, the stage's
+raw output), 2.0 / 2.1 / 2.2 / 2.4 read 5.6 / 5.6 / 6.1 / 8.2 mm median, 29.4 / 28.0 / 28.3 / 30.8
 mm p95, depth bias +0.9 / -0.9 / -2.8 / -6.2 mm (each clip's own power: 5.1 / 25.7, -2.5):
-overestimating the curve costs more than underestimating it, so the default sits at the
-range's centre, a little under sRGB's. On the fast-motion clips (2 m/s, 10 ms exposure)
-2.1 keeps the depth bias within 10 mm on both seeds measured (-9.6 and +6.4 mm, against
--16.6 and +0.7 with 2.2), each clip's own power +2.1 and +2.5.
+overestimating the curve costs more than underestimating it, so the default sits at the range's
+centre, a little under sRGB's. On the fast-motion clips (2 m/s, 10 ms exposure) 2.1 keeps the depth
+bias within 10 mm on both seeds measured (-9.6 and +6.4 mm, against -16.6 and +0.7 with 2.2), each
+clip's own power +2.1 and +2.5.
 
-fanfive's own renderer (:mod:`fanfive.capture.synthetic.renderer`) blurs encoded grey levels,
-as if its camera had none: gamma 1 there."""
+fanfive's own renderer (:mod:`fanfive.capture.synthetic.renderer`) blurs encoded grey levels, as
+if its camera had none: gamma 1 there."""
 
 
 def encoding_gamma_for(source: str, given: float | None = None) -> float:

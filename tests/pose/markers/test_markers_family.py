@@ -19,8 +19,8 @@ from fanfive.pose.evaluation.markers_family import (
     verdict,
 )
 
-TEST_SEED = 2
-"""Neither the tuning seed (0) nor the reported one (1)."""
+TEST_SEED = 9
+"""Neither a tuning seed (0, 1) nor a reported one (2, 3)."""
 
 
 def _fake(index: int, errors: dict[str, np.ndarray]) -> ClipResult:
