@@ -72,7 +72,8 @@ mm p95, depth bias +0.9 / -0.9 / -2.8 / -6.2 mm (each clip's own power: 5.1 / 25
 overestimating the curve costs more than underestimating it, so the default sits at the range's
 centre, a little under sRGB's. On the fast-motion clips (2 m/s, 10 ms exposure) 2.1 keeps the depth
 bias within 10 mm on both seeds measured (-9.6 and +6.4 mm, against -16.6 and +0.7 with 2.2), each
-clip's own power +2.1 and +2.5.
+clip's own power +2.1 and +2.5; on seed 2, held apart from this choice (24 clips, 61 detections),
+-6.3 mm, interval [-13.8, 7.8].
 
 fanfive's own renderer (:mod:`fanfive.capture.synthetic.renderer`) blurs encoded grey levels, as
 if its camera had none: gamma 1 there."""
