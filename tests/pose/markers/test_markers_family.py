@@ -20,7 +20,7 @@ from fanfive.pose.evaluation.markers_family import (
 )
 
 TEST_SEED = 9
-"""Neither a tuning seed (0, 1) nor a reported one (2, 3)."""
+"""Neither a tuning seed (0, 1) nor the reported one (2)."""
 
 
 def _fake(index: int, errors: dict[str, np.ndarray]) -> ClipResult:
