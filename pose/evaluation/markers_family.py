@@ -29,9 +29,10 @@ difference on the same clips. Time: median over frames of each method's time ove
 
 from __future__ import annotations
 
+import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -52,6 +53,8 @@ from fanfive.pose.markers.detection import (
 )
 from fanfive.pose.markers.marker_set import MarkerSet
 
+log = logging.getLogger(__name__)
+
 DISTANCE_BINS = (1.0, 2.0, 3.0, 4.0)
 SIZE_BINS = (0.06, 0.08, 0.10, 0.12)
 OPENCV_METHODS = ("opencv-none", "opencv-subpix", "opencv-contour", "opencv-apriltag")
@@ -60,8 +63,11 @@ BRIDGED = "fanfive-bridged"
 """Not a method of its own: ``fanfive-filtered``'s output on the frames it bridged."""
 REFERENCE = "opencv-apriltag"
 BOOTSTRAP = 1000
-HELD_OUT_SEED = 1
-"""The family seed the report is made on; seed 0 is the one the stage was developed on."""
+HELD_OUT_SEED = 2
+"""The family seed the report is made on by default: seeds 0 and 1 were used in tuning (the
+stage was developed on seed 0; the encoding gamma, :data:`WEBCAM_GAMMA`, and the edge noise
+floor were chosen on seed 1), so a report on them is not on held-apart clips."""
+TUNING_SEEDS = (0, 1)
 
 
 def apriltag3_missing() -> str:
@@ -237,10 +243,27 @@ def measure_family(
     if jobs <= 0:
         raise InputError("--jobs must be positive")
     work = [(seed, start + i, methods) for i in range(clips)]
+    t0 = time.perf_counter()
+    results: list[ClipResult] = []
+    for result in _measured(work, jobs):
+        results.append(result)
+        log.info(
+            "family seed %d: %d/%d clips measured, %.0f s",
+            seed,
+            len(results),
+            clips,
+            time.perf_counter() - t0,
+        )
+    return results
+
+
+def _measured(work: list[tuple[int, int, tuple[str, ...]]], jobs: int) -> Iterator[ClipResult]:
+    """Each clip of ``work`` measured, in order, as it finishes (``jobs`` processes)."""
     if jobs == 1:
-        return [_measure_index(w) for w in work]
+        yield from map(_measure_index, work)
+        return
     with ProcessPoolExecutor(jobs) as pool:
-        return list(pool.map(_measure_index, work))
+        yield from pool.map(_measure_index, work)
 
 
 def cell_of(spec: ClipSpec) -> tuple[int, int]:
@@ -573,6 +596,17 @@ def filtered_rows(results: list[ClipResult], seed: int = 0) -> list[FilteredRow]
     return out
 
 
+def _held_apart(seed: int) -> str:
+    """What the report's seed is to the tuning."""
+    if seed in TUNING_SEEDS:
+        return (
+            f"Seed {seed} was used in tuning (seed 0 to develop the stage, seed 1 to choose the "
+            "encoding gamma): these are not held-apart figures."
+        )
+    tuned = " and ".join(map(str, TUNING_SEEDS))
+    return f"Seed {seed} is held apart from the tuning (seeds {tuned})."
+
+
 def family_report(
     clips: int, seed: int = HELD_OUT_SEED, jobs: int = 1, fast_clips: int = 16
 ) -> str:
@@ -590,7 +624,7 @@ def family_report(
     lines = [
         f"Webcam family seed {seed}, clips 0-{clips - 1} ({cast} ray cast, the rest warped); "
         f"{len(results[0].spec.tracks)} markers x {results[0].spec.frames} frames a clip. "
-        f"Seed {HELD_OUT_SEED} is held out: the stage was developed on seed 0. 3D error of "
+        f"{_held_apart(seed)} 3D error of "
         "detected marker centres; det %: detections of markers wholly in view; 95 % "
         "intervals resample clips; 'lost' only where the interval of the difference lies "
         "above 0.",
