@@ -20,6 +20,8 @@ from numba import njit, types
 
 from .episodes import EpisodeDetector
 from .interaction import (
+    POINTS,
+    READ_ONLY_POINTS,
     FrameContext,
     ParticipantRows,
     PerformerFrame,
@@ -43,7 +45,6 @@ LOCK_FROM = 0.5
 """Engagement below which the hand no longer locks on (withdrawing lets go at once)."""
 SHAKE_MAX_M = 0.03
 """The shake's amplitude at most (a handshake moves the hands 2-4 cm)."""
-_POINTS = types.float64[:, ::1]
 
 
 class Handshake(ReachingInteraction):
@@ -84,13 +85,10 @@ class Handshake(ReachingInteraction):
         _grip(self._target, np.ascontiguousarray(tracked), lock, shake, row_index(rows), out)
 
 
-_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
-
-
 @njit(
     [
-        types.void(_POINTS, points, types.float64, types.float64[::1], types.intp[::1], _POINTS)
-        for points in (_POINTS, _READ_ONLY_POINTS)
+        types.void(POINTS, points, types.float64, types.float64[::1], types.intp[::1], POINTS)
+        for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",

@@ -17,7 +17,16 @@ import numpy as np
 from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, ParticipantRows, PerformerFrame, Rows, nth_row, row_index
+from .interaction import (
+    POINTS,
+    READ_ONLY_POINTS,
+    FrameContext,
+    ParticipantRows,
+    PerformerFrame,
+    Rows,
+    nth_row,
+    row_index,
+)
 from .participant_body import head_top
 from .performer_motion import lift, stroke
 from .reaching import ReachingInteraction
@@ -71,14 +80,10 @@ class HeadPat(ReachingInteraction):
         return reached[rows, 0] - target[:, 0]
 
 
-_POINTS = types.float64[:, ::1]
-_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
-
-
 @njit(
     [
-        types.void(_POINTS, points, types.float64[::1], types.float64, types.intp[::1], _POINTS)
-        for points in (_POINTS, _READ_ONLY_POINTS)
+        types.void(POINTS, points, types.float64[::1], types.float64, types.intp[::1], POINTS)
+        for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",
@@ -110,8 +115,8 @@ def _arc(
 
 @njit(
     [
-        types.void(points, types.intp[::1], _POINTS, types.float64[::1])
-        for points in (_POINTS, _READ_ONLY_POINTS)
+        types.void(points, types.intp[::1], POINTS, types.float64[::1])
+        for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",

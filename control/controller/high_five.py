@@ -17,6 +17,8 @@ from fanfive.control.participants.table import Membership
 
 from .contact import ContactDetector, ContactEvents, ContactThresholds
 from .interaction import (
+    POINTS,
+    READ_ONLY_POINTS,
     FrameContext,
     HandInteraction,
     ParticipantRows,
@@ -67,14 +69,10 @@ class HighFive(HandInteraction):
         return self.contact.update(ctx.t, reached, theirs, ctx.ids, index)
 
 
-_POINTS = types.float64[:, ::1]
-_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
-
-
 @njit(
     [
-        types.void(points, types.float64, types.intp[::1], _POINTS)
-        for points in (_POINTS, _READ_ONLY_POINTS)
+        types.void(points, types.float64, types.intp[::1], POINTS)
+        for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
 )

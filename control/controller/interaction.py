@@ -243,10 +243,13 @@ def _rows3(a: np.ndarray) -> np.ndarray:
 
 
 _ROWS = types.float64[::1]
-_POINTS = types.float64[:, ::1]
+POINTS = types.float64[:, ::1]
+"""The numba type of points (N, 3) a compiled kernel takes ..."""
+READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
+"""... and of read-only ones (a tracker's state view)."""
 
 
-@njit(types.void(_POINTS, _ROWS, _ROWS, _POINTS, _POINTS), cache=True, error_model="numpy")
+@njit(types.void(POINTS, _ROWS, _ROWS, POINTS, POINTS), cache=True, error_model="numpy")
 def _to_local(
     roots: np.ndarray, cos: np.ndarray, sin: np.ndarray, world: np.ndarray, out: np.ndarray
 ) -> None:
@@ -261,7 +264,7 @@ def _to_local(
 
 
 @njit(
-    types.void(_POINTS, _ROWS, _ROWS, types.intp[::1], _POINTS, _POINTS),
+    types.void(POINTS, _ROWS, _ROWS, types.intp[::1], POINTS, POINTS),
     cache=True,
     error_model="numpy",
 )
@@ -284,7 +287,7 @@ def _to_local_rows(
 
 
 @njit(
-    types.void(_POINTS, _ROWS, _ROWS, _POINTS, types.intp, _POINTS),
+    types.void(POINTS, _ROWS, _ROWS, POINTS, types.intp, POINTS),
     cache=True,
     error_model="numpy",
 )
@@ -359,13 +362,10 @@ def put_rows(points: np.ndarray, rows: Rows, values: np.ndarray) -> None:
     _put_rows(points, np.ascontiguousarray(rows, dtype=np.intp), _rows3(values))
 
 
-_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
-
-
 @njit(
     [
-        types.void(_POINTS, types.intp[::1], _POINTS),
-        types.void(_READ_ONLY_POINTS, types.intp[::1], _POINTS),
+        types.void(POINTS, types.intp[::1], POINTS),
+        types.void(READ_ONLY_POINTS, types.intp[::1], POINTS),
     ],
     cache=True,
 )
@@ -377,8 +377,8 @@ def _take_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
 
 @njit(
     [
-        types.void(_POINTS, types.intp[::1], _POINTS),
-        types.void(_READ_ONLY_POINTS, types.intp[::1], _POINTS),
+        types.void(POINTS, types.intp[::1], POINTS),
+        types.void(READ_ONLY_POINTS, types.intp[::1], POINTS),
     ],
     cache=True,
 )
@@ -388,7 +388,7 @@ def _copy_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
         out[r, 0], out[r, 1], out[r, 2] = points[r, 0], points[r, 1], points[r, 2]
 
 
-@njit(types.void(_POINTS, types.intp[::1], _POINTS), cache=True)
+@njit(types.void(POINTS, types.intp[::1], POINTS), cache=True)
 def _put_rows(points: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
     for j in range(rows.shape[0]):
         r = rows[j]

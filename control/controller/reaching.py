@@ -26,6 +26,8 @@ from fanfive.control.participants.table import Membership
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
 from .interaction import (
+    POINTS,
+    READ_ONLY_POINTS,
     FrameContext,
     HandInteraction,
     ParticipantRows,
@@ -132,12 +134,8 @@ class ReachingInteraction(HandInteraction):
         return self.episodes.update(ctx.t, rows, distance, ctx.ids, sweep)
 
 
-_POINTS = types.float64[:, ::1]
-_READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
-
-
 @njit(
-    types.void(types.float64[::1], types.float64, _POINTS, types.intp[::1], _POINTS),
+    types.void(types.float64[::1], types.float64, POINTS, types.intp[::1], POINTS),
     cache=True,
     error_model="numpy",
 )
@@ -154,8 +152,8 @@ def _toward(
 
 @njit(
     [
-        types.void(points, types.float64[::1], types.intp[::1], _POINTS)
-        for points in (_POINTS, _READ_ONLY_POINTS)
+        types.void(points, types.float64[::1], types.intp[::1], POINTS)
+        for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",
@@ -172,8 +170,8 @@ def _offset_rows(
 
 @njit(
     [
-        types.void(points, types.intp[::1], _POINTS, types.float64[::1])
-        for points in (_POINTS, _READ_ONLY_POINTS)
+        types.void(points, types.intp[::1], POINTS, types.float64[::1])
+        for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",
