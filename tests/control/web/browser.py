@@ -61,26 +61,21 @@ def dismiss_notices(page) -> None:
         return  # left open it only covers a corner of a screenshot
 
 
-def wait(check, what: str, timeout: float = 120.0):
-    """``check()``'s first true value, polled; an AssertionError naming ``what`` after
-    ``timeout`` seconds."""
+def wait(check, what: str, timeout: float = 120.0, pause=lambda: time.sleep(0.2)):
+    """``check()``'s first true value, polled (``pause()`` between tries); an AssertionError
+    naming ``what`` after ``timeout`` seconds."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if got := check():
             return got
-        time.sleep(0.2)
+        pause()
     raise AssertionError(f"waited {timeout:g} s for {what}")
 
 
 def until(page, check, what: str, timeout_s: float = 600.0):
-    """``check()``'s first true value, waiting in ``page`` (Playwright's sync API hands over
-    websocket frames only while the test is inside one of its calls, never during a sleep)."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if got := check():
-            return got
-        page.wait_for_timeout(200)
-    raise AssertionError(f"waited {timeout_s:g} s for {what}")
+    """:func:`wait`, waiting in ``page`` (Playwright's sync API hands over websocket frames
+    only while the test is inside one of its calls, never during a sleep)."""
+    return wait(check, what, timeout_s, pause=lambda: page.wait_for_timeout(200))
 
 
 def recorded_frames(page) -> list[bytes]:
