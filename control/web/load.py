@@ -47,6 +47,8 @@ class ClientRecord:
     arrived: list[float] = field(default_factory=list)
     digests: list[bytes] = field(default_factory=list)
     closed_at: float = float("nan")
+    error: str = ""
+    """Why the client ended early (its connection failed or broke), empty if it did not."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,9 @@ CLIENTS_PER_PROCESS = 16
 about 0.2 ms of Python per update received, fell behind the page, and the updates waited in
 its sockets for seconds."""
 WATCH_S = 0.1
+"""How often a client looks whether its time is up (it stops within this)."""
+CONNECT_RETRY_S = 0.5
+"""How long a client waits before opening its websocket again after an open failed."""
 """How often a client looks whether its time is up (it stops within this)."""
 
 
@@ -105,13 +110,7 @@ class _Timeline:
 
 
 async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing: bool) -> None:
-    import websockets
-
-    async with websockets.connect(
-        f"ws://127.0.0.1:{port}",
-        subprotocols=[subprotocol()],  # type: ignore[list-item]
-        max_size=None,
-    ) as ws:
+    async with await _connected(port, time.monotonic() + timeline.plan.join_s) as ws:
         await ws.send(camera_message())
         helpers = [asyncio.ensure_future(_close_when_done(ws, timeline, closing))]
         if timeline.plan.camera_hz > 0:
@@ -124,6 +123,25 @@ async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing:
                 helper.cancel()
     if closing:
         record.closed_at = time.monotonic()
+
+
+async def _connected(port: int, give_up_at: float) -> Any:
+    """A websocket to the page on ``port``, opened again and again until ``give_up_at``
+    (monotonic seconds) as a browser's page reconnects: on a loaded machine an open can
+    time out."""
+    import websockets
+
+    while True:
+        try:
+            return await websockets.connect(
+                f"ws://127.0.0.1:{port}",
+                subprotocols=[subprotocol()],  # type: ignore[list-item]
+                max_size=None,
+            )
+        except (OSError, TimeoutError, websockets.InvalidHandshake):
+            if time.monotonic() >= give_up_at:
+                raise
+            await asyncio.sleep(CONNECT_RETRY_S)
 
 
 def _received(raw: str | bytes, now: float, record: ClientRecord, timeline: _Timeline) -> None:
@@ -173,10 +191,13 @@ def _run_clients(
     async def everyone() -> None:
         loop = asyncio.get_running_loop()
         loop.call_later(plan.join_s, timeline.open)  # whoever joined by then
-        await asyncio.gather(
+        ended = await asyncio.gather(
             *(_client(plan.port, r, timeline, first + k == 0) for k, r in enumerate(records)),
             return_exceptions=True,
         )
+        for record, end in zip(records, ended, strict=True):
+            if isinstance(end, BaseException):
+                record.error = f"{type(end).__name__}: {end}"
 
     asyncio.run(everyone())
     report.send(records)

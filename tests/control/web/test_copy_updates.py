@@ -128,7 +128,8 @@ def test_load_clients_in_several_processes_each_get_an_id_and_their_own_copies()
     finally:
         page.stop()
     assert len(clients.processes) == 2 and b - a == pytest.approx(1.0)
-    assert sorted(r.pid for r in records) == sorted(f"web-{k}" for k in range(n))
+    errors = [r.error for r in records if r.error]
+    assert sorted(r.pid for r in records) == sorted(f"web-{k}" for k in range(n)), errors
     for r in records:  # every update a client got was one of its own copies
         assert r.digests and set(r.digests) <= digests[r.pid]
     assert records[0].closed_at >= b and all(np.isnan(r.closed_at) for r in records[1:])
