@@ -27,16 +27,10 @@ from .contact import ContactEvents
 from .handshake import Handshake
 from .head_pat import HeadPat
 from .high_five import HighFive
-from .interaction import (
-    FrameContext,
-    HandInteraction,
-    Interaction,
-    ParticipantRows,
-    Rows,
-    put_rows,
-)
+from .interaction import FrameContext, HandInteraction, Interaction, ParticipantRows
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
 from .performer_motion import PerformerSmoother
+from .rows import Rows, put_rows
 from .shoulder_tap import ShoulderTap
 from .speed_limit import SpeedGuard
 

@@ -23,6 +23,8 @@ from numba import njit, types
 from fanfive.capture.errors import InputError
 from fanfive.control.participants.table import Membership
 
+from .rows import POINTS, Rows, nth_row, row_index, rows_served
+
 
 @dataclass(frozen=True)
 class ContactEvents:
@@ -138,19 +140,18 @@ class ContactDetector:
         a: np.ndarray,
         b: np.ndarray,
         ids: tuple[str, ...],
-        rows: np.ndarray | None = None,
+        rows: Rows = slice(None),
     ) -> ContactEvents:
         """Events of this frame from effector positions ``a``, ``b`` (N, 3), metres (in one
-        frame per row, the same frame over time; distances do not depend on which), of every
-        row or of ``rows`` (indices) only."""
+        frame per row, the same frame over time; distances do not depend on which), of the
+        rows served (:data:`~.rows.Rows`: every row by default)."""
         dt = t - self._t
         self._t = t
         if not dt > 0:
-            served = slice(None) if rows is None else rows
-            self.relative[served] = a[served] - b[served]
+            self.relative[rows] = a[rows] - b[rows]
             return ContactEvents.none()
-        index = _NO_INDEX if rows is None else np.ascontiguousarray(rows, dtype=np.intp)
-        k = len(a) if rows is None else len(index)
+        index = row_index(rows)
+        k = len(a) if isinstance(rows, slice) else len(rows)
         hit, when, speed = np.empty(k, np.intp), np.empty(k), np.empty(k)
         k = _contacts(
             np.ascontiguousarray(a, dtype=float),
@@ -173,20 +174,18 @@ class ContactDetector:
         )
 
 
-_NO_INDEX = np.zeros(0, dtype=np.intp)
-_POINTS = types.float64[:, ::1]
 _ROWS = types.float64[::1]
 
 
 @njit(
     types.intp(
-        _POINTS,
-        _POINTS,
+        POINTS,
+        POINTS,
         types.intp[::1],
         types.float64,
         types.float64,
         _ROWS,
-        _POINTS,
+        POINTS,
         types.boolean[::1],
         _ROWS,
         types.intp[::1],
@@ -210,15 +209,14 @@ def _contacts(
     when: np.ndarray,
     speed: np.ndarray,
 ) -> int:
-    """One frame of the rows ``index`` (empty: every row) of ``a``, ``b`` (N, 3): the state
+    """One frame of the rows ``index`` (:func:`~.rows.row_index`) of ``a``, ``b`` (N, 3): the state
     updated, hits written to ``hit`` (rows), ``when`` and ``speed``; returns how many.
     ``limits``: distance, closing speed, rearm distance, refractory."""
     distance2, closing_speed = limits[0] ** 2, limits[1]
     rearm2, refractory = limits[2] ** 2, limits[3]
-    every = index.shape[0] == 0
     k = 0
-    for j in range(a.shape[0] if every else index.shape[0]):
-        r = j if every else index[j]
+    for j in range(rows_served(index, a.shape[0])):
+        r = nth_row(index, j)
         rx, ry, rz = a[r, 0] - b[r, 0], a[r, 1] - b[r, 1], a[r, 2] - b[r, 2]
         px, py, pz = relative[r, 0], relative[r, 1], relative[r, 2]
         relative[r, 0], relative[r, 1], relative[r, 2] = rx, ry, rz

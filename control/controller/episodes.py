@@ -22,7 +22,7 @@ from numba import njit, types
 from fanfive.control.participants.table import Membership
 
 from .contact import ContactEvents
-from .interaction import Rows
+from .rows import Rows, nth_row, row_index, rows_served
 
 _FIELDS: dict[str, tuple[type, float]] = {
     "distance": (float, np.nan),  # last frame's distance
@@ -109,14 +109,13 @@ class EpisodeDetector:
         st = self.state
         dt = t - self._t
         self._t = t
-        index = np.arange(len(st["open"]))[rows] if isinstance(rows, slice) else rows
-        index = np.ascontiguousarray(index, dtype=np.intp)
+        index = row_index(rows)
         distance = np.ascontiguousarray(distance, dtype=float)
         if not dt > 0:
-            st["distance"][index] = distance
+            st["distance"][rows] = distance
             return ContactEvents.none()
         strokes = self.sweep_min is not None and sweep is not None
-        k = len(index)
+        k = len(distance)
         done = np.empty(k, np.intp)
         start, end, speed, count = np.empty(k), np.empty(k), np.empty(k), np.empty(k, np.int64)
         found = _advance(
@@ -206,17 +205,17 @@ def _advance(
     done_speed: np.ndarray,
     done_count: np.ndarray,
 ) -> int:
-    """One frame (``dt`` > 0) of the rows ``index`` with their ``distance`` (and ``sweep``, empty
-    when strokes are not counted), in the order of the module docstring; the episodes that
-    ended are written to ``done``... in row order; returns how many. ``limits``: on, off,
-    gap_s, sweep_min (NaN: count touches)."""
+    """One frame (``dt`` > 0) of the rows ``index`` (:func:`~.rows.row_index`) with their
+    ``distance`` (and ``sweep``, empty when strokes are not counted), in the order of the
+    module docstring; the episodes that ended are written to ``done``... in row order;
+    returns how many. ``limits``: on, off, gap_s, sweep_min (NaN: count touches)."""
     on, off, gap_s, sweep_min = limits[0], limits[1], limits[2], limits[3]
     strokes = sweep.shape[0] > 0
     per_touch = math.isnan(sweep_min)
     t0 = t - dt
     found = 0
-    for j in range(index.shape[0]):
-        r = index[j]
+    for j in range(rows_served(index, last.shape[0])):
+        r = nth_row(index, j)
         p, d = last[r], distance[j]
         last[r] = d
         was_touching = touching[r]

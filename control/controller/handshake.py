@@ -19,19 +19,10 @@ import numpy as np
 from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import (
-    POINTS,
-    READ_ONLY_POINTS,
-    FrameContext,
-    ParticipantRows,
-    PerformerFrame,
-    Rows,
-    nth_row,
-    row_index,
-    take_rows,
-)
+from .interaction import FrameContext, ParticipantRows, PerformerFrame
 from .performer_motion import PerformerSignals
 from .reaching import ReachingInteraction
+from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, take_rows
 
 GRIP_RADIUS_M = 0.06
 """The copy's hand locks onto the participant's from this close (a palm is about 8 cm wide)."""

@@ -17,19 +17,11 @@ import numpy as np
 from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import (
-    POINTS,
-    READ_ONLY_POINTS,
-    FrameContext,
-    ParticipantRows,
-    PerformerFrame,
-    Rows,
-    nth_row,
-    row_index,
-)
+from .interaction import FrameContext, ParticipantRows, PerformerFrame
 from .participant_body import head_top
 from .performer_motion import lift, stroke
 from .reaching import ReachingInteraction
+from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index
 
 ARC_M = 0.2
 """How high over the head the hand comes in (and goes away) ..."""

@@ -16,18 +16,8 @@ from fanfive.capture.points import RIGHT_HAND
 from fanfive.control.participants.table import Membership
 
 from .contact import ContactDetector, ContactEvents, ContactThresholds
-from .interaction import (
-    POINTS,
-    READ_ONLY_POINTS,
-    FrameContext,
-    HandInteraction,
-    ParticipantRows,
-    Rows,
-    copy_rows,
-    nth_row,
-    row_index,
-    rows_served,
-)
+from .interaction import FrameContext, HandInteraction, ParticipantRows
+from .rows import POINTS, READ_ONLY_POINTS, Rows, copy_rows, nth_row, row_index, rows_served
 
 
 class HighFive(HandInteraction):
@@ -65,8 +55,7 @@ class HighFive(HandInteraction):
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         theirs = ctx.participant_right_hand_local
-        index = None if isinstance(rows, slice) else rows
-        return self.contact.update(ctx.t, reached, theirs, ctx.ids, index)
+        return self.contact.update(ctx.t, reached, theirs, ctx.ids, rows)
 
 
 @njit(

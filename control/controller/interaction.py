@@ -32,6 +32,7 @@ from fanfive.pose.body.skeleton import BONE, N_BONES, Skeleton, SkeletonPose
 from .angles import cos_sin_rows
 from .contact import ContactEvents
 from .lazy import lazy
+from .rows import POINTS, Rows, points3
 
 if TYPE_CHECKING:  # performer_motion imports this module
     from .performer_motion import PerformerSignals
@@ -210,7 +211,7 @@ class CopyFrames:
     def to_local(self, world: np.ndarray) -> np.ndarray:
         """World points (N, 3) into each copy's frame."""
         out = np.empty((len(self.yaw), 3))
-        _to_local(_rows3(self.roots), self._cos(), self._sin(), _rows3(world), out)
+        _to_local(points3(self.roots), self._cos(), self._sin(), points3(world), out)
         return out
 
     def to_local_rows(self, world: np.ndarray, rows: Rows) -> np.ndarray:
@@ -219,16 +220,16 @@ class CopyFrames:
             return self.to_local(world)
         out = np.empty((len(rows), 3))
         index = np.ascontiguousarray(rows, dtype=np.intp)
-        _to_local_rows(_rows3(self.roots), self._cos(), self._sin(), index, _rows3(world), out)
+        _to_local_rows(points3(self.roots), self._cos(), self._sin(), index, points3(world), out)
         return out
 
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
         n = len(self.yaw)
         out = np.empty((n, 3))
-        points = _rows3(local)
+        points = points3(local)
         stride = 0 if np.ndim(local) == 1 else 1
-        _to_world(_rows3(self.roots), self._cos(), self._sin(), points, stride, out)
+        _to_world(points3(self.roots), self._cos(), self._sin(), points, stride, out)
         return out
 
     def _cos(self) -> np.ndarray:
@@ -238,15 +239,7 @@ class CopyFrames:
         return np.ascontiguousarray(self.sin, dtype=float)
 
 
-def _rows3(a: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=float).reshape(-1, 3)
-
-
 _ROWS = types.float64[::1]
-POINTS = types.float64[:, ::1]
-"""The numba type of points (N, 3) a compiled kernel takes ..."""
-READ_ONLY_POINTS = types.Array(types.float64, 2, "C", readonly=True)
-"""... and of read-only ones (a tracker's state view)."""
 
 
 @njit(types.void(POINTS, _ROWS, _ROWS, POINTS, POINTS), cache=True, error_model="numpy")
@@ -308,91 +301,6 @@ def _to_world(
         o[3 * i] = r[3 * i] + (c * x + s * z)
         o[3 * i + 1] = r[3 * i + 1] + y
         o[3 * i + 2] = r[3 * i + 2] + (c * z - s * x)
-
-
-Rows = slice | np.ndarray
-"""Which rows a :class:`HandInteraction` serves this frame: ``slice(None)`` (every row) or an
-index array (intp, increasing); per-row arrays are indexed with it (points (N, 3) with
-:func:`take_rows` and :func:`put_rows`, or inside a compiled kernel with :func:`row_index`)."""
-
-EVERY_ROW = np.zeros(0, dtype=np.intp)
-"""The index a kernel takes for every row (:func:`row_index`, :func:`nth_row`)."""
-
-
-def row_index(rows: Rows) -> np.ndarray:
-    """``rows`` as a compiled kernel takes them: the index array, or :data:`EVERY_ROW`."""
-    return EVERY_ROW if isinstance(rows, slice) else rows
-
-
-@njit(inline="always")
-def rows_served(index: np.ndarray, n: int) -> int:
-    """How many rows a kernel with ``index`` (:func:`row_index`) serves of ``n``."""
-    return n if index.shape[0] == 0 else index.shape[0]
-
-
-@njit(inline="always")
-def nth_row(index: np.ndarray, j: int) -> int:
-    """The row of the ``j``-th served row (:func:`row_index`)."""
-    return j if index.shape[0] == 0 else index[j]
-
-
-def copy_rows(points: np.ndarray, rows: Rows, out: np.ndarray) -> None:
-    """``out[rows] = points[rows]`` for points (N, 3), ``out`` (N, 3) contiguous."""
-    if isinstance(rows, slice):
-        out[rows] = points[rows]
-        return
-    _copy_rows(_rows3(points), rows, out)
-
-
-def take_rows(points: np.ndarray, rows: Rows) -> np.ndarray:
-    """``points[rows]`` of points (N, 3): ``points`` itself for every row, else a new (k, 3)
-    array by a compiled gather (numpy's fancy indexing of rows takes about 4x longer)."""
-    if isinstance(rows, slice):
-        return points[rows]
-    out = np.empty((len(rows), 3))
-    _take_rows(_rows3(points), np.ascontiguousarray(rows, dtype=np.intp), out)
-    return out
-
-
-def put_rows(points: np.ndarray, rows: Rows, values: np.ndarray) -> None:
-    """``points[rows] = values`` for points (N, 3) (contiguous), values (k, 3)."""
-    if isinstance(rows, slice):
-        points[rows] = values
-        return
-    _put_rows(points, np.ascontiguousarray(rows, dtype=np.intp), _rows3(values))
-
-
-@njit(
-    [
-        types.void(POINTS, types.intp[::1], POINTS),
-        types.void(READ_ONLY_POINTS, types.intp[::1], POINTS),
-    ],
-    cache=True,
-)
-def _take_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
-    for j in range(rows.shape[0]):
-        r = rows[j]
-        out[j, 0], out[j, 1], out[j, 2] = points[r, 0], points[r, 1], points[r, 2]
-
-
-@njit(
-    [
-        types.void(POINTS, types.intp[::1], POINTS),
-        types.void(READ_ONLY_POINTS, types.intp[::1], POINTS),
-    ],
-    cache=True,
-)
-def _copy_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
-    for j in range(rows.shape[0]):
-        r = rows[j]
-        out[r, 0], out[r, 1], out[r, 2] = points[r, 0], points[r, 1], points[r, 2]
-
-
-@njit(types.void(POINTS, types.intp[::1], POINTS), cache=True)
-def _put_rows(points: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
-    for j in range(rows.shape[0]):
-        r = rows[j]
-        points[r, 0], points[r, 1], points[r, 2] = values[j, 0], values[j, 1], values[j, 2]
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,8 @@ from numba import njit, types
 
 from fanfive.capture.errors import InputError
 
+from .rows import POINTS, points3
+
 SUBMOVEMENT_PERIOD_S = 0.2  # Yeo et al. 2012: a new sub-movement starts every 200 ms
 SUBMOVEMENT_DURATION_S = 0.4  # Yeo et al. 2012: each sub-movement reaches its goal in 400 ms
 PEAK_SPEED_FACTOR = 1.875  # Flash & Hogan 1985: peak speed = 1.875 * distance / duration
@@ -214,12 +216,10 @@ def limited_durations(
     """
     out = np.empty(len(e))
     ladder = duration * _DURATION_RATIO ** np.arange(_DURATION_STEPS)
-    _limited_durations(_rows3(e), _rows3(v), _rows3(a), ladder, _CHECK_ORDER, float(max_speed), out)
+    _limited_durations(
+        points3(e), points3(v), points3(a), ladder, _CHECK_ORDER, float(max_speed), out
+    )
     return out
-
-
-def _rows3(x: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(x, dtype=float).reshape(-1, 3)
 
 
 @njit(inline="always", error_model="numpy")
@@ -242,13 +242,12 @@ def _norm(x: np.ndarray) -> float:
     return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
 
 
-_POINTS = types.float64[:, ::1]
 _ROWS = types.float64[::1]
 _STATE = types.float64[:, :, ::1]
 
 
 @njit(
-    types.void(_POINTS, _POINTS, _POINTS, _ROWS, _ROWS, types.float64, _ROWS),
+    types.void(POINTS, POINTS, POINTS, _ROWS, _ROWS, types.float64, _ROWS),
     cache=True,
     error_model="numpy",
 )

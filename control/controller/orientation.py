@@ -26,6 +26,7 @@ from fanfive.control.participants.table import Membership
 
 from .angles import atan2, round_half_even, sin_cos
 from .interaction import CopyFrames
+from .rows import POINTS, points3
 
 TAU = 2 * math.pi
 
@@ -124,15 +125,14 @@ def _head_goal(
 
 
 _ROWS = types.float64[::1]
-_POINTS = types.float64[:, ::1]
 _LIMITS = types.float64[::1]  # body gain, body step, head gain, head step, yaw and pitch limits
 
 
 @njit(
     types.void(
-        _POINTS,
-        _POINTS,
-        _POINTS,
+        POINTS,
+        POINTS,
+        POINTS,
         _ROWS,
         _LIMITS,
         _ROWS,
@@ -202,7 +202,7 @@ def _turn(
 
 
 @njit(
-    types.void(_POINTS, _POINTS, _ROWS, _LIMITS, _ROWS, _ROWS, _ROWS),
+    types.void(POINTS, POINTS, _ROWS, _LIMITS, _ROWS, _ROWS, _ROWS),
     cache=True,
     error_model="numpy",
 )
@@ -267,8 +267,8 @@ class OrientationController:
         k = len(joined_roots)
         body, head_yaw, head_pitch = np.empty(k), np.empty(k), np.empty(k)
         _face(
-            _points(joined_roots),
-            _points(joined_heads),
+            points3(joined_roots),
+            points3(joined_heads),
             _offset(head_offset),
             self._limits(0.0),
             body,
@@ -293,11 +293,11 @@ class OrientationController:
         Returns the copies' facing frames after the turn."""
         n = len(roots)
         body, head_yaw, head_pitch, cos, sin = np.empty((5, n))
-        heads = _points(participant_head)
+        heads = points3(participant_head)
         _turn(
-            _points(roots),
+            points3(roots),
             heads,
-            heads if gaze is None else _points(gaze),
+            heads if gaze is None else points3(gaze),
             _offset(head_offset),
             self._limits(dt),
             self.body_yaw,
@@ -312,10 +312,6 @@ class OrientationController:
         # New arrays every frame: a frame's angles stay as they were after the next update.
         self.body_yaw, self.head_yaw, self.head_pitch = body, head_yaw, head_pitch
         return CopyFrames(roots, body, cos, sin)
-
-
-def _points(a: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=float).reshape(-1, 3)
 
 
 def _offset(a: np.ndarray) -> np.ndarray:

@@ -16,7 +16,8 @@ import math
 import numpy as np
 from numba import njit, types
 
-from .interaction import ParticipantRows, Rows
+from .interaction import ParticipantRows
+from .rows import POINTS, Rows, nth_row, row_index, rows_served
 
 SHOULDER_DROP_M = 0.20
 """Head point (the head's centre, as VR headsets report it) to the shoulder line, vertically:
@@ -50,26 +51,23 @@ _NONE = np.zeros((0, 4))
 
 
 def _estimate(participants: ParticipantRows, rows: Rows, what: int) -> np.ndarray:
-    index = np.arange(len(participants.head))[rows] if isinstance(rows, slice) else rows
-    out = np.empty((len(index), 3))
+    index = row_index(rows)
+    out = np.empty((len(participants.head) if isinstance(rows, slice) else len(rows), 3))
     q, sent = participants.head_rotation, participants.left_shoulder
     _points(
         np.ascontiguousarray(participants.head, dtype=float),
         np.ascontiguousarray(participants.roots, dtype=float),
         _NONE if q is None else np.ascontiguousarray(q, dtype=float),
         _NONE[:, :3] if sent is None or what != _LEFT_SHOULDER else np.ascontiguousarray(sent),
-        np.ascontiguousarray(index, dtype=np.intp),
+        index,
         what,
         out,
     )
     return out
 
 
-_POINTS = types.float64[:, ::1]
-
-
 @njit(
-    types.void(_POINTS, _POINTS, _POINTS, _POINTS, types.intp[::1], types.intp, _POINTS),
+    types.void(POINTS, POINTS, POINTS, POINTS, types.intp[::1], types.intp, POINTS),
     cache=True,
     error_model="numpy",
 )
@@ -82,11 +80,12 @@ def _points(
     what: int,
     out: np.ndarray,
 ) -> None:
-    """For each row of ``index``: its facing, left shoulder or head top (``what``) from the
-    heads, the copies' roots, the sent head rotations and shoulders (empty: none sent)."""
+    """For each row of ``index`` (:func:`~.rows.row_index`): its facing, left shoulder or head
+    top (``what``) from the heads, the copies' roots, the sent head rotations and shoulders
+    (empty: none sent)."""
     rotated, shoulders = rotation.shape[0] > 0, sent.shape[0] > 0
-    for j in range(index.shape[0]):
-        r = index[j]
+    for j in range(rows_served(index, head.shape[0])):
+        r = nth_row(index, j)
         hx, hy, hz = head[r, 0], head[r, 1], head[r, 2]
         fx, fz = roots[r, 0] - hx, roots[r, 2] - hz
         if rotated:

@@ -25,19 +25,9 @@ from fanfive.control.participants.table import Membership
 
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
-from .interaction import (
-    POINTS,
-    READ_ONLY_POINTS,
-    FrameContext,
-    HandInteraction,
-    ParticipantRows,
-    PerformerFrame,
-    Rows,
-    nth_row,
-    row_index,
-    rows_served,
-)
+from .interaction import FrameContext, HandInteraction, ParticipantRows, PerformerFrame
 from .performer_motion import PerformerSignals, engagement
+from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, rows_served
 
 TOUCH_FROM = 0.9
 """Smoothed engagement from which the hand's touches count (``touch_from`` of the class)."""

@@ -14,10 +14,11 @@ from __future__ import annotations
 import numpy as np
 
 from .episodes import EpisodeDetector
-from .interaction import ParticipantRows, PerformerFrame, Rows
+from .interaction import ParticipantRows, PerformerFrame
 from .participant_body import left_shoulder
 from .performer_motion import lift
 from .reaching import ReachingInteraction
+from .rows import Rows
 
 TAP_ON_M = 0.02
 """A tap touches when the hand comes within 2 cm of the shoulder point ..."""

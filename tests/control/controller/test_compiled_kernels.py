@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit
 
 from fanfive.control.controller.angles import atan2, cos_sin_rows
-from fanfive.control.controller.interaction import ParticipantRows, put_rows, take_rows
+from fanfive.control.controller.interaction import ParticipantRows
 from fanfive.control.controller.minimum_jerk import (
     PEAK_SPEED_FACTOR,
     _exact_step,
@@ -26,6 +26,7 @@ from fanfive.control.controller.participant_body import (
     head_top,
     left_shoulder,
 )
+from fanfive.control.controller.rows import put_rows, take_rows
 
 RNG = np.random.default_rng(16)
 
