@@ -42,10 +42,13 @@ def atan2(y: float, x: float) -> float:
     ax, ay = abs(x), abs(y)
     steep = ay > ax
     num = ax if steep else ay
-    den = ay if steep else ax
-    r = num / den if den > 0.0 else 0.0  # in [0, 1]
-    mid = r > 0.66
-    u = (r - 1.0) / (r + 1.0) if mid else r
+    den = ay if steep else ax  # num / den in [0, 1]
+    mid = num > 0.66 * den
+    # Above 0.66: atan(r) = pi / 4 + atan((r - 1) / (r + 1)), with (r - 1) / (r + 1) taken as
+    # (num - den) / (num + den): one division fewer (they are the dearest operation here).
+    top = num - den if mid else num
+    bottom = num + den if mid else den
+    u = top / bottom if bottom > 0.0 else 0.0
     z = u * u
     p = -8.750608600031904122785e-1 * z - 1.615753718733365076637e1
     p = (p * z - 7.500855792314704667340e1) * z - 1.228866684490136173410e2

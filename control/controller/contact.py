@@ -118,6 +118,8 @@ class ContactDetector:
     def reset(self) -> None:
         self.relative = np.zeros((0, 3))
         self.armed = np.zeros(0, dtype=bool)
+        self._hit_rows = np.zeros(0, np.intp)
+        self._hit_times, self._hit_speeds = np.zeros(0), np.zeros(0)
         self.last_t = np.zeros(0)
         self._t = float("nan")
 
@@ -151,8 +153,7 @@ class ContactDetector:
             self.relative[rows] = a[rows] - b[rows]
             return ContactEvents.none()
         index = row_index(rows)
-        k = len(a) if isinstance(rows, slice) else len(rows)
-        hit, when, speed = np.empty(k, np.intp), np.empty(k), np.empty(k)
+        hit, when, speed = self._hits(len(a) if isinstance(rows, slice) else len(rows))
         k = _contacts(
             np.ascontiguousarray(a, dtype=float),
             np.ascontiguousarray(b, dtype=float),
@@ -170,8 +171,19 @@ class ContactDetector:
         if not k:
             return ContactEvents.none()
         return ContactEvents(
-            when[:k], tuple(ids[r] for r in hit[:k].tolist()), (self.kind,) * k, speed[:k]
+            when[:k].copy(),
+            tuple(ids[r] for r in hit[:k].tolist()),
+            (self.kind,) * k,
+            speed[:k].copy(),
         )
+
+    def _hits(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Room for ``k`` hits (rows, times, speeds): kept from frame to frame, as a frame
+        rarely has any."""
+        if len(self._hit_rows) < k:
+            self._hit_rows = np.empty(k, np.intp)
+            self._hit_times, self._hit_speeds = np.empty(k), np.empty(k)
+        return self._hit_rows, self._hit_times, self._hit_speeds
 
 
 _ROWS = types.float64[::1]

@@ -234,6 +234,7 @@ class OrientationController:
 
     def __init__(self, limits: OrientationLimits | None = None) -> None:
         self.limits = limits or OrientationLimits()
+        self._limits_of: tuple[float, np.ndarray] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -242,9 +243,12 @@ class OrientationController:
         self.head_pitch = np.zeros(0)
 
     def _limits(self, dt: float) -> np.ndarray:
-        """The kernels' gains and limits for a frame of ``dt`` seconds."""
+        """The kernels' gains and limits for a frame of ``dt`` seconds (the last frame's
+        again when its ``dt`` was the same, as it is at a steady frame rate)."""
+        if self._limits_of is not None and self._limits_of[0] == dt:
+            return self._limits_of[1]
         lim = self.limits
-        return np.array(
+        limits = np.array(
             [
                 _gain(dt, lim.body_tau),
                 lim.body_max_speed * dt,
@@ -254,6 +258,8 @@ class OrientationController:
                 lim.head_pitch_limit,
             ]
         )
+        self._limits_of = (dt, limits)
+        return limits
 
     def apply(
         self,

@@ -40,7 +40,7 @@ class SpeedGuard:
         self.last = np.zeros((0, 3))
         self.last_yaw = np.zeros(0)
         self._t: float | None = None
-        self._performer: np.ndarray | None = None
+        self._performer: tuple[float, float, float] | None = None
         self.clamped = 0
         """Row-frames shortened since the last reset (for diagnostics)."""
 
@@ -58,13 +58,13 @@ class SpeedGuard:
         ``performer_hand`` (3,) world frame. Rows too fast are shortened in ``hands`` itself,
         which is returned."""
         dt = math.inf if self._t is None else t - self._t
-        hand = np.array(performer_hand, dtype=float)
+        x, y, z = np.asarray(performer_hand, dtype=float).tolist()
         if self._performer is None or not dt > 0:
             own = 0.0
         else:
-            d = hand - self._performer
-            own = math.sqrt(d.dot(d)) / dt
-        self._t, self._performer = t, hand
+            dx, dy, dz = x - self._performer[0], y - self._performer[1], z - self._performer[2]
+            own = math.sqrt(dx * dx + dy * dy + dz * dz) / dt
+        self._t, self._performer = t, (x, y, z)
         out = np.ascontiguousarray(hands, dtype=float)
         yaw = np.ascontiguousarray(yaw, dtype=float)
         reach = max(self.max_speed, own) * dt if math.isfinite(dt) and dt > 0 else math.nan
