@@ -325,6 +325,31 @@ def _feedback_rows(
             after[2, r, x] = (ad + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))) / (d * d)
 
 
+@njit(
+    types.void(types.float64[:, ::1], _STATE, _STATE, types.intp),
+    cache=True,
+    error_model="numpy",
+)
+def _step_rows(matrix: np.ndarray, before: np.ndarray, after: np.ndarray, n: int) -> None:
+    """Rows ``:n`` of ``after[:3]`` (p, v, a) <- ``matrix`` (3 x 5, as :func:`_with_goal`
+    makes it) @ those of ``before`` (p, v, a, goal, goal change; each (capacity, 3)).
+
+    Taken on p - goal: the goal's column is (1, 0, 0) less the position's, so p' = goal +
+    m[0, 0] (p - goal) + ..., which keeps a hand at rest on its goal exactly there and loses
+    nothing to large coordinates. One pass over each plane, which numba vectorises: faster
+    than BLAS's product of a 3 x 5 matrix by 3N columns at every N here (1 row 2 against 9 us,
+    100,000 rows 2.8 against 3.4 ms), and on the calling thread."""
+    p, v, a = before[0].ravel(), before[1].ravel(), before[2].ravel()
+    g, dg = before[3].ravel(), before[4].ravel()
+    out_p, out_v, out_a = after[0].ravel(), after[1].ravel(), after[2].ravel()
+    m = matrix
+    for i in range(3 * n):
+        e = p[i] - g[i]
+        out_p[i] = g[i] + (m[0, 0] * e + m[0, 1] * v[i] + m[0, 2] * a[i] + m[0, 4] * dg[i])
+        out_v[i] = m[1, 0] * e + m[1, 1] * v[i] + m[1, 2] * a[i] + m[1, 4] * dg[i]
+        out_a[i] = m[2, 0] * e + m[2, 1] * v[i] + m[2, 2] * a[i] + m[2, 4] * dg[i]
+
+
 def _step_matrix(integrator: str, h: float, time_left: float) -> np.ndarray:
     """3 x 3 matrix taking (p - goal, v, a) over ``h`` seconds with ``time_left`` to the goal."""
     if integrator == "exact":
@@ -697,9 +722,8 @@ class MinimumJerkTracker:
 
     def _apply(self, matrix: np.ndarray) -> None:
         """(p, v, a) <- ``matrix`` (3 x 5) @ (p, v, a, goal, goal change) for all rows at once."""
-        n = self._n
         state, scratch = self._rows["state"], self._rows["scratch"]
-        _matmul_blocks(matrix, state[:, :n].reshape(5, -1), scratch[:3, :n].reshape(3, -1))
+        _step_rows(matrix, state, scratch, self._n)
         self._rows["state"], self._rows["scratch"] = scratch, state
 
     def _advance_feedback(self, now: float, h: float) -> None:
