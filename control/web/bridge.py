@@ -136,8 +136,8 @@ class WebParticipants:
                 return
             now = self.clock()
             if message[0] == "inputs":  # one batch: no work per participant on the show's side
-                pids, heads, hands = zip(*message[1], strict=True)
-                self.table.apply(InputBatch.heads_and_hands(pids, now, heads, hands))
+                _, ids, heads, hands = message
+                self.table.apply(InputBatch.heads_and_hands(ids, now, heads, hands))
             elif message[0] == "leave":
                 self.table.leave(message[1])
 

@@ -22,8 +22,8 @@ Messages with the show (over two pipes, tuples):
   ``("camera", image)`` -- the stage view's
   :class:`~fanfive.control.web.camera_view.CameraImage`; ``("stop",)``.
 * to the show: ``("ready", port, stage port)`` or ``("error", line)`` once; then
-  ``("inputs", rows)`` at :data:`INPUT_RATE_HZ` with one ``(id, head (3,), right hand (3,))``
-  per participant, world frame, metres; ``("leave", id)`` when a tab closes.
+  ``("inputs", ids, heads, hands)`` at :data:`INPUT_RATE_HZ`: the participants' ids (N) and
+  their heads and right hands (N, 3), world frame, metres; ``("leave", id)`` when a tab closes.
 
 A frame is drawn on the viser server's own event loop, the newest one only
 (:class:`NewestFrame`), and reaches each tab as one small update of its copy's bones.
@@ -50,7 +50,8 @@ from fanfive.pose.body.skeleton import BONE
 from .avatar.model import AvatarModel
 from .avatar.skinned import AvatarCopies, SkinnedCopy
 from .body import bone_instances, instance_rgb, unit_cylinder
-from .server import ask_secret, port_refused, update_node, viser_server
+from .node_updates import DirectUpdates, update_node
+from .server import ask_secret, port_refused, viser_server
 from .stage import StagePage
 from .three_frame import from_three, to_three
 
@@ -122,11 +123,14 @@ class Participant:
         contacts: int,
         now: float,
         drawing: tuple[np.ndarray, ...],
-    ) -> None:
-        """Draw the copy at ``joints`` (J, 3) and the contact count, then send it at once:
-        ``drawing`` is, with the user's avatar, its bone positions and rotations (three.js
-        frame), else the capsules (``bone_instances`` of them: positions, rotations, scales,
-        each (B, k))."""
+    ) -> dict[str, np.ndarray] | None:
+        """Draw the copy at ``joints`` (J, 3) and the contact count: ``drawing`` is, with the
+        user's avatar, its bone positions and rotations (three.js frame), else the capsules
+        (``bone_instances`` of them: positions, rotations, scales, each (B, k)). When only the
+        capsules moved (the copy is placed, its colour, bone lengths and count as they were),
+        returns their ``batched_positions`` and ``batched_wxyzs``, for the caller to send
+        (:class:`~fanfive.control.web.node_updates.DirectUpdates`); else sends everything
+        through viser at once and returns None."""
         self.joints = joints
         if not self.placed:
             self._place(joints)
@@ -140,10 +144,13 @@ class Participant:
             with self.client.atomic():
                 self.avatar.show(bone_positions, bone_wxyzs, colour)
             self.client.flush()  # else viser holds a window open for 1/60 s before sending
-            return
+            return None
         positions, wxyzs, scales = drawing
         bones_now = {"batched_positions": positions, "batched_wxyzs": wxyzs}
-        if self.scales is None or not np.array_equal(scales, self.scales):
+        same_scales = self.scales is not None and np.array_equal(scales, self.scales)
+        if same_scales and colour == self.colour and self.body.visible:
+            return bones_now
+        if not same_scales:
             self.scales = bones_now["batched_scales"] = scales
         with self.client.atomic():
             update_node(self.client, self.body, **bones_now)
@@ -153,6 +160,7 @@ class Participant:
             if not self.body.visible:
                 self.body.visible = True
         self.client.flush()  # else viser holds a window open for 1/60 s before sending
+        return None
 
     def moved(self, what: str, three_position: Any) -> None:
         """The tab moved its ``"head"`` or ``"hand"`` to ``three_position`` (three.js frame);
@@ -264,6 +272,7 @@ class ParticipantsPage:
         self._next = 0
         self.paused = False
         self._cylinder = unit_cylinder()
+        self.updates = DirectUpdates(self.server)
         self.server.on_client_connect(self._arrive)
         self.server.on_client_disconnect(self._leave)
 
@@ -375,15 +384,15 @@ class ParticipantsPage:
 
         return True
 
-    def inputs(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
-        """Every participant's id, head and hand, world frame."""
+    def inputs(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """Every participant's id, and their heads and hands (N, 3), world frame."""
         with self._lock:
             participants = list(self._participants.values())
-        rows = []
-        for p in participants:
+        heads, hands = np.empty((len(participants), 3)), np.empty((len(participants), 3))
+        for k, p in enumerate(participants):
             with p.lock:
-                rows.append((p.pid, p.head.copy(), p.hand.copy()))
-        return rows
+                heads[k], hands[k] = p.head, p.hand
+        return tuple(p.pid for p in participants), heads, hands
 
     def show(self, ids: tuple[str, ...], joints: np.ndarray, contacts: np.ndarray) -> None:
         """Draw each participant's own copy (rows of ``joints`` follow ``ids``); nothing moves
@@ -407,12 +416,17 @@ class ParticipantsPage:
                 np.round(scales, SCALE_DECIMALS).astype(np.float32),
             )
         now = time.monotonic()
+        direct = []
         for n, k in enumerate(rows):  # one websocket per tab: one message each
             p = by_id[ids[k]]
             try:
-                p.show(joints[k], int(contacts[k]), now, tuple(d[n] for d in drawings))
+                bones = p.show(joints[k], int(contacts[k]), now, tuple(d[n] for d in drawings))
             except Exception:  # one tab's failure must not take the page down
                 log.exception("%s: frame not shown", p.pid)
+                continue
+            if bones is not None:
+                direct.append((p.client, p.body, bones))
+        self.updates.send(direct)
 
     def stop(self) -> None:
         self.server.stop()
@@ -452,10 +466,10 @@ def serve(
 
     def send_inputs() -> None:
         while not stop.wait(1.0 / INPUT_RATE_HZ):
-            rows = page.inputs()
-            if rows:
-                try:
-                    outbox.send(("inputs", rows))
+            ids, heads, hands = page.inputs()
+            if ids:
+                try:  # three objects to pickle, not three a participant
+                    outbox.send(("inputs", ids, heads, hands))
                 except OSError:
                     return
 

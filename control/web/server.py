@@ -10,8 +10,6 @@ import socket
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 
 def viser_server(host: str, port: int) -> Any:
     """A quiet viser server on ``host:port`` (port 0: any free one)."""
@@ -22,22 +20,6 @@ def viser_server(host: str, port: int) -> Any:
     server.scene.set_up_direction("+y")
     server.scene.world_axes.visible = False
     return server
-
-
-def update_node(client: Any, node: Any, **props: np.ndarray) -> None:
-    """Send ``client`` one message setting several array props of its scene node ``node`` (a
-    batched mesh's ``batched_positions`` and ``batched_wxyzs``, say), as float32.
-
-    viser's own setters send a message per prop and spend about 0.1 ms on each checking its
-    type and comparing it with the last value (measured: 0.37 ms for a copy's props each frame,
-    against 0.06 ms for this); this queues viser's own scene-node update message through the
-    client's scene, the way those setters do, but leaves the handle's record of the props as
-    it was: read none of them back, and set a prop either always here or always by its setter.
-    """
-    from viser._messages import SceneNodeUpdateMessage
-
-    updates = {name: np.asarray(value, np.float32) for name, value in props.items()}
-    client.scene._queue_scene_message(SceneNodeUpdateMessage(node.name, updates))
 
 
 def ask_secret(

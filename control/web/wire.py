@@ -4,7 +4,8 @@ web`` and the tests that read what a tab was sent).
 Server to client, one websocket binary message per window of messages: 8 bytes of the msgpack
 payload's size, 8 bytes of its zstd-compressed size, the compressed msgpack
 (``{"messages": [...], "timestampSec": ..., "binaryBufferLengths": [...]}``), then the numpy
-buffers each message refers to, uncompressed, each 8-byte aligned. Client to server: one
+buffers each message refers to, uncompressed, each 8-byte aligned. The tab paces what it
+receives by ``timestampSec`` (seconds on the server's ``time.perf_counter``). Client to server: one
 msgpack message per websocket message; viser counts a client as connected once its first
 ``ViewerCameraMessage`` has arrived.
 """
@@ -15,9 +16,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import msgspec
+import numpy as np
 import zstandard
 
 SUBPROTOCOL_PREFIX = "viser-v"
+_ALIGN = 8
 
 
 def subprotocol() -> str:
@@ -46,10 +49,35 @@ def decode(raw: bytes) -> Window:
     payload = msgspec.msgpack.decode(inner)
     buffers, at = [], 16 + compressed
     for length in payload.get("binaryBufferLengths", ()):
-        at += (8 - at % 8) % 8
+        at += -at % _ALIGN
         buffers.append(bytes(raw[at : at + length]))
         at += length
     return Window(list(payload["messages"]), buffers)
+
+
+def encode(
+    messages: list[dict[str, Any]],
+    buffers: list[np.ndarray],
+    timestamp: float,
+    compressor: zstandard.ZstdCompressor,
+) -> bytes:
+    """A server websocket message of ``messages`` (viser's serialised form, binary props as
+    placeholders indexing ``buffers``, C-contiguous arrays) sent at ``timestamp``;
+    ``compressor`` is one thread's own (zstd's are not safe to share between threads)."""
+    lengths = [b.nbytes for b in buffers]
+    inner = msgspec.msgpack.encode(
+        {"messages": messages, "timestampSec": timestamp, "binaryBufferLengths": lengths}
+    )
+    compressed = compressor.compress(inner)
+    parts: list[Any] = [len(inner).to_bytes(8, "little"), len(compressed).to_bytes(8, "little")]
+    parts.append(compressed)
+    at = 16 + len(compressed)
+    for b in buffers:
+        pad = -at % _ALIGN
+        parts.append(bytes(pad))
+        parts.append(b.data)
+        at += pad + b.nbytes
+    return b"".join(parts)
 
 
 def camera_message(position: tuple[float, float, float] = (0.0, 1.6, 3.0)) -> bytes:
