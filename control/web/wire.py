@@ -62,8 +62,9 @@ def encode(
     compressor: zstandard.ZstdCompressor,
 ) -> bytes:
     """A server websocket message of ``messages`` (viser's serialised form, binary props as
-    placeholders indexing ``buffers``, C-contiguous arrays) sent at ``timestamp``;
+    placeholders indexing ``buffers``, arrays of any layout) sent at ``timestamp``;
     ``compressor`` is one thread's own (zstd's are not safe to share between threads)."""
+    buffers = [np.ascontiguousarray(b) for b in buffers]
     lengths = [b.nbytes for b in buffers]
     inner = msgspec.msgpack.encode(
         {"messages": messages, "timestampSec": timestamp, "binaryBufferLengths": lengths}

@@ -82,10 +82,12 @@ def tab() -> Iterator[Tab]:
 
 
 def _bones(seed: int) -> dict[str, np.ndarray]:
+    """A copy's props, as a page has them: rows of every copy's arrays, in whatever memory
+    layout the arithmetic left them (here column-major: not C-contiguous)."""
     rng = np.random.default_rng(seed)
     return {
-        "batched_positions": rng.normal(size=(BONES, 3)).astype(np.float32),
-        "batched_wxyzs": rng.normal(size=(BONES, 4)).astype(np.float32),
+        "batched_positions": np.asfortranarray(rng.normal(size=(BONES, 3)), np.float32),
+        "batched_wxyzs": np.asfortranarray(rng.normal(size=(BONES, 4)), np.float32),
     }
 
 
