@@ -26,7 +26,10 @@ Messages with the show (over two pipes, tuples):
   their heads and right hands (N, 3), world frame, metres; ``("leave", id)`` when a tab closes.
 
 A frame is drawn on the viser server's own event loop, the newest one only
-(:class:`NewestFrame`), and reaches each tab as one small update of its copy's bones.
+(:class:`NewestFrame`), and reaches each tab as one small update of its copy's bones, written
+straight to the tab's socket when nothing else of its scene changed
+(:class:`~fanfive.control.web.node_updates.DirectUpdates`: 0.13-0.15 ms of the page's CPU an
+update delivered to 64 tabs in ``bench web``, against 0.52-1.26 ms through viser's buffer).
 """
 
 from __future__ import annotations
