@@ -34,7 +34,7 @@ import numpy as np
 
 from fanfive.capture.errors import InputError
 from fanfive.control.controller.copies_controller import CopiesController, PerformerUnseen
-from fanfive.control.crowd.simulated import SimulatedCrowd
+from fanfive.control.crowd.simulated import SimulatedCrowd, crowd_ids
 from fanfive.control.live.outputs import AvatarCopiesOutput, send_each
 from fanfive.control.live.pipeline import LiveResult
 from fanfive.control.live.session import parse_endpoint
@@ -175,12 +175,7 @@ class Edge:
                     "booths: the stage's layout (%d, %g m apart)", layout.count, layout.spacing
                 )
             self.book = BoothBook(kv, self.nats.client, self.nats.loop, layout)
-            crowd = SimulatedCrowd(settings.crowd) if settings.crowd else None
-            if crowd is not None:  # all present from the start: seated before serving
-                took = self.book.seat_now(
-                    tuple(f"{self.user}-{pid}" for pid in crowd.ids), SEAT_CROWD_TIMEOUT_S
-                )
-                log.info("booths: the crowd of %d seated in %.1f s", crowd.n, took)
+            crowd = self._seated_crowd(settings.crowd) if settings.crowd else None
             self.serving: ParticipantServing | None = serve_participants(
                 crowd=crowd,
                 crowd_prefix=f"{self.user}-",
@@ -209,6 +204,16 @@ class Edge:
         self._errors_seen: set[str] = set()
         self._start = time.monotonic()
         self._count_afresh()
+
+    def _seated_crowd(self, n: int) -> SimulatedCrowd:
+        """A simulated crowd of ``n``, all present from the start: seated before serving, each
+        member standing before the booth the stage gave them (as a participant in VR stands
+        before their copy: the copies' hands have arm's-length moves to plan, not metres)."""
+        ids = tuple(f"{self.user}-{pid}" for pid in crowd_ids(n))
+        took = self.book.seat_now(ids, SEAT_CROWD_TIMEOUT_S)
+        log.info("booths: the crowd of %d seated in %.1f s", n, took)
+        booths = np.fromiter((self.book.booth_of[p] for p in ids), dtype=np.intp, count=n)
+        return SimulatedCrowd(n, booths=self.book.layout.slots()[booths])
 
     async def _booths_bucket(self) -> Any:
         return await self.nats.client.jetstream().key_value(BOOTHS_BUCKET)
