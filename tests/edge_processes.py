@@ -1,15 +1,20 @@
-"""Edge processes for the edge tests: ``fanfive edge`` started as a user would, and a watcher
-of the edges' status subjects (the broker's admin user) to wait until each serves."""
+"""Edge processes for the edge tests: ``fanfive edge`` started as a user would, a watcher of the
+edges' status subjects (the broker's admin user) to wait until each serves, and a receiver of
+the copies the edges send (``--avatars``)."""
 
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from pythonosc import osc_packet
 
 from fanfive.control.edge.broker import Deployment
 from fanfive.control.edge.nats_thread import NatsThread
@@ -62,3 +67,40 @@ class StatusWatch:
 
 def summary_of(path: Path) -> dict[str, Any]:
     return json.loads(path.read_text())
+
+
+class AvatarRoots:
+    """Every ``/fanfive/avatar/{id}/Root/Pos`` received: (arrival, id, x, z)."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.seen: list[tuple[float, str, float, float]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.sock.recv(65536)
+            except TimeoutError:
+                continue
+            now = time.monotonic()
+            for m in osc_packet.OscPacket(data).messages:
+                address = m.message.address
+                if address.endswith("/Root/Pos"):
+                    pid = address.split("/")[3]
+                    _, x, _, z = m.message.params[:4]
+                    self.seen.append((now, pid, float(x), float(z)))
+
+    def of(self, pid: str) -> np.ndarray:
+        return np.array([(t, x, z) for t, p, x, z in list(self.seen) if p == pid])
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.sock.close()

@@ -84,6 +84,13 @@ def edge_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: never)")
     p.add_argument("--max-participants", type=int, default=64, help="OSC and browser at once")
     p.add_argument("--join-key", default="", help="with --web: a tab joins only with this key")
+    p.add_argument(
+        "--peers",
+        default="",
+        metavar="URL,URL",
+        help="with --web: the other edges' pages (http://HOST:PORT/), where a tab moves when "
+        "this edge dies",
+    )
     p.add_argument("--summary", metavar="JSON", help="write the final figures here")
 
 
@@ -103,5 +110,6 @@ def edge(args: argparse.Namespace) -> str:
         seconds=args.seconds,
         max_participants=args.max_participants,
         join_key=args.join_key,
+        peers=args.peers,
     )
     return run_edge(settings, args.summary).line()

@@ -42,6 +42,7 @@ from fanfive.control.live.stop_signals import restore_signals, stop_on_signals
 from fanfive.control.outputs.avatar_copies import AvatarCopiesSender
 from fanfive.control.participants.live_table import DEFAULT_MAX_PARTICIPANTS
 from fanfive.control.serving.transport import ParticipantServing, serve_participants
+from fanfive.control.web.failover_page import parse_peers
 
 from .booths import (
     DEFAULT_BOOTH_SPACING_M,
@@ -83,6 +84,7 @@ class EdgeSettings:
     seconds: float = 0.0
     max_participants: int = DEFAULT_MAX_PARTICIPANTS
     join_key: str = ""
+    peers: str = ""
     status_interval: float = 1.0
 
     def __post_init__(self) -> None:
@@ -96,6 +98,9 @@ class EdgeSettings:
         for name in ("listen", "web", "avatars"):
             if getattr(self, name):
                 parse_endpoint(getattr(self, name), f"--{name}")
+        if self.peers and not self.web:
+            raise InputError("--peers: the browser page's failover edges, only with --web")
+        parse_peers(self.peers)
 
 
 @dataclass
@@ -183,6 +188,7 @@ class Edge:
                 web=_endpoint(settings.web, "--web"),
                 max_participants=settings.max_participants,
                 join_key=settings.join_key,
+                peers=parse_peers(settings.peers) if settings.web else None,
             )
         except BaseException:
             self.nats.close()

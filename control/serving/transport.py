@@ -75,10 +75,14 @@ class WebTransport:
         self.web = web
 
     def lines(self) -> list[str]:
-        return [
+        lines = [
             f"participants in: the page is at {self.web.url}",
             f"stage view: {self.web.stage_url} (operator token {self.web.operator_token})",
         ]
+        if self.web.peers is not None:
+            peers = ", ".join(self.web.peers) or "none (--peers)"
+            lines.append(f"browser failover: a tab whose edge dies moves to {peers}")
+        return lines
 
     def send(self, result: Any) -> None:
         self.web.send(result)
@@ -171,11 +175,13 @@ def serve_participants(
     join_key: str = "",
     avatar: AvatarModel | None = None,
     stats: MeasuredRates | None = None,
+    peers: tuple[str, ...] | None = None,
 ) -> ParticipantServing | None:
     """Open the transports asked for: a simulated ``crowd`` (ids after ``crowd_prefix``), or
     OSC on ``listen`` (host, port) and the browser page on ``web`` (host, port), both into
-    ``table`` (a new one if None; ``max_participants``, ``join_key``, ``avatar`` and the live
-    loop's ``stats``, for the stage view's status line, are the page's).
+    ``table`` (a new one if None; ``max_participants``, ``join_key``, ``avatar``, the live
+    loop's ``stats``, for the stage view's status line, and an edge's failover ``peers`` are the
+    page's).
     None when nothing is asked for. A transport that fails to open closes those opened before
     it and raises (an :class:`~fanfive.capture.errors.InputError` naming the option)."""
     if crowd is not None:
@@ -192,7 +198,7 @@ def serve_participants(
             from fanfive.control.web.bridge import WebParticipants
 
             page = WebParticipants(
-                table, *web, max_participants, join_key, avatar=avatar, stats=stats
+                table, *web, max_participants, join_key, avatar=avatar, stats=stats, peers=peers
             )
             opened.append(WebTransport(page))
     except BaseException:

@@ -57,6 +57,9 @@ class WebParticipants:
         clock: the session clock the table's times are on.
         stats: the live loop's measured rates and latencies, for the stage's status line
             (None: the line has no rates).
+        peers: an edge's: the other edges' failover pages (:mod:`~.failover_page`, maybe
+            none); the page then served on the port after the stage view's, and :attr:`url`.
+            None: no failover page (the live show).
     """
 
     def __init__(
@@ -69,6 +72,7 @@ class WebParticipants:
         clock: Callable[[], float] = time.monotonic,
         avatar: AvatarModel | None = None,
         stats: MeasuredRates | None = None,
+        peers: tuple[str, ...] | None = None,
     ) -> None:
         if max_participants < 1:
             raise InputError(f"--max-participants: must be at least 1, got {max_participants}")
@@ -92,6 +96,7 @@ class WebParticipants:
                 self.operator_token,
                 join_key,
                 avatar,
+                peers,
             ),
             name="fanfive-web",
             daemon=True,
@@ -107,6 +112,8 @@ class WebParticipants:
             self._process.join(timeout=5)
             raise InputError(value[0])
         self.host, self.port, self.stage_port = host, int(value[0]), int(value[1])
+        self.failover_port: int | None = value[2]
+        self.peers = peers
         if not is_loopback(host):
             log.warning("--web %s: the page is reachable from other machines", host)
         self._mailbox: tuple[Any, ...] | None = None
@@ -119,8 +126,8 @@ class WebParticipants:
 
     @property
     def url(self) -> str:
-        """The participants' page."""
-        return f"http://{self.host}:{self.port}/"
+        """The participants' page (an edge's: its failover page)."""
+        return f"http://{self.host}:{self.failover_port or self.port}/"
 
     @property
     def stage_url(self) -> str:

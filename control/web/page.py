@@ -2,12 +2,14 @@
 :class:`~fanfive.control.web.bridge.WebParticipants`.
 
 Every browser tab that connects is a participant with an id the server gives it
-(``web-<n>``): it cannot choose one or move another's. Its scene is its own (viser's per-client
-scene, never the shared one): the floor, its own copy of the avatar (a capsule per bone, or the
-user's own avatar, ``--avatar``, as a skinned mesh: :mod:`fanfive.control.web.avatar`), and a
-ball it drags as its right hand. Its camera is its head. The page starts the camera 1.2 m in
-front of its copy at eye height 1.6 m, looking at the copy's chest, with the hand ball 0.3 m
-ahead of the face, a little low and to the right, where a raised hand is.
+(``web-<n>``, or, for a tab that came through an edge's failover page, the id of the token its
+page keeps: :mod:`~.failover_page`): it cannot choose one or move another's. Its scene is its
+own (viser's per-client scene, never the shared one): the floor, its own copy of the avatar
+(a capsule per bone, or the user's own avatar, ``--avatar``, as a skinned mesh:
+:mod:`fanfive.control.web.avatar`), and a ball it drags as its right hand. Its camera is its
+head. The page starts the camera 1.2 m in front of its copy at eye height 1.6 m, looking at the
+copy's chest, with the hand ball 0.3 m ahead of the face, a little low and to the right, where
+a raised hand is.
 
 How a person moves (documented in the README): drag the view to look around; W A S D (or the
 arrow keys) walk; the "High-five!" button holds the hand out to the copy (and back), or the
@@ -21,7 +23,8 @@ Messages with the show (over two pipes, tuples):
   far, and the stage view's :class:`~fanfive.control.web.stage.StageFrame`;
   ``("camera", image)`` -- the stage view's
   :class:`~fanfive.control.web.camera_view.CameraImage`; ``("stop",)``.
-* to the show: ``("ready", port, stage port)`` or ``("error", line)`` once; then
+* to the show: ``("ready", port, stage port, failover page port or None)`` or
+  ``("error", line)`` once; then
   ``("inputs", rows)`` at :data:`INPUT_RATE_HZ` with one ``(id, head (3,), right hand (3,))``
   per participant, world frame, metres; ``("leave", id)`` when a tab closes.
 
@@ -50,6 +53,7 @@ from fanfive.pose.body.skeleton import BONE
 from .avatar.model import AvatarModel
 from .avatar.skinned import AvatarCopies, SkinnedCopy
 from .body import bone_instances, instance_rgb, unit_cylinder
+from .failover_page import TOKEN_KEY, FailoverPage, participant_id
 from .server import ask_secret, port_refused, update_node, viser_server
 from .stage import StagePage
 from .three_frame import from_three, to_three
@@ -79,6 +83,8 @@ MAX_COORDINATE_M = 1000.0
 COPY_COLOUR = (235, 130, 70)
 FLASH_COLOUR = (255, 240, 90)
 FLASH_S = 0.3
+IDENTITY_TIMEOUT_S = 5.0
+"""How long a joining tab may take to tell its identity (one round trip)."""
 SCALE_DECIMALS = 3
 """Bone radii and lengths go to a tab rounded to 1 mm: a copy's bones keep their lengths, so
 after the first frame they are sent again only when one changes."""
@@ -254,8 +260,10 @@ class ParticipantsPage:
         max_participants: int,
         join_key: str = "",
         avatar: AvatarModel | None = None,
+        identities: bool = False,
     ) -> None:
         self._send, self.max_participants, self.join_key = send, max_participants, join_key
+        self.identities = identities
         self.avatar = AvatarCopies(avatar) if avatar is not None else None
         self.server = viser_server(host, port)
         self._participants: dict[int, Participant] = {}
@@ -272,24 +280,42 @@ class ParticipantsPage:
         return int(self.server.get_port())
 
     def _arrive(self, client: Any) -> None:
-        """A tab connected: it joins at once, or once it gives the join key."""
+        """A tab connected: it joins at once, or once it gives the join key; under its page's
+        identity when it came through the failover page (:meth:`_identity`)."""
+        named = self._identity(client) if self.identities else None
+
+        def join(client: Any) -> None:
+            self._join(client, named)
+
         if not self.join_key:
-            self._join(client)
+            join(client)
             return
         ask = "**fanfive.** Enter the join key you were given."
-        ask_secret(client, ask, "Join key", "Join", self.join_key, self._join)
+        ask_secret(client, ask, "Join key", "Join", self.join_key, join)
 
-    def _join(self, client: Any) -> None:
+    def _identity(self, client: Any) -> str | None:
+        """The participant id of the tab's token (:mod:`~.failover_page`), or None (a tab on
+        the viser port itself has none; one that does not answer in
+        :data:`IDENTITY_TIMEOUT_S` is taken as having none)."""
+        try:
+            token = client.local_storage.get_item(TOKEN_KEY, timeout=IDENTITY_TIMEOUT_S)
+        except (RuntimeError, TimeoutError) as exc:
+            log.info("a tab's identity not read (%s): joins as a new participant", exc)
+            return None
+        return participant_id(token)
+
+    def _join(self, client: Any, named: str | None = None) -> None:
         with self._lock:
             if client.client_id in self._banned:
                 return
             full = len(self._participants) >= self.max_participants
+            taken = any(p.pid == named for p in self._participants.values())
             k = self._next
             self._next += 1
         if full:
             client.gui.add_markdown("The show is full; try again later.")
             return
-        pid = f"web-{k}"
+        pid = named if named is not None and not taken else f"web-{k}"
         head = np.array([START_SPACING_M * k, EYE_HEIGHT_M, -VIEWING_DISTANCE_M])
         hand = head + HAND_OFFSET  # facing +z: the facing frame is the world's
         p = Participant(pid, client, head, hand)
@@ -427,27 +453,37 @@ def serve(
     operator_token: str,
     join_key: str = "",
     avatar: AvatarModel | None = None,
+    peers: tuple[str, ...] | None = None,
 ) -> None:
     """The web process: serve the participants' page on ``port`` and the stage view on the next
-    port until the show says stop or goes away."""
+    port until the show says stop or goes away; with ``peers`` (an edge's, maybe empty) also
+    the failover page (:mod:`~.failover_page`) on the port after."""
     logging.basicConfig(level=logging.WARNING)
     sys.stdout = open(os.devnull, "w")  # viser's banner: the show says where the page is
     stage_port = port + 1 if port else 0
+    failover_port = port + 2 if port else 0
     pages: list[Any] = []
     why = port_refused(host, port) or port_refused(host, stage_port)
+    if why is None and peers is not None:
+        why = port_refused(host, failover_port)
     if why is None:
-        page = ParticipantsPage(host, port, outbox.send, max_participants, join_key, avatar)
+        page = ParticipantsPage(
+            host, port, outbox.send, max_participants, join_key, avatar, peers is not None
+        )
         pages.append(page)
         stage = StagePage(host, stage_port, operator_token, page)
         pages.append(stage)
         if port and (page.port, stage.port) != (port, stage_port):
             why = "the port is in use"  # viser moves on to the next free port by itself
+    if why is None and peers is not None:
+        failover = FailoverPage(host, failover_port, page.port, peers)
+        pages.insert(0, failover)  # stopped first: its tabs move on at once
     if why is not None:
         outbox.send(("error", f"--web {host}:{port}: cannot serve there ({why})"))
         for p in pages:
             p.stop()
         return
-    outbox.send(("ready", page.port, stage.port))
+    outbox.send(("ready", page.port, stage.port, failover.port if peers is not None else None))
     stop = threading.Event()
 
     def send_inputs() -> None:

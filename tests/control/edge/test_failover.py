@@ -14,55 +14,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pythonosc import osc_packet
 
 from fanfive.control.edge.broker import Broker, Deployment
 from fanfive.control.edge.replay import PointsReplay
 from fanfive.fixtures import DEMO_RECORDING
 
-from edge_processes import StatusWatch, finish, start_edge, summary_of
+from edge_processes import AvatarRoots, StatusWatch, finish, start_edge, summary_of
 
 pytestmark = pytest.mark.slow
 
 DRIVEN = 8
 DRIVER = Path(__file__).resolve().parents[2] / "osc_participants_driver.py"
-
-
-class AvatarRoots:
-    """Every ``/fanfive/avatar/{id}/Root/Pos`` received: (arrival, id, x, z)."""
-
-    def __init__(self) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.2)
-        self.port = self.sock.getsockname()[1]
-        self.seen: list[tuple[float, str, float, float]] = []
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            try:
-                data = self.sock.recv(65536)
-            except TimeoutError:
-                continue
-            now = time.monotonic()
-            for m in osc_packet.OscPacket(data).messages:
-                address = m.message.address
-                if address.endswith("/Root/Pos"):
-                    pid = address.split("/")[3]
-                    _, x, _, z = m.message.params[:4]
-                    self.seen.append((now, pid, float(x), float(z)))
-
-    def of(self, pid: str) -> np.ndarray:
-        return np.array([(t, x, z) for t, p, x, z in list(self.seen) if p == pid])
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join()
-        self.sock.close()
 
 
 def _free_udp_port() -> int:
