@@ -176,6 +176,9 @@ class SimulatedCrowd:
         if self.interaction is not None:
             self._kinds[:] = self.interaction
         self._facing = np.column_stack([np.cos(self.yaw), np.sin(self.yaw)])
+        none = np.zeros((0, 3))  # the kernel loaded (or compiled) now, not in a show's frame
+        _sample_rows(0.0, self.seed, np.zeros(0, np.int64), self._members, self._kinds,
+                     self.stand, self._facing, none, none)  # fmt: skip
         self._present: np.ndarray | None = None
         self._present_ids: tuple[str, ...] = ()
 
