@@ -11,11 +11,14 @@ A point whose measurement is missing (NaN, confidence 0) or rejected by a gate i
 
 When it returns within that time, the output does not snap to the measurement: the difference
 between where the point was being reported and the new filtered position is an offset that fades
-to zero (a smoothstep) over ``|offset| / blend_speed`` seconds counted from the last report, for
-position and rotation alike. The output thus closes its miss at no more than 1.5 times
-``blend_speed`` (the smoothstep's steepest slope) faster than the point moves: a miss below about
-``blend_speed`` times the frame interval is closed on the return frame, a large one over a few
-frames without a visible jump. A point that returns after having gone NaN starts afresh at its
+to zero (a smoothstep) over ``|offset| / blend_speed`` seconds counted from the last accepted
+measurement (when the miss began to build up), for position and rotation alike. The output thus
+closes its miss at no more than 1.5 times ``blend_speed`` (the smoothstep's steepest slope)
+averaged over the whole gap: a miss below about ``blend_speed`` times the gap is closed on the
+return frame, a larger one over the next frames without a visible jump. Counting from the last
+report instead held a stale offset on measured frames after every gap longer than a frame (on
+the webcam family a fast hand's return frame read 50-100 mm off where its raw measurement read
+3-30 mm). A point that returns after having gone NaN starts afresh at its
 measurement.
 
 The gates reject a measurement that moved further from the expected position than a body can in
@@ -79,14 +82,14 @@ class DropoutBridge:
         predict_max_m: longest distance extrapolated, m.
         hold_s: time held still after extrapolating, s, before the point becomes NaN.
         blend_speed: m/s, how fast the offset of a returning point (reported minus measured
-            position) fades: over ``|offset| / blend_speed`` s from the last report; the
+            position) fades: over ``|offset| / blend_speed`` s from the last accepted measurement; the
             smoothstep peaks at 1.5 times this speed.
         velocity_cutoff: cutoff of the low pass on the output's velocity used to extrapolate, Hz.
 
     State (all (N, ...) arrays, NaN where unknown): ``position``, ``rotation`` and ``velocity``
     reported last, ``t_seen`` time of the last accepted measurement, ``confidence_seen``,
     ``offset``/``rotation_offset`` of an ongoing blend that started at ``t_return`` (the last
-    report before the return) and lasts ``blend_time``.
+    accepted measurement before the return) and lasts ``blend_time``.
     """
 
     def __init__(
@@ -182,7 +185,7 @@ class DropoutBridge:
             self.offset[returning] = (expected - filtered)[returning]
             turn = quat.to_rotvec(quat.multiply(self.rotation, quat.conjugate(filtered_rotation)))
             self.rotation_offset[returning] = np.where(np.isnan(turn), 0.0, turn)[returning]
-            self.t_return[returning] = self.t_prev
+            self.t_return[returning] = self.t_seen[returning]
             miss = np.sqrt((self.offset * self.offset).sum(axis=-1))
             self.blend_time[returning] = np.maximum(miss / self.blend_speed, 1e-9)[returning]
         fresh = accepted & ~self.tracked

@@ -357,7 +357,7 @@ def _update(
                 p[w], p[w + 1], p[w + 2] = _turn(last, fr)
             else:
                 p[w], p[w + 1], p[w + 2] = 0.0, 0.0, 0.0
-            p[_T_RETURN] = t_prev
+            p[_T_RETURN] = p[_T_SEEN]
             miss = math.sqrt(p[o] * p[o] + p[o + 1] * p[o + 1] + p[o + 2] * p[o + 2])
             p[_BLEND_TIME] = max(miss / s[_BLEND_SPEED], 1e-9)
         if accepted and not tracked:
