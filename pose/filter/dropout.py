@@ -82,8 +82,8 @@ class DropoutBridge:
         predict_max_m: longest distance extrapolated, m.
         hold_s: time held still after extrapolating, s, before the point becomes NaN.
         blend_speed: m/s, how fast the offset of a returning point (reported minus measured
-            position) fades: over ``|offset| / blend_speed`` s from the last accepted measurement; the
-            smoothstep peaks at 1.5 times this speed.
+            position) fades: over ``|offset| / blend_speed`` s from the last accepted
+            measurement; the smoothstep peaks at 1.5 times this speed.
         velocity_cutoff: cutoff of the low pass on the output's velocity used to extrapolate, Hz.
 
     State (all (N, ...) arrays, NaN where unknown): ``position``, ``rotation`` and ``velocity``
