@@ -378,6 +378,24 @@ def test_a_small_miss_after_a_dropout_closes_on_the_return_frame():
     assert np.linalg.norm(out[back] - hand[back]) < 1e-3
 
 
+def test_a_miss_the_gap_explains_closes_on_the_return_frame():
+    """A hand at 2 m/s behind a four-frame gap at 30 fps: the prediction (at most 0.1 m) misses
+    by more than ``blend_speed`` times a frame interval, but by less than ``blend_speed`` times
+    the time since the hand was last measured, so the return frame reports the measurement
+    (the blend counts from the last measurement, not from the last report)."""
+    fps = 30.0
+    t = np.arange(0.0, 1.0, 1 / fps)
+    hand = np.array([-0.25, 1.0, 2.5]) + np.outer(t, [2.0, 0.0, 0.0])
+    visible = np.ones(t.size, dtype=bool)
+    visible[16:20] = False
+    out = filtered_hand(PointFilter("markers"), t, hand, visible)
+    blend_speed = PRESETS["markers"].blend_speed
+    miss = np.linalg.norm(out[19] - hand[20])
+    assert blend_speed / fps < miss < blend_speed * (t[20] - t[15])
+    assert np.linalg.norm(out[20] - hand[20]) < 1e-3
+    assert np.all(np.linalg.norm(out[21:] - hand[21:], axis=-1) < 1e-3)
+
+
 def interp(at: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(at, t, x[:, k]) for k in range(x.shape[1])], -1)
 
