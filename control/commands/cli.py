@@ -415,14 +415,26 @@ def _markers_accuracy_options(p: argparse.ArgumentParser) -> None:
         default=16,
         help="with --family: clips of the 2 m/s fast-motion check (default 16, 0: none)",
     )
+    p.add_argument(
+        "--filter-only",
+        action="store_true",
+        help="with --family: raw and filtered fanfive alone (no baselines, no fast-motion check)",
+    )
 
 
 def _markers_accuracy(args: argparse.Namespace) -> str:
     if args.family is not None:
-        from fanfive.pose.evaluation.markers_family import HELD_OUT_SEED, family_report
+        from fanfive.pose.evaluation.markers_family import (
+            FILTER_METHODS,
+            HELD_OUT_SEED,
+            METHODS,
+            family_report,
+        )
 
         seed = HELD_OUT_SEED if args.seed is None else args.seed
-        return family_report(args.family, seed, args.jobs, args.fast_clips)
+        if args.filter_only:
+            return family_report(args.family, seed, args.jobs, 0, FILTER_METHODS)
+        return family_report(args.family, seed, args.jobs, args.fast_clips, METHODS)
     from fanfive.pose.evaluation.markers import accuracy_report
 
     return accuracy_report(args.frames, 0 if args.seed is None else args.seed, args.quick)

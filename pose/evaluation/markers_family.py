@@ -59,6 +59,9 @@ DISTANCE_BINS = (1.0, 2.0, 3.0, 4.0)
 SIZE_BINS = (0.06, 0.08, 0.10, 0.12)
 OPENCV_METHODS = ("opencv-none", "opencv-subpix", "opencv-contour", "opencv-apriltag")
 METHODS = ("fanfive", "fanfive-filtered", "fanfive-plain", *OPENCV_METHODS, "apriltag3")
+FILTER_METHODS = ("fanfive", "fanfive-filtered")
+"""The methods of a report on the filter alone: raw and filtered fanfive, no baselines (OpenCV's
+APRILTAG refinement, about 430 ms a 720p frame, is most of a full report's time)."""
 BRIDGED = "fanfive-bridged"
 """Not a method of its own: ``fanfive-filtered``'s output on the frames it bridged."""
 REFERENCE = "opencv-apriltag"
@@ -608,16 +611,21 @@ def _held_apart(seed: int) -> str:
 
 
 def family_report(
-    clips: int, seed: int = HELD_OUT_SEED, jobs: int = 1, fast_clips: int = 16
+    clips: int,
+    seed: int = HELD_OUT_SEED,
+    jobs: int = 1,
+    fast_clips: int = 16,
+    methods: tuple[str, ...] = METHODS,
 ) -> str:
     """``fanfive markers-accuracy --family N``: the cells, the filter on the same clips and its
-    response, and the fast-motion depth bias, with the run's time."""
+    response, and the fast-motion depth bias, with the run's time. ``methods``: the methods
+    measured (:data:`FILTER_METHODS` for the filter's figures alone)."""
     from fanfive.pose.evaluation.filter_response import filter_response
 
     if fast_clips < 0:
         raise InputError("--fast-clips must be >= 0")
     t0 = time.perf_counter()
-    results = measure_family(clips, seed, jobs=jobs)
+    results = measure_family(clips, seed, methods, jobs=jobs)
     rows = cell_rows(results, seed)
     missing = apriltag3_missing()
     cast = sum(r.spec.renderer == "raycast" for r in results)
@@ -631,7 +639,7 @@ def family_report(
         format_cells(rows),
         *family_summary(rows),
     ]
-    if missing:
+    if missing and "apriltag3" in methods:
         lines.append(f"apriltag3 skipped: {missing}")
     lines += [
         "",
