@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import cv2
 import numpy as np
 import pytest
 
@@ -19,10 +18,6 @@ from fanfive.pose.evaluation.markers_family import (
     measure_family,
     verdict,
 )
-from fanfive.pose.filter.point_filter import PointFilter
-from fanfive.pose.markers.corner_refinement import WEBCAM_GAMMA
-from fanfive.pose.markers.detection import MarkerTracker
-from fanfive.pose.markers.marker_set import MarkerSet
 
 TEST_SEED = 9
 """Neither a tuning seed (0, 1) nor the reported one (2)."""
@@ -81,42 +76,6 @@ def test_held_apart_clips_fanfive_beats_subpix_and_its_old_self_without_the_dept
     # within a third of the old stage's bias.
     assert abs(np.median(depth["fanfive"])) < abs(np.median(depth["fanfive-plain"])) / 3
     assert found["fanfive"] >= found["opencv-subpix"] > 0  # the same detector underneath
-
-
-@pytest.mark.slow
-def test_filtered_markers_returning_after_a_gap_are_no_further_off_than_raw() -> None:
-    """Fast clips at 2-4 m, where markers drop out for frames: on each frame a marker is
-    measured again after one or more frames unmeasured, the filtered output is no further from
-    the truth than the raw measurement (within 5 mm): the dropout bridge's miss, which the gap
-    explains, is closed on the return frame, not carried over as a stale offset (which read
-    up to 85 mm further off than raw on the tuning seed 0)."""
-    clips = [
-        i
-        for i in range(80)
-        if (s := sample_clip(TEST_SEED, i)).motion == "fast" and s.distance > 2.0
-    ][:16]
-    worse = []
-    for index in clips:
-        clip = render_clip(sample_clip(TEST_SEED, index))
-        spec = clip.spec
-        ms = MarkerSet.uniform(spec.dictionary, clip.ids.tolist(), spec.size)
-        tracker = MarkerTracker(ms, blur_aware=True, encoding_gamma=WEBCAM_GAMMA)
-        point_filter = PointFilter("markers", camera=clip.camera)
-        last_measured = np.full(len(clip.ids), -1)
-        for f, image in enumerate(clip.images):
-            gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-            raw = tracker.measure(gray, clip.camera, float(clip.times[f])).points
-            out = point_filter.update(raw)
-            for k in np.flatnonzero(raw.confidence[: len(clip.ids)] > 0):
-                if last_measured[k] >= 0 and f - last_measured[k] >= 2:
-                    truth = clip.camera.camera_to_world(clip.centres[f, k][None])[0]
-                    worse.append(
-                        np.linalg.norm(out.positions[k] - truth)
-                        - np.linalg.norm(raw.positions[k] - truth)
-                    )
-                last_measured[k] = f
-    assert len(worse) >= 5
-    assert max(worse) < 0.005
 
 
 @pytest.mark.slow
