@@ -99,6 +99,16 @@ def test_apriltag3_reference_finds_the_same_tag36h11_ids_with_a_pose() -> None:
     assert np.median(result.errors["apriltag3"]) < 0.1  # metres: its own pose, plausible
 
 
+@pytest.mark.slow
+def test_filter_only_family_report_has_raw_and_filtered_rows_and_no_baselines(capsys) -> None:
+    assert (
+        main(["markers-accuracy", "--family", "1", "--seed", str(TEST_SEED), "--filter-only"]) == 0
+    )
+    out = capsys.readouterr().out
+    assert "fanfive-filtered" in out and "Raw against filtered" in out and "jitter cut" in out
+    assert "opencv-subpix" not in out and "opencv-none" not in out and "Fast motion" not in out
+
+
 @pytest.mark.parametrize(
     "args, needle",
     [
