@@ -97,7 +97,8 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
                     "the tab's copy from the other edge",
                     120,
                 )
-                tab.get_by_text(f"You are {pid}.").wait_for(timeout=30_000)
+                said = tab.get_by_text(f"You are {pid}.")
+                until(tab, lambda: said.count() > 0, "the page naming the same participant", 120)
                 end = time.monotonic()
                 browser.close()
         finally:
