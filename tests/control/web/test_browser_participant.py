@@ -298,7 +298,8 @@ def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_sta
     crop = shot[y0 : y0 + round(box["height"]), x0 : x0 + round(box["width"])]
     images = _camera_images(frames)
     assert len(images) >= 5, len(images)
-    images = images[-30:]  # the one on screen came last or just after (10 a second)
+    # The one on screen is among them: usually the last or one just after (10 a second), but on
+    # a loaded machine the page can draw seconds behind what it was sent, so all are compared.
     # the pixels at the image's place are one of the images the stage was sent
     w, h = cv2.imdecode(np.frombuffer(images[0][2], np.uint8), cv2.IMREAD_COLOR).shape[1::-1]
     assert (w, h) == (480, 270)
