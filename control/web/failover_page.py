@@ -1,26 +1,36 @@
-"""The page a browser participant of an edge opens: viser's own client, served from a small HTTP
-server of ours beside the viser server, with a short script before it that keeps the
-participant's identity and moves the tab to another edge when this one dies.
+"""The page a browser participant of an edge opens: a small page of ours, served from an HTTP
+server beside the viser server, that shows viser's own client in a frame, keeps the
+participant's identity and keeps the next edge's client ready, so the tab moves to another edge
+when this one dies without loading anything.
 
-The viser application never sees the page's URL, so identity and failover live in the page:
+The viser application never sees the page's URL, so identity and failover live in the page
+(its script: ``failover_shell.js``):
 
 1. **Identity**: a random token (128 bits, made by the browser on the first visit) is kept in
-   the page origin's ``localStorage`` where viser's ``client.local_storage`` reads
-   :data:`TOKEN_KEY`; a tab sent here by another edge
-   brings it in the URL (``?participant=TOKEN``) and stores it. The participants' page reads
-   it through viser's ``client.local_storage`` and names the participant after its hash
-   (:func:`participant_id`), so the same person is the same participant on every edge and the
-   booths bucket gives them back their booth.
-2. **Connection**: viser's client connects to the viser server (``?websocket=ws://HOST:PORT``,
-   set by the script from the address the page came from).
-3. **Failover**: the page holds an ``EventSource`` on ``/alive`` here; when it breaks (the edge
-   killed, stopped or unreachable) the script probes this edge and then every peer of
-   ``--peers`` in turn (``/alive?probe=1``, :data:`PROBE_TIMEOUT_MS` each), and the first that
-   answers gets the tab, with its token. If none answers it tries again every
-   :data:`RETRY_MS`.
+   the page origin's ``localStorage``; a tab sent here with ``?participant=TOKEN`` stores that
+   one. Each edge's client (``/client?participant=TOKEN``, viser's client with a short script
+   before it) stores the token in its own origin's ``localStorage`` where viser's
+   ``client.local_storage`` reads :data:`TOKEN_KEY`, and the participants' page names the
+   participant after its hash (:func:`participant_id`), so the same person is the same
+   participant on every edge and the booths bucket gives them back their booth.
+2. **Joining**: a client that comes through this page connects at once but joins the show only
+   when its page asks (``POST /join`` with the token here: the page's ``on_join``); until then
+   it holds no participant, no copy, no booth.
+3. **Active and standby**: the page shows this edge's client and asks it to join; it also loads
+   the next edge of ``--peers`` that answers (``/alive?probe=1``, :data:`PROBE_TIMEOUT_MS`)
+   in a hidden frame, connected but not joined: the standby.
+4. **Failover**: a Web Worker holds an ``/alive`` event stream on both edges (a killed edge's
+   ends at once; one silent for :data:`SILENT_MS` counts as dead too). When the active edge's
+   ends, the worker asks the standby's edge to join the participant and the page shows its
+   frame (one visibility flip), then looks for a new standby, probing the list every
+   :data:`STANDBY_RETRY_MS`. With no standby it loads the first edge that answers, as a
+   reload would (retrying every :data:`RETRY_MS`). The worker does the joining so that a page
+   whose main thread is stalled by drawing does not hold the copy back.
 
-A tab that opens the viser server's port directly still joins (as ``web-<n>``), without
-identity or failover.
+The page stays at the address it was opened from: after its edge died, reloading it fails
+like any dead address (the participant opens another edge's page and is still the same one).
+A tab that opens the viser server's port directly still joins (as ``web-<n>``, at once),
+without identity or failover.
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ import json
 import logging
 import re
 import threading
+from collections.abc import Callable
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
@@ -44,63 +55,40 @@ TOKEN_KEY = "fanfive.participant"
 VISER_STORAGE_PREFIX = "viser-user:"
 """What viser's client puts before the keys of its ``local_storage`` API in the page origin's
 ``localStorage`` (its own namespace: viser's client ``MessageHandler``)."""
-ALIVE_EVERY_S = 1.0
-"""Comment lines on the ``/alive`` stream this often (proxies keep an active stream open)."""
+ALIVE_EVERY_S = 0.5
+"""An event on the ``/alive`` stream this often (the page's sign of life from this edge)."""
+SILENT_MS = 3000
+"""An edge whose ``/alive`` stream says nothing for this long is taken as gone (a machine lost
+without closing its sockets; a killed process's stream ends at once)."""
 PROBE_TIMEOUT_MS = 400
 """An edge that does not answer its probe in this long is taken as gone."""
 RETRY_MS = 250
-"""Pause before probing the whole list again when no edge answered."""
+"""With no edge left: pause before probing the whole list again."""
+STANDBY_RETRY_MS = 1000
+"""With no standby: pause before probing the other edges again."""
 _TOKEN = re.compile(r"[0-9a-f]{32}")
-
-_SCRIPT = """
+_SHELL_JS = Path(__file__).with_name("failover_shell.js")
+_SHELL_HTML = """<!doctype html>
+<html><head><meta charset="utf-8"><meta name="viewport" content="width=device-width">
+<title>fanfive</title>
+<style>html, body { margin: 0; height: 100%; overflow: hidden; background: #222; }
+iframe { position: absolute; inset: 0; width: 100%; height: 100%; border: 0; }
+iframe.standby { visibility: hidden; }</style>
+<script>__SCRIPT__</script></head><body></body></html>
+"""
+_CLIENT_SCRIPT = """
 (() => {
   const config = __CONFIG__;
   const here = new URL(location.href);
-  let token = here.searchParams.get("participant");
-  if (!/^[0-9a-f]{32}$/.test(token || "")) token = localStorage.getItem(config.key);
-  if (!/^[0-9a-f]{32}$/.test(token || "")) {
-    const bytes = crypto.getRandomValues(new Uint8Array(16));
-    token = Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
+  const token = here.searchParams.get("participant");
+  if (window.top === window || !/^[0-9a-f]{32}$/.test(token || "")) {
+    location.replace("/" + (token ? "?participant=" + encodeURIComponent(token) : ""));
+    return;
   }
   localStorage.setItem(config.key, token);
   here.searchParams.delete("participant");
   here.searchParams.set("websocket", "ws://" + here.hostname + ":" + config.viserPort);
   history.replaceState(null, "", here.pathname + "?" + here.searchParams.toString());
-  const self = here.origin + "/";
-  const edges = [self].concat(config.peers.filter((p) => p !== self));
-  window.fanfiveFailover = { token: token, edges: edges, moving: false };
-  const probe = async (edge) => {
-    const stop = new AbortController();
-    const timer = setTimeout(() => stop.abort(), config.probeMs);
-    try {
-      await fetch(edge + "alive?probe=1", { mode: "no-cors", cache: "no-store",
-                                            signal: stop.signal });
-      return true;
-    } catch (e) {
-      return false;
-    } finally {
-      clearTimeout(timer);
-    }
-  };
-  const move = async () => {
-    window.fanfiveFailover.moving = true;
-    for (;;) {
-      for (const edge of edges.slice(1).concat([self])) {
-        if (await probe(edge)) {
-          if (edge === self) { watch(); return; }
-          location.replace(edge + "?participant=" + token);
-          return;
-        }
-      }
-      await new Promise((r) => setTimeout(r, config.retryMs));
-    }
-  };
-  const watch = () => {
-    window.fanfiveFailover.moving = false;
-    const alive = new EventSource(self + "alive");
-    alive.onerror = () => { alive.close(); move(); };
-  };
-  watch();
 })();
 """
 
@@ -134,31 +122,68 @@ def viser_client_html() -> str:
     return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_text()
 
 
+def shell_page(peers: tuple[str, ...]) -> bytes:
+    """The page a participant opens (see the module docstring), with the other edges' pages
+    ``peers``."""
+    config = {"key": VISER_STORAGE_PREFIX + TOKEN_KEY, "peers": list(peers),
+              "probeMs": PROBE_TIMEOUT_MS, "retryMs": RETRY_MS,
+              "standbyRetryMs": STANDBY_RETRY_MS, "silentMs": SILENT_MS}  # fmt: skip
+    script = _SHELL_JS.read_text().replace("__CONFIG__", json.dumps(config))
+    return _SHELL_HTML.replace("__SCRIPT__", script).encode()
+
+
+def client_page(viser_port: int) -> bytes:
+    """viser's client for the frame of the page, with the script that keeps the token where
+    ``client.local_storage`` reads it and connects to the viser server on ``viser_port``."""
+    config = {"key": VISER_STORAGE_PREFIX + TOKEN_KEY, "viserPort": viser_port}
+    script = _CLIENT_SCRIPT.replace("__CONFIG__", json.dumps(config))
+    html = viser_client_html()
+    head = html.index("<head>") + len("<head>")
+    return (html[:head] + "<script>" + script + "</script>" + html[head:]).encode()
+
+
 class FailoverPage:
     """Serve the page (see the module docstring) on ``host:port`` (0: any free port) for the
-    viser server on ``viser_port`` of the same host, with the other edges' pages ``peers``."""
+    viser server on ``viser_port`` of the same host, with the other edges' pages ``peers``;
+    ``on_join`` is called with the participant id of each ``POST /join`` (on a server
+    thread)."""
 
-    def __init__(self, host: str, port: int, viser_port: int, peers: tuple[str, ...]) -> None:
-        config = {"key": VISER_STORAGE_PREFIX + TOKEN_KEY, "viserPort": viser_port,
-                  "peers": list(peers), "probeMs": PROBE_TIMEOUT_MS,
-                  "retryMs": RETRY_MS}  # fmt: skip
-        script = _SCRIPT.replace("__CONFIG__", json.dumps(config))
-        html = viser_client_html()
-        head = html.index("<head>") + len("<head>")
-        page = (html[:head] + "<script>" + script + "</script>" + html[head:]).encode()
+    def __init__(
+        self,
+        host: str,
+        port: int,
+        viser_port: int,
+        peers: tuple[str, ...],
+        on_join: Callable[[str], None],
+    ) -> None:
+        shell, client = shell_page(peers), client_page(viser_port)
         stopping = self._stopping = threading.Event()
 
         class Handler(BaseHTTPRequestHandler):
             def do_GET(self) -> None:
                 path, _, query = self.path.partition("?")
                 if path in ("/", "/index.html"):
-                    self._reply(200, "text/html; charset=utf-8", page)
+                    self._reply(200, "text/html; charset=utf-8", shell)
+                elif path == "/client":
+                    self._reply(200, "text/html; charset=utf-8", client)
                 elif path == "/alive" and "probe=1" in query:
                     self._reply(204, "text/plain", b"")
                 elif path == "/alive":
                     self._alive()
                 else:
                     self._reply(404, "text/plain", b"not found")
+
+            def do_POST(self) -> None:
+                if self.path != "/join":
+                    self._reply(404, "text/plain", b"not found")
+                    return
+                size = int(self.headers.get("Content-Length") or 0)
+                pid = participant_id(self.rfile.read(min(size, 64)).decode(errors="replace"))
+                if pid is None:
+                    self._reply(400, "text/plain", b"not a participant token")
+                    return
+                self._reply(204, "text/plain", b"")
+                on_join(pid)
 
             def _headers(self, status: int, kind: str) -> None:
                 self.send_response(status)
@@ -173,13 +198,13 @@ class FailoverPage:
                 self.wfile.write(body)
 
             def _alive(self) -> None:
-                """An event stream of comments until this page stops or the tab goes."""
+                """An event stream of events until this page stops or the tab goes."""
                 self._headers(200, "text/event-stream")
                 self.end_headers()
                 self.close_connection = True
                 try:
                     while True:
-                        self.wfile.write(b": alive\n\n")
+                        self.wfile.write(b"data: alive\n\n")
                         self.wfile.flush()
                         if stopping.wait(ALIVE_EVERY_S):
                             return

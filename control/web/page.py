@@ -3,7 +3,8 @@
 
 Every browser tab that connects is a participant with an id the server gives it
 (``web-<n>``, or, for a tab that came through an edge's failover page, the id of the token its
-page keeps: :mod:`~.failover_page`): it cannot choose one or move another's. Its scene is its
+page keeps: :mod:`~.failover_page`, which joins once its page asks: until then it stands by,
+holding no participant): it cannot choose one or move another's. Its scene is its
 own (viser's per-client scene, never the shared one): the floor, its own copy of the avatar
 (a capsule per bone, or the user's own avatar, ``--avatar``, as a skinned mesh:
 :mod:`fanfive.control.web.avatar`), and a ball it drags as its right hand. Its camera is its
@@ -89,6 +90,9 @@ FLASH_COLOUR = (255, 240, 90)
 FLASH_S = 0.3
 IDENTITY_TIMEOUT_S = 5.0
 """How long a joining tab may take to tell its identity (one round trip)."""
+JOIN_KEPT_S = 30.0
+"""How long a failover page's ask to join waits for its client to connect (the page asks as
+it loads the client; a client that never comes leaves no ask behind to join a later one)."""
 SCALE_DECIMALS = 3
 """Bone radii and lengths go to a tab rounded to 1 mm: a copy's bones keep their lengths, so
 after the first frame they are sent again only when one changes."""
@@ -278,6 +282,10 @@ class ParticipantsPage:
         self.avatar = AvatarCopies(avatar) if avatar is not None else None
         self.server = viser_server(host, port)
         self._participants: dict[int, Participant] = {}
+        self._standing_by: dict[str, list[Any]] = {}
+        """Failover clients connected, not yet asked to join, by participant id."""
+        self._asked: dict[str, float] = {}
+        """Asks to join (:meth:`want`) whose client has not connected yet: when asked."""
         self._banned: set[int] = set()
         self._lock = threading.Lock()
         self._next = 0
@@ -292,9 +300,35 @@ class ParticipantsPage:
         return int(self.server.get_port())
 
     def _arrive(self, client: Any) -> None:
-        """A tab connected: it joins at once, or once it gives the join key; under its page's
-        identity when it came through the failover page (:meth:`_identity`)."""
+        """A tab connected: it joins at once, or once it gives the join key; one that came
+        through the failover page (:meth:`_identity`) joins under its page's identity when its
+        page asks (:meth:`want`; it may have asked already), and stands by until then."""
         named = self._identity(client) if self.identities else None
+        if named is not None:
+            with self._lock:
+                asked = time.monotonic() - self._asked.pop(named, -np.inf) < JOIN_KEPT_S
+                if not asked:
+                    self._standing_by.setdefault(named, []).append(client)
+            if not asked:
+                return
+        self._admit(client, named)
+
+    def want(self, pid: str) -> None:
+        """The failover page of participant ``pid`` asks for them to join here (on the page's
+        server thread): a client of theirs standing by joins now, else the next to connect
+        within :data:`JOIN_KEPT_S`."""
+        with self._lock:
+            waiting = self._standing_by.get(pid, [])
+            client = waiting.pop(0) if waiting else None
+            if not waiting:
+                self._standing_by.pop(pid, None)
+            if client is None:
+                self._asked[pid] = time.monotonic()
+        if client is not None:
+            self._admit(client, pid)
+
+    def _admit(self, client: Any, named: str | None) -> None:
+        """Join ``client`` now, or once it gives the join key."""
 
         def join(client: Any) -> None:
             self._join(client, named)
@@ -374,6 +408,11 @@ class ParticipantsPage:
     def _leave(self, client: Any) -> None:
         with self._lock:
             p = self._participants.pop(client.client_id, None)
+            for pid, waiting in list(self._standing_by.items()):
+                if client in waiting:
+                    waiting.remove(client)
+                    if not waiting:
+                        del self._standing_by[pid]
         if p is not None:
             self._send(("leave", p.pid))
             log.info("%s left", p.pid)
@@ -409,7 +448,7 @@ class ParticipantsPage:
         @again.on_click
         def _(_event: Any) -> None:
             client.gui.reset()
-            self._arrive(client)
+            self._admit(client, self._identity(client) if self.identities else None)
 
         return True
 
@@ -493,7 +532,7 @@ def serve(
         if port and (page.port, stage.port) != (port, stage_port):
             why = "the port is in use"  # viser moves on to the next free port by itself
     if why is None and peers is not None:
-        failover = FailoverPage(host, failover_port, page.port, peers)
+        failover = FailoverPage(host, failover_port, page.port, peers, page.want)
         pages.insert(0, failover)  # stopped first: its tabs move on at once
     if why is not None:
         outbox.send(("error", f"--web {host}:{port}: cannot serve there ({why})"))

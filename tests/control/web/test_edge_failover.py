@@ -1,9 +1,11 @@
 """A browser participant whose edge dies carries on at another edge, at the same booth: two edges
 with ``--web`` and each other as ``--peers``, a real tab on the first one's failover page,
-``kill -9`` of that edge mid-show; the tab moves to the other edge by itself, under the same
-identity, and its copy (as both edges send it with ``--avatars``) is back at the same booth.
-How long it was missing is the test's figure (the issue's limit is 1 s; the page reloads
-viser's client on the other edge, seconds on a loaded machine: see the README)."""
+which keeps the second edge's client loaded and connected in a hidden frame, not joined (the
+second edge has no participant meanwhile); ``kill -9`` of the first edge mid-show; the page
+joins the standby and shows it, under the same identity, and the copy (as both edges send it
+with ``--avatars``) is back at the same booth, missing for no more than the issue's 1 s. The
+figures: how long the copy was missing, and when the page's frame flipped (the page's main
+thread, which software WebGL on a loaded machine stalls for seconds)."""
 
 from __future__ import annotations
 
@@ -74,8 +76,6 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
             with sync_playwright() as playwright:
                 browser = launch(playwright)
                 tab = browser.new_page(viewport={"width": 480, "height": 360})
-                moved: list[float] = []
-                tab.on("framenavigated", lambda f: moved.append(time.monotonic()))
                 tab.goto(pages[0])
 
                 def copy_seen() -> str | None:
@@ -86,20 +86,33 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
                 token = tab.evaluate("window.fanfiveFailover.token")
                 assert participant_id(token) == pid  # the page's identity names the participant
                 assert re.fullmatch(r"web-[0-9a-f]{16}", pid)
+                until(
+                    tab,
+                    lambda: tab.evaluate("window.fanfiveFailover.standby") == pages[1],
+                    "the second edge's client standing by",
+                )
+                until(tab, lambda: frame_of(tab, pages[1]), "the standby's frame", 60)
+                frame_of(tab, pages[1]).wait_for_load_state()
+                tab.wait_for_timeout(2000)  # its client connected and told its identity
+                stood_by = watch.status["edge-2"][-1]
                 before = roots.of(pid)[-1, 1:]
-                killed_at = time.monotonic()
+                killed_at, killed_epoch = time.monotonic(), time.time()
                 edges[0].send_signal(signal.SIGKILL)  # kill -9, mid-show
                 edges[0].wait()
-                until(tab, lambda: tab.url.startswith(pages[1]), "the tab on the other edge", 60)
                 until(
                     tab,
                     lambda: len(roots.of(pid)[roots.of(pid)[:, 0] > killed_at]) > 60,
                     "the tab's copy from the other edge",
                     120,
                 )
-                said = tab.get_by_text(f"You are {pid}.")
-                until(tab, lambda: said.count() > 0, "the page naming the same participant", 120)
+
+                def said() -> bool:
+                    frame = frame_of(tab, pages[1])
+                    return frame is not None and frame.get_by_text(f"You are {pid}.").count() > 0
+
+                until(tab, said, "the page naming the same participant", 120)
                 end = time.monotonic()
+                shown = tab.evaluate("window.fanfiveFailover.shown")
                 browser.close()
         finally:
             stop.set()
@@ -110,17 +123,28 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
             publisher.join(timeout=10)
             watch.close()
             roots.close()
+    assert (stood_by["participants"], stood_by["booths_resumed"]) == (0, 0), stood_by
     track = roots.of(pid)
     window = track[track[:, 0] > killed_at - 2.0]
     gaps = np.diff(np.concatenate([window[:, 0], [end]]))
     worst = int(np.argmax(gaps))
     back = window[worst + 1, 0] - killed_at
-    went = next(t - killed_at for t in moved if t > killed_at)
-    gap = (f"{pid} missing around the kill for {gaps[worst]:.2f} s (kill -9 -> the tab's page "
-           f"navigated {went:.2f} s -> its copy back {back:.2f} s)")  # fmt: skip
-    figure(gap)  # the issue's limit is 1 s: a page reload of viser's client does not meet it
+    flip = shown[-1]
+    assert flip["edge"] == pages[1], shown
+    gap = (f"{pid} missing around the kill for {gaps[worst]:.2f} s (kill -9 -> the page chose "
+           f"the standby {flip['decided'] / 1e3 - killed_epoch:.2f} s -> its copy back "
+           f"{back:.2f} s; the page's frame flipped {flip['shown'] / 1e3 - killed_epoch:.2f} "
+           "s)")  # fmt: skip
+    figure(gap)
     assert window[worst, 0] < killed_at + 0.1, gap  # the copy stopped with the kill, not before
+    assert gaps[worst] <= 1.0, gap  # the issue's limit
     after = window[worst + 1 :, 1:]
     assert len(after) > 60
     np.testing.assert_allclose(after, np.broadcast_to(before, after.shape), atol=1e-4)
-    assert summary_of(tmp_path / "e2.json")["booths_resumed"] == 1, logs[1][-3000:]
+    final = summary_of(tmp_path / "e2.json")
+    assert (final["booths_resumed"], final["booths_claimed"]) == (1, 0), logs[1][-3000:]
+
+
+def frame_of(tab, page: str):
+    """The tab's frame of the edge whose page is ``page``, or None."""
+    return next((f for f in tab.frames if f.url.startswith(page + "client")), None)

@@ -48,27 +48,46 @@ def _get(port: int, path: str) -> http.client.HTTPResponse:
     return conn.getresponse()
 
 
-def test_the_page_is_viser_s_client_with_the_script_and_alive_ends_when_it_stops() -> None:
-    page = FailoverPage("127.0.0.1", 0, 43210, ("http://127.0.0.1:9/",))
+def _post(port: int, path: str, body: bytes) -> http.client.HTTPResponse:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    conn.request("POST", path, body=body, headers={"Content-Type": "text/plain"})
+    return conn.getresponse()
+
+
+def _script(html: str) -> str:
+    head = html.index("<head>")
+    return html[html.index("<script>", head) : html.index("</script>", head)]
+
+
+def test_the_page_is_ours_with_viser_s_client_in_a_frame_and_alive_ends_when_it_stops() -> None:
+    joined: list[str] = []
+    page = FailoverPage("127.0.0.1", 0, 43210, ("http://127.0.0.1:9/",), joined.append)
     try:
         r = _get(page.port, "/?participant=x")
-        html = r.read().decode()
+        shell = r.read().decode()
         assert r.status == 200 and r.getheader("Cache-Control") == "no-store"
-        head = html.index("<head>")
-        script = html[head : html.index("</script>", head)]
-        assert '"viserPort": 43210' in script and "http://127.0.0.1:9/" in script
-        assert f'"{VISER_STORAGE_PREFIX}{TOKEN_KEY}"' in script
-        assert "viser" in html[len(script) :].lower()  # viser's own client follows
+        assert "http://127.0.0.1:9/" in _script(shell) and "new Worker" in _script(shell)
+        assert f'"{VISER_STORAGE_PREFIX}{TOKEN_KEY}"' in _script(shell)
+        assert len(shell) < 20_000  # small: the clients load in its frames
+        client = _get(page.port, "/client?participant=x").read().decode()
+        script = _script(client)
+        assert '"viserPort": 43210' in script and f'"{VISER_STORAGE_PREFIX}{TOKEN_KEY}"' in script
+        assert "viser" in client[client.index(script) + len(script) :].lower()  # its own client
         probe = _get(page.port, "/alive?probe=1")
         assert probe.status == 204 and probe.getheader("Access-Control-Allow-Origin") == "*"
         assert _get(page.port, "/nothing").status == 404
+        token = "0123456789abcdef0123456789abcdef"
+        assert _post(page.port, "/join", token.encode()).status == 204
+        assert _post(page.port, "/join", b"../etc/passwd").status == 400
+        assert _post(page.port, "/leave", token.encode()).status == 404
+        assert joined == [participant_id(token)]  # the id of the token, only a well-formed one
         alive = _get(page.port, "/alive")
         assert alive.getheader("Content-Type") == "text/event-stream"
-        assert alive.readline() == b": alive\n"
+        assert alive.readline() == b"data: alive\n"  # an event, so the page hears it
     finally:
         start = time.monotonic()
         page.stop()
-    assert alive.read() in (b"\n", b"")  # the stream ends with the page
+    assert alive.read() in (b"\n", b"", b"\ndata: alive\n\n")  # the stream ends with the page
     assert time.monotonic() - start < 3.0
 
 
