@@ -66,6 +66,9 @@ RETRY_MS = 250
 """With no edge left: pause before probing the whole list again."""
 STANDBY_RETRY_MS = 1000
 """With no standby: pause before probing the other edges again."""
+KEPT_FRAMES = 4
+"""Frames of edges the page no longer uses that it keeps hidden rather than remove (removing
+one with a live WebGL context stalls the page for seconds in software WebGL)."""
 _TOKEN = re.compile(r"[0-9a-f]{32}")
 _SHELL_JS = Path(__file__).with_name("failover_shell.js")
 _SHELL_HTML = """<!doctype html>
@@ -73,7 +76,8 @@ _SHELL_HTML = """<!doctype html>
 <title>fanfive</title>
 <style>html, body { margin: 0; height: 100%; overflow: hidden; background: #222; }
 iframe { position: absolute; inset: 0; width: 100%; height: 100%; border: 0; }
-iframe.standby { visibility: hidden; }</style>
+iframe.standby { visibility: hidden; }
+iframe.dropped { display: none; }</style>
 <script>__SCRIPT__</script></head><body></body></html>
 """
 _CLIENT_SCRIPT = """
@@ -127,7 +131,8 @@ def shell_page(peers: tuple[str, ...]) -> bytes:
     ``peers``."""
     config = {"key": VISER_STORAGE_PREFIX + TOKEN_KEY, "peers": list(peers),
               "probeMs": PROBE_TIMEOUT_MS, "retryMs": RETRY_MS,
-              "standbyRetryMs": STANDBY_RETRY_MS, "silentMs": SILENT_MS}  # fmt: skip
+              "standbyRetryMs": STANDBY_RETRY_MS, "silentMs": SILENT_MS,
+              "keptFrames": KEPT_FRAMES}  # fmt: skip
     script = _SHELL_JS.read_text().replace("__CONFIG__", json.dumps(config))
     return _SHELL_HTML.replace("__SCRIPT__", script).encode()
 

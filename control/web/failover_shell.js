@@ -23,16 +23,22 @@
     token: token, edges: edges, active: null, standby: null, shown: [],
   });
   const frames = new Map(); // edge -> its client's iframe
+  // Frames of edges no longer used are hidden, not removed: removing a frame whose WebGL
+  // context is live stalled the page for 3-18 s in software WebGL. Only the oldest beyond
+  // config.keptFrames go.
+  const dropped = [];
 
   // The worker's messages name the active edge and the standby (and when it chose them, ms
   // since the epoch); the frames follow them. state.shown: each edge shown, chosen and shown.
   const show = (active, standby, decided) => {
     for (const [edge, frame] of frames) {
       if (edge !== active && edge !== standby) {
-        frame.remove();
+        frame.className = "dropped";
         frames.delete(edge);
+        dropped.push(frame);
       }
     }
+    while (dropped.length > config.keptFrames) dropped.shift().remove();
     for (const edge of [active, standby]) {
       if (edge === null || frames.has(edge)) continue;
       const frame = document.createElement("iframe");
@@ -42,10 +48,10 @@
       frames.set(edge, frame);
     }
     for (const [edge, frame] of frames) frame.className = edge === active ? "active" : "standby";
+    if (active !== null) frames.get(active).focus(); // viser's client retries only when focused
     if (active !== null && active !== state.active) {
       const shown = performance.timeOrigin + performance.now();
       state.shown.push({ edge: active, decided: decided, shown: shown });
-      frames.get(active).focus();
     }
     state.active = active;
     state.standby = standby;

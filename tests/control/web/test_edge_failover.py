@@ -93,7 +93,10 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
                 )
                 until(tab, lambda: frame_of(tab, pages[1]), "the standby's frame", 60)
                 frame_of(tab, pages[1]).wait_for_load_state()
-                tab.wait_for_timeout(2000)  # its client connected and told its identity
+                # Its client connected and told its identity; loading it stalls the page's
+                # main thread (tens of seconds in software WebGL at load 8): wait till it
+                # answers, as a page would long before its edge dies.
+                until(tab, lambda: answers_within(tab, 0.1), "the page answering again", 120)
                 stood_by = watch.status["edge-2"][-1]
                 before = roots.of(pid)[-1, 1:]
                 killed_at, killed_epoch = time.monotonic(), time.time()
@@ -143,6 +146,13 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
     np.testing.assert_allclose(after, np.broadcast_to(before, after.shape), atol=1e-4)
     final = summary_of(tmp_path / "e2.json")
     assert (final["booths_resumed"], final["booths_claimed"]) == (1, 0), logs[1][-3000:]
+
+
+def answers_within(tab, seconds: float) -> bool:
+    """Whether the page's main thread runs a script within ``seconds`` now."""
+    start = time.monotonic()
+    tab.evaluate("1")
+    return time.monotonic() - start < seconds
 
 
 def frame_of(tab, page: str):
