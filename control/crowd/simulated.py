@@ -240,10 +240,12 @@ def _min_jerk(x0: float, xf: float, tau: float) -> float:
     return x0 + (xf - x0) * (u**3 * (10.0 + u * (-15.0 + 6.0 * u)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _sample_rows(t, seed, rows, members, kinds, stand, facing, head, hand):
     """Each present member's head and hand at ``t`` (see :class:`SimulatedCrowd`), world frame,
-    into ``head`` and ``hand`` (R, 3) for the members ``rows`` (R,).
+    into ``head`` and ``hand`` (R, 3) for the members ``rows`` (R,). Without the GIL: an
+    edge's NATS thread stamps a performer frame's arrival while its crowd is sampled (3-4 ms
+    at 25,000).
 
     ``members`` (n, 9): height (m), period, phase, reach, hold and return (s), three sway
     rates (rad/s); ``kinds`` (n,) interaction codes or :data:`_NO_KIND`; ``stand`` (n, 3)

@@ -125,8 +125,18 @@ def _ancestors() -> np.ndarray:
     return a
 
 
+def _generations() -> tuple[np.ndarray, ...]:
+    """The bones below the root by their depth in the tree (1, 2, ...): a generation's world
+    rotations need only the one before it."""
+    depth = [0] * N_BONES
+    for j in range(1, N_BONES):
+        depth[j] = depth[PARENTS[j]] + 1
+    return tuple(np.flatnonzero(np.array(depth) == d) for d in range(1, max(depth) + 1))
+
+
 _ANCESTORS = _ancestors()
 _PARENT_OR_SELF = np.array([max(p, 0) for p in PARENTS])
+_GENERATIONS = _generations()
 
 
 @dataclass(frozen=True)
@@ -188,11 +198,13 @@ class Skeleton:
         return root_position[..., None, :] + np.einsum("jk,...kd->...jd", _ANCESTORS, steps)
 
     def world_rotations(self, local_rotations: np.ndarray) -> np.ndarray:
-        """World rotations (..., J, 4) from local rotations (..., J, 4)."""
-        world = np.empty_like(local_rotations)
-        world[..., 0, :] = local_rotations[..., 0, :]
-        for j in range(1, N_BONES):
-            world[..., j, :] = quat.multiply(world[..., PARENTS[j], :], local_rotations[..., j, :])
+        """World rotations (..., J, 4) from local rotations (..., J, 4): one product a
+        generation of bones (7), not one a bone (21; an edge's frame spent 1.4 ms of CPU on
+        them for its one performer pose)."""
+        world = np.array(local_rotations, dtype=float)  # the root's world is its local
+        for bones in _GENERATIONS:
+            parents = _PARENT_OR_SELF[bones]
+            world[..., bones, :] = quat.multiply(world[..., parents, :], world[..., bones, :])
         return world
 
 
