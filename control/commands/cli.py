@@ -27,6 +27,7 @@ from fanfive.capture.errors import InputError, StreamError
 from fanfive.capture.file_names import is_utf8
 
 from . import edge as edge_commands
+from .process_memory import keep_freed_memory
 
 if TYPE_CHECKING:
     from fanfive.pose.calibration.board import Board
@@ -120,6 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     args = parser.parse_args(given)
     _setup_logging(args.verbose, args.quiet)
+    keep_freed_memory()
     run: Callable[[argparse.Namespace], str] | None = getattr(args, "run", None)
     if run is None:
         parser.print_help()

@@ -143,6 +143,7 @@ _LIMITS = types.float64[::1]  # body gain, body step, head gain, head step, yaw 
         _ROWS,
         _ROWS,
         _ROWS,
+        types.float64[:, ::1],
     ),
     cache=True,
     error_model="numpy",
@@ -161,10 +162,12 @@ def _turn(
     new_head_pitch: np.ndarray,
     cos: np.ndarray,
     sin: np.ndarray,
+    scratch: np.ndarray,
 ) -> None:
     """One frame of every row: the body (``body`` -> ``new_body``, wrapped) turned toward
     ``heads``, its ``cos`` and ``sin``, then the head (``head_yaw``, ``head_pitch`` -> the new
-    ones) toward ``gaze``."""
+    ones) toward ``gaze``; ``scratch`` (2, N) holds the goals between the loops (a kept buffer:
+    a fresh one each frame costs more in page faults than the loops themselves at 100,000)."""
     body_gain, body_step, head_gain, head_step, yaw_limit, pitch_limit = (
         limits[0],
         limits[1],
@@ -178,7 +181,7 @@ def _turn(
     # vectorises each loop (it does not with [i, axis], nor all of it in one loop).
     r, h, g = roots.ravel(), heads.ravel(), gaze.ravel()
     n = body.shape[0]
-    goal, pitch = np.empty(n), np.empty(n)
+    goal, pitch = scratch[0], scratch[1]
     for i in range(n):
         goal[i] = atan2(h[3 * i] - r[3 * i], h[3 * i + 2] - r[3 * i + 2])
     for i in range(n):
@@ -235,6 +238,7 @@ class OrientationController:
     def __init__(self, limits: OrientationLimits | None = None) -> None:
         self.limits = limits or OrientationLimits()
         self._limits_of: tuple[float, np.ndarray] | None = None
+        self._scratch = np.empty((2, 0))
         self.reset()
 
     def reset(self) -> None:
@@ -300,6 +304,8 @@ class OrientationController:
         n = len(roots)
         body, head_yaw, head_pitch, cos, sin = np.empty((5, n))
         heads = points3(participant_head)
+        if self._scratch.shape[1] != n:
+            self._scratch = np.empty((2, n))
         _turn(
             points3(roots),
             heads,
@@ -314,6 +320,7 @@ class OrientationController:
             head_pitch,
             cos,
             sin,
+            self._scratch,
         )
         # New arrays every frame: a frame's angles stay as they were after the next update.
         self.body_yaw, self.head_yaw, self.head_pitch = body, head_yaw, head_pitch
