@@ -12,6 +12,13 @@ where the effectors got to, in the same frames, for contact events
 the interaction itself needs; world positions are made only when an output asks for them.
 Joins and leaves reach it through :meth:`Interaction.apply`. All arrays are row-aligned with
 the controller's participant table; no loop per participant.
+
+The records made every frame for the interactions (:class:`PerformerFrame`,
+:class:`CopyFrames`, :class:`ParticipantRows`, :class:`FrameContext`) are plain dataclasses,
+read-only by convention: a frozen dataclass's ``__init__`` sets every field through
+``object.__setattr__``, about 4x the cost, and with one copy dataclass inits were a tenth of the
+update (py-spy). The outputs a frame hands out (:class:`~.copy_poses.CopyPoses`, its limbs, events)
+stay frozen.
 """
 
 from __future__ import annotations
@@ -51,7 +58,7 @@ def rotate_yaw(v: np.ndarray, cos: np.ndarray | float, sin: np.ndarray | float) 
     return np.stack([cos * x + sin * z, y, cos * z - sin * x], axis=-1)
 
 
-@dataclass(frozen=True)
+@dataclass
 class PerformerFrame:
     """The performer at one time in their own body frame: origin the floor point under the
     waist, x right, y up, z forward (metres).
@@ -186,7 +193,7 @@ def _turn_points(
         out[i, 2] = cos * z - sin * x
 
 
-@dataclass(frozen=True)
+@dataclass
 class CopyFrames:
     """Each copy's facing frame: origin ``roots`` (N, 3) on the floor, world yaw ``yaw`` (N,);
     x right, y up, z toward its participant (metres). ``cos`` and ``sin`` of the yaw are
@@ -205,8 +212,7 @@ class CopyFrames:
             yaw = np.ascontiguousarray(self.yaw, dtype=float)
             cos, sin = np.empty(n), np.empty(n)
             cos_sin_rows(yaw, cos, sin)
-            object.__setattr__(self, "cos", cos)
-            object.__setattr__(self, "sin", sin)
+            self.cos, self.sin = cos, sin
 
     def to_local(self, world: np.ndarray) -> np.ndarray:
         """World points (N, 3) into each copy's frame."""
@@ -303,7 +309,7 @@ def _to_world(
         o[3 * i + 2] = r[3 * i + 2] + (c * z - s * x)
 
 
-@dataclass(frozen=True)
+@dataclass
 class ParticipantRows:
     """What the participants sent, in the controller's row order (world frame, metres).
 
@@ -326,7 +332,7 @@ class ParticipantRows:
     interaction: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
+@dataclass
 class FrameContext:
     """What every interaction sees in one frame (row-aligned arrays, world frame unless said).
 

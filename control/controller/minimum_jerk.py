@@ -33,7 +33,7 @@ from numba import njit, types
 
 from fanfive.capture.errors import InputError
 
-from .rows import POINTS, points3
+from .rows import POINTS, all_finite, points3
 
 SUBMOVEMENT_PERIOD_S = 0.2  # Yeo et al. 2012: a new sub-movement starts every 200 ms
 SUBMOVEMENT_DURATION_S = 0.4  # Yeo et al. 2012: each sub-movement reaches its goal in 400 ms
@@ -662,7 +662,7 @@ class MinimumJerkTracker:
         target = np.asarray(target, dtype=float)
         if target.shape != (self._n, 3):
             raise InputError(f"update: target must have shape ({self._n}, 3), got {target.shape}")
-        if not math.isfinite(target.sum()):  # one pass; NaN and inf propagate
+        if not all_finite(target):
             seen = np.isfinite(target).all(axis=1, keepdims=True)
             target = np.where(seen, target, self._goal())
         last = self._view("last_target")

@@ -61,10 +61,12 @@ def stroke(performer: PerformerFrame) -> float:
     return min(max(x, -STROKE_MAX_M), STROKE_MAX_M)
 
 
-@dataclass(frozen=True)
+@dataclass
 class PerformerSignals:
     """This frame's triggers, raw and smoothed by the minimum-jerk law the copies' hands follow
-    (so what fades with them fades as they move). Metres, body frame.
+    (so what fades with them fades as they move). Metres, body frame. A plain dataclass,
+    read-only by convention, as the controller's other per-frame records
+    (:mod:`.interaction`).
 
     Attributes:
         engagement: :func:`engagement` now.

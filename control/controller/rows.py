@@ -10,6 +10,8 @@ Points are (N, 3) float64 rows, C-contiguous as the kernels take them (:func:`po
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, types
 
@@ -48,6 +50,30 @@ def rows_served(index: np.ndarray, n: int) -> int:
 def nth_row(index: np.ndarray, j: int) -> int:
     """The row of the ``j``-th served row (:func:`row_index`)."""
     return j if index.shape[0] == 0 else index[j]
+
+
+@njit(
+    [
+        types.boolean(array)
+        for array in (
+            POINTS,
+            READ_ONLY_POINTS,
+            types.float64[:, :],
+            types.Array(types.float64, 2, "A", readonly=True),
+        )
+    ],
+    cache=True,
+    error_model="numpy",
+)
+def all_finite(points: np.ndarray) -> bool:
+    """Whether every value of ``points`` (N, 3) is finite: their sum is (NaN and inf carry
+    through it), one pass with no temporary (numpy's ``sum`` costs microseconds on a few
+    values, nearly all of it the call)."""
+    total = 0.0
+    for i in range(points.shape[0]):
+        for k in range(points.shape[1]):
+            total += points[i, k]
+    return math.isfinite(total)
 
 
 def copy_rows(points: np.ndarray, rows: Rows, out: np.ndarray) -> None:
