@@ -205,6 +205,7 @@ _ROWS = types.float64[::1]
         _ROWS,
     ),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _contacts(

@@ -6,7 +6,10 @@
 each participant chose, high-five by default), the limbs re-solved with
 two-bone IK for all copies at once (:mod:`.limbs`), contact events. The rest of each copy's body
 is the performer's pose re-rooted at the copy's spot and turned to its yaw. No Python loop per
-participant anywhere in :meth:`CopiesController.update`.
+participant anywhere in :meth:`CopiesController.update`. The compiled passes whose cost grows
+with the crowd (the tracker's step, turning, the arm's reach, the speed guard, contacts, the
+participants' hands into the copies' frames) release the GIL, so another thread of the process
+(an edge's NATS receiver stamping a frame's arrival, the browser sender) runs while they do.
 """
 
 from __future__ import annotations

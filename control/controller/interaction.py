@@ -248,7 +248,7 @@ class CopyFrames:
 _ROWS = types.float64[::1]
 
 
-@njit(types.void(POINTS, _ROWS, _ROWS, POINTS, POINTS), cache=True, error_model="numpy")
+@njit(types.void(POINTS, _ROWS, _ROWS, POINTS, POINTS), cache=True, nogil=True, error_model="numpy")
 def _to_local(
     roots: np.ndarray, cos: np.ndarray, sin: np.ndarray, world: np.ndarray, out: np.ndarray
 ) -> None:

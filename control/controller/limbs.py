@@ -167,6 +167,7 @@ def within_reach(root: np.ndarray, target: np.ndarray, reach: float) -> np.ndarr
         types.float64[:, ::1],
     ),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _within_reach(

@@ -249,6 +249,7 @@ _STATE = types.float64[:, :, ::1]
 @njit(
     types.void(POINTS, POINTS, POINTS, _ROWS, _ROWS, types.float64, _ROWS),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _limited_durations(
@@ -298,6 +299,7 @@ def _limited_durations(
 @njit(
     types.void(_STATE, _STATE, types.intp[::1], _ROWS, types.float64),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _feedback_rows(
@@ -328,6 +330,7 @@ def _feedback_rows(
 @njit(
     types.void(types.float64[:, ::1], _STATE, _STATE, types.intp),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _step_rows(matrix: np.ndarray, before: np.ndarray, after: np.ndarray, n: int) -> None:

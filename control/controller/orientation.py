@@ -146,6 +146,7 @@ _LIMITS = types.float64[::1]  # body gain, body step, head gain, head step, yaw 
         types.float64[:, ::1],
     ),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _turn(

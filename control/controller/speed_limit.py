@@ -84,6 +84,7 @@ class SpeedGuard:
         types.float64[::1],
     ),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _limit_rows(
