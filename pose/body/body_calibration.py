@@ -48,6 +48,7 @@ from fanfive.capture.points import (
 )
 
 from . import quaternion as quat
+from .arm_fit import fit_arms
 from .calibration import T_POSE_SPAN_RATIO, mean_rotation, measure_mounting
 from .ik import PoseSolver, marker_joints
 from .joint_hints import HintsTrack
@@ -393,6 +394,8 @@ def calibrate_body(
             arm, leg = max(float(np.median(arms)), arm), float(np.median(legs))
         scatter = [_mad(arms[arms > 0.97 * arm]), _mad(legs[legs > 0.97 * leg])]
         body = _with(body, arm=_split(body.arm, arm), leg=_split(body.leg, leg))
+    # 4. Shoulders and arm segments from the hands' motion, when their rotations are known.
+    body = _arms_fitted(body, joints, bone_q, mounting, offsets, track)
     if hints is not None:
         body = _hinted(body, joints, hints, _skeleton(body), mounting, offsets, track)
     skeleton = _skeleton(body)
@@ -406,6 +409,34 @@ def calibrate_body(
         np.array([_mad(head_heights), *scatter]),
         hints is not None,
     )
+
+
+def _arms_fitted(
+    b: _Body,
+    joints: np.ndarray,
+    bone_q: np.ndarray,
+    mounting: np.ndarray,
+    offsets: np.ndarray,
+    track: PointsTrack,
+) -> _Body:
+    """``b`` with the shoulders and arm segments :func:`~fanfive.pose.body.arm_fit.fit_arms`
+    finds from the wrists ``joints`` and hand bone rotations ``bone_q`` in the thorax frame a
+    solve with ``b``'s skeleton places (unchanged without enough known hand rotations)."""
+    skeleton = _skeleton(b)
+    solved = PoseSolver(skeleton, mounting, offsets).solve_track(track)
+    uc = BONE["UpperChest"]
+    thorax = skeleton.world_rotations(solved.local_rotations)[:, uc]
+    hands = [LEFT_HAND, RIGHT_HAND]
+    inverse = quat.conjugate(thorax)[:, None]
+    wrists = quat.rotate(inverse, joints[:, hands] - solved.joint_positions[:, uc, None])
+    rest = skeleton.rest_positions()
+    elbow_in_hand = np.stack([rest[BONE[s + "LowerArm"]] - rest[BONE[s + "Hand"]] for s in _SIDES])
+    fit = fit_arms(
+        wrists, quat.multiply(inverse, bone_q[:, hands]), b.shoulder, b.arm[0], elbow_in_hand
+    )
+    if fit is None:
+        return b
+    return _with(b, shoulder=fit.shoulder, arm=(fit.upper_arm, fit.forearm))
 
 
 def _with(b: _Body, **changes: object) -> _Body:
