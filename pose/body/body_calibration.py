@@ -19,7 +19,12 @@ works with whatever the performer did:
    (twice, so the clavicle's share of a reach follows the arm length); in a T-pose the shoulder
    height is the wrists'. Segment lengths never change, so a high percentile of a distance that
    only a straight limb reaches is that limb's length.
-5. Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given, measure what the points
+5. Shoulders and arm segments from the hands' motion, when the hands' rotations are known
+   (:mod:`fanfive.pose.body.arm_fit`): the elbows, found from each wrist and hand rotation,
+   lie on a sphere about the shoulder in the thorax's frame; its centre places the shoulders
+   (the template's place misses by 5-11 cm), its radius is the upper arm, the wrist-to-elbow
+   distance the forearm. From positions alone the shoulders stay the template's.
+6. Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given, measure what the points
    cannot: upper and lower segment lengths, shoulder and hip widths, the shoulders' drop below
    the head and the hip joints' below the Hips.
 
@@ -90,6 +95,9 @@ class BodyCalibration:
         scatter: (3,) metres: the scatter (median absolute deviation) of the per-frame head
             height, arm length and leg length it used; NaN where not measured.
         hinted: whether joint hints measured the segments.
+        shoulder_fit: metres, the scatter of the shoulder and arm fit
+            (:class:`~fanfive.pose.body.arm_fit.ArmFit`) when the shoulders were placed from
+            the hands' motion; NaN where they sit at the template's place.
     """
 
     skeleton: Skeleton
@@ -99,6 +107,7 @@ class BodyCalibration:
     seconds: float
     scatter: np.ndarray
     hinted: bool = False
+    shoulder_fit: float = float("nan")
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -140,6 +149,8 @@ class BodyCalibration:
             if np.isfinite(v)
         )
         hints = ", joint hints" if self.hinted else ""
+        if np.isfinite(self.shoulder_fit):
+            hints += f", shoulders from the hands' motion +-{self.shoulder_fit * 100:.1f} cm"
         return (
             f"calibration from {source} ({self.seconds:.1f} s{hints}): height {s.height:.3f} m, "
             f"arms {arm:.3f} m, legs {leg:.3f} m; sure: {self.sure}"
@@ -395,7 +406,7 @@ def calibrate_body(
         scatter = [_mad(arms[arms > 0.97 * arm]), _mad(legs[legs > 0.97 * leg])]
         body = _with(body, arm=_split(body.arm, arm), leg=_split(body.leg, leg))
     # 4. Shoulders and arm segments from the hands' motion, when their rotations are known.
-    body = _arms_fitted(body, joints, bone_q, mounting, offsets, track)
+    body, shoulder_fit = _arms_fitted(body, joints, bone_q, mounting, offsets, track)
     if hints is not None:
         body = _hinted(body, joints, hints, _skeleton(body), mounting, offsets, track)
     skeleton = _skeleton(body)
@@ -408,6 +419,7 @@ def calibrate_body(
         seconds,
         np.array([_mad(head_heights), *scatter]),
         hints is not None,
+        shoulder_fit,
     )
 
 
@@ -418,10 +430,11 @@ def _arms_fitted(
     mounting: np.ndarray,
     offsets: np.ndarray,
     track: PointsTrack,
-) -> _Body:
+) -> tuple[_Body, float]:
     """``b`` with the shoulders and arm segments :func:`~fanfive.pose.body.arm_fit.fit_arms`
     finds from the wrists ``joints`` and hand bone rotations ``bone_q`` in the thorax frame a
-    solve with ``b``'s skeleton places (unchanged without enough known hand rotations)."""
+    solve with ``b``'s skeleton places, and the fit's scatter (metres); ``b`` and NaN without
+    enough known hand rotations."""
     skeleton = _skeleton(b)
     solved = PoseSolver(skeleton, mounting, offsets).solve_track(track)
     uc = BONE["UpperChest"]
@@ -435,8 +448,8 @@ def _arms_fitted(
         wrists, quat.multiply(inverse, bone_q[:, hands]), b.shoulder, b.arm[0], elbow_in_hand
     )
     if fit is None:
-        return b
-    return _with(b, shoulder=fit.shoulder, arm=(fit.upper_arm, fit.forearm))
+        return b, float("nan")
+    return _with(b, shoulder=fit.shoulder, arm=(fit.upper_arm, fit.forearm)), fit.scatter
 
 
 def _with(b: _Body, **changes: object) -> _Body:

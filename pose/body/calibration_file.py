@@ -7,6 +7,7 @@ world frame and names::
 
     {"format": "fanfive-calibration", "version": 1,
      "kind": "A-pose", "seconds": 3.0, "scatter_m": [0.002, 0.004, 0.003], "hinted": false,
+     "shoulder_fit_m": 0.012 or null,                 # the shoulders' fit (null: template)
      "bones": {"Hips": [0.0, 0.95, 0.0], ...},        # rest offsets, metres (Skeleton.offsets)
      "mounting": {"head": [x, y, z, w] or null, ...}, # bone = marker * mounting
      "marker_offsets_m": {"head": [x, y, z], ...}}   # joint from marker, bone rest frame
@@ -49,6 +50,7 @@ def calibration_json(c: BodyCalibration) -> str:
         "seconds": c.seconds,
         "scatter_m": [None if not math.isfinite(v) else float(v) for v in c.scatter],
         "hinted": c.hinted,
+        "shoulder_fit_m": float(c.shoulder_fit) if math.isfinite(c.shoulder_fit) else None,
         "bones": {n: _numbers(o) for n, o in zip(BONE_NAMES, c.skeleton.offsets, strict=True)},
         "mounting": {n: _numbers(m) for n, m in zip(POINT_NAMES, c.mounting, strict=True)},
         "marker_offsets_m": {
@@ -101,11 +103,14 @@ def read_calibration(path: str | Path) -> BodyCalibration:
     scatter = doc.get("scatter_m", [None] * 3)
     if not isinstance(scatter, list) or len(scatter) != 3:
         raise InputError(f"{where}: scatter_m must be three numbers or nulls")
+    fit = doc.get("shoulder_fit_m")
     try:
         seconds = float(doc.get("seconds", 0.0))
         scatter_values = np.array([np.nan if v is None else float(v) for v in scatter])
+        shoulder_fit = float("nan") if fit is None else float(fit)
     except (TypeError, ValueError):
-        raise InputError(f"{where}: seconds and scatter_m must be numbers") from None
+        what = "seconds, scatter_m and shoulder_fit_m"
+        raise InputError(f"{where}: {what} must be numbers") from None
     return BodyCalibration(
         Skeleton(_rows(doc, "bones", BONE_NAMES, 3, where)),
         _rows(doc, "mounting", POINT_NAMES, 4, where),
@@ -114,4 +119,5 @@ def read_calibration(path: str | Path) -> BodyCalibration:
         seconds,
         scatter_values,
         bool(doc.get("hinted", False)),
+        shoulder_fit,
     )
