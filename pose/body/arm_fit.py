@@ -38,8 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-
-from . import quaternion as quat
+from scipy.spatial.transform import Rotation
 
 SPHERE_NOISE_M = 0.03
 """The elbow places' typical error (the wrist's flexion about its habit, marker slip)."""
@@ -54,6 +53,12 @@ BOUND_M = 0.12
 UPPER_ARM_RANGE = (0.8, 1.2)
 MIN_SAMPLES = 30
 """Fewer frames with both hands' rotations known than this: no fit."""
+MAX_SAMPLES = 150
+"""At most this many frames are fitted, evenly spaced (10 s at 15 fps; more repeat their
+neighbours and only cost time: the calibration is a stall of the live loop)."""
+TOLERANCE = 1e-6
+"""The fit stops when a step changes the cost or the unknowns by less than this share (about
+0.05 mm on a shoulder)."""
 _MIRROR = np.array([-1.0, 1.0, 1.0])
 
 
@@ -66,7 +71,7 @@ class ArmFit:
         upper_arm: the upper arm's length.
         elbow_in_hand: (2, 3) left, right: the elbow from the wrist in the hand's rest frame.
         scatter: the sphere residuals' median absolute deviation.
-        samples: the frames fitted.
+        samples: the frames fitted (at most :data:`MAX_SAMPLES`).
     """
 
     shoulder: np.ndarray
@@ -98,36 +103,71 @@ def fit_arms(
     usable = np.all(np.isfinite(w), axis=(1, 2)) & np.all(np.isfinite(q), axis=(1, 2))
     if usable.sum() < MIN_SAMPLES:
         return None
-    w, q = w[usable], quat.normalize(q[usable])
+    rows = np.flatnonzero(usable)
+    rows = rows[np.linspace(0, len(rows) - 1, min(len(rows), MAX_SAMPLES)).astype(int)]
+    w = w[rows]
+    turn = Rotation.from_quat(q[rows].reshape(-1, 4)).as_matrix().reshape(-1, 2, 3, 3)
     s0 = np.asarray(shoulder, dtype=float)
     v0 = np.asarray(elbow_in_hand, dtype=float)
     lengths0 = np.linalg.norm(v0, axis=-1)
     weight = np.sqrt(min(1.0, EFFECTIVE_SAMPLES / (2 * len(w))))
     mirror = np.stack((_MIRROR, np.ones(3)))
 
-    def sphere(x: np.ndarray) -> np.ndarray:
-        elbows = (w + quat.rotate(q, x[4:10].reshape(2, 3))) * mirror
-        return (np.linalg.norm(elbows - x[:3], axis=-1) - x[3]).ravel()
+    def parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The sphere residuals (T, 2), metres, and the unit vectors (T, 2, 3) from the
+        shoulder to each (mirrored) elbow, and the two ``v`` (2, 3)."""
+        v = x[4:10].reshape(2, 3)
+        out = (w + np.einsum("tsij,sj->tsi", turn, v)) * mirror - x[:3]
+        distance = np.linalg.norm(out, axis=-1)
+        return distance - x[3], out / np.maximum(distance, 1e-9)[..., None], v
+
+    def soft(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The soft-L1 loss as a residual, ``sign(z) sqrt(2 (sqrt(1 + z^2) - 1))``, and its
+        derivative."""
+        root = np.sqrt(1.0 + z * z)
+        g = np.sign(z) * np.sqrt(2.0 * (root - 1.0))
+        small = np.abs(z) < 1e-6
+        return g, np.where(small, 1.0, z / (np.where(small, 1.0, g) * root))
 
     def residuals(x: np.ndarray) -> np.ndarray:
-        d = sphere(x) / SPHERE_NOISE_M
-        soft = np.sign(d) * np.sqrt(2.0 * (np.sqrt(1.0 + d * d) - 1.0))
-        v_lengths = np.linalg.norm(x[4:10].reshape(2, 3), axis=-1)
+        d, _, v = parts(x)
         priors = np.concatenate(
             (
                 (x[:3] - s0) / SHOULDER_PRIOR_M,
                 [(x[3] - upper_arm) / LENGTH_PRIOR_M],
-                (v_lengths - lengths0) / LENGTH_PRIOR_M,
+                (np.linalg.norm(v, axis=-1) - lengths0) / LENGTH_PRIOR_M,
             )
         )
-        return np.concatenate((weight * soft, priors))
+        return np.concatenate((weight * soft(d / SPHERE_NOISE_M)[0].ravel(), priors))
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        d, u, v = parts(x)
+        scale = (weight / SPHERE_NOISE_M) * soft(d / SPHERE_NOISE_M)[1]  # (T, 2)
+        n = d.shape[0]
+        jac = np.zeros((2 * n + 6, 10))
+        data = jac[: 2 * n].reshape(n, 2, 10)
+        data[..., :3] = -u * scale[..., None]
+        data[..., 3] = -scale
+        # d|e - S| / dv = R^T (mirror * u) for the hand's own v.
+        along = np.einsum("tsji,tsj->tsi", turn, u * mirror) * scale[..., None]
+        data[:, 0, 4:7] = along[:, 0]
+        data[:, 1, 7:10] = along[:, 1]
+        priors = jac[2 * n :]
+        priors[:3, :3] = np.eye(3) / SHOULDER_PRIOR_M
+        priors[3, 3] = 1.0 / LENGTH_PRIOR_M
+        unit_v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+        priors[4, 4:7] = unit_v[0] / LENGTH_PRIOR_M
+        priors[5, 7:10] = unit_v[1] / LENGTH_PRIOR_M
+        return jac
 
     x0 = np.concatenate((s0, [upper_arm], v0.ravel()))
     bound = np.concatenate((np.full(3, BOUND_M), [0.0], np.full(6, BOUND_M)))
     lo, hi = x0 - bound, x0 + bound
     lo[3], hi[3] = upper_arm * UPPER_ARM_RANGE[0], upper_arm * UPPER_ARM_RANGE[1]
-    x = least_squares(residuals, x0, bounds=(lo, hi), x_scale=0.05).x
-    d = sphere(x)
+    x = least_squares(
+        residuals, x0, jacobian, bounds=(lo, hi), x_scale=0.05, ftol=TOLERANCE, xtol=TOLERANCE
+    ).x
+    d = parts(x)[0].ravel()
     return ArmFit(
         x[:3].copy(),
         float(x[3]),

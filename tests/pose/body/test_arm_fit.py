@@ -63,7 +63,7 @@ def test_the_sphere_fit_finds_a_known_shoulder_and_arm_from_a_template_8_cm_off(
     template = shoulder + np.array([-0.04, -0.06, 0.035])
     assert np.linalg.norm(template - shoulder) > 0.075
     fit = fit_arms(wrists, hands, template, 0.29, np.stack(([0.24, 0, 0], [-0.24, 0, 0])))
-    assert fit is not None and fit.samples == 300
+    assert fit is not None and fit.samples == arm_fit.MAX_SAMPLES
     # The weak priors toward the template cost about a centimetre here.
     assert np.linalg.norm(fit.shoulder - shoulder) < 0.02
     assert abs(fit.upper_arm - upper) < 0.015
