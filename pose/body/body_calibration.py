@@ -14,7 +14,7 @@ works with whatever the performer did:
 4. Measured from the joints: head and Hips heights while standing upright (both ankles at the
    floor, head high); each leg's length as the hip joint to ankle distance when the leg is
    straight (a still stand: its median; motion: its 90th percentile, as legs straighten at
-   every step); each arm's as the shoulder to wrist distance when the arm is straight (a still
+   every step), split at the knee in Drillis & Contini's proportion (:data:`THIGH_SHARE`); each arm's as the shoulder to wrist distance when the arm is straight (a still
    pose's median; motion: 95th percentile), the shoulders where a provisional solve places them
    (twice, so the clavicle's share of a reach follows the arm length); in a T-pose the shoulder
    height is the wrists'. Segment lengths never change, so a high percentile of a distance that
@@ -74,6 +74,12 @@ about a third; a 45 degree A-pose about 0.72, see :data:`T_POSE_SPAN_RATIO`)."""
 ARM_PERCENTILE = 95
 """From ordinary motion, an arm's length is this percentile of its shoulder-to-wrist distance
 (a leg's the 90th: legs straighten at every step, arms only now and then)."""
+THIGH_SHARE = 0.245 / (0.245 + 0.246)
+"""The thigh's share of a measured leg (hip joint to knee over hip joint to ankle): Drillis &
+Contini's proportions as Winter tabulates them (fig. 4.1: hip 0.530, knee 0.285, ankle 0.039
+of the height). The template's own joints (:mod:`.skeleton`) put the hip lower, which makes its
+thigh 0.48 of the leg; with that split the knees sat 4.5 cm off on the tuning bodies, 3.4 with
+this one."""
 HELD_POSES = ("T-pose", "A-pose", "arms down")
 """The calibration kinds measured from a pose held still."""
 KINDS = ("T-pose", "A-pose", "arms down", "motion", "height", "file")
@@ -404,7 +410,9 @@ def calibrate_body(
             arms, legs = reach[still[all_seen], :2].ravel(), reach[still[all_seen], 2:].ravel()
             arm, leg = max(float(np.median(arms)), arm), float(np.median(legs))
         scatter = [_mad(arms[arms > 0.97 * arm]), _mad(legs[legs > 0.97 * leg])]
-        body = _with(body, arm=_split(body.arm, arm), leg=_split(body.leg, leg))
+        body = _with(
+            body, arm=_split(body.arm, arm), leg=(THIGH_SHARE * leg, (1 - THIGH_SHARE) * leg)
+        )
     # 4. Shoulders and arm segments from the hands' motion, when their rotations are known.
     body, shoulder_fit = _arms_fitted(body, joints, bone_q, mounting, offsets, track)
     if hints is not None:
