@@ -14,8 +14,9 @@ works with whatever the performer did:
 4. Measured from the joints: head and Hips heights while standing upright (both ankles at the
    floor, head high); each leg's length as the hip joint to ankle distance when the leg is
    straight (a still stand: its median; motion: its 90th percentile, as legs straighten at
-   every step), split at the knee in Drillis & Contini's proportion (:data:`THIGH_SHARE`); each arm's as the shoulder to wrist distance when the arm is straight (a still
-   pose's median; motion: 95th percentile), the shoulders where a provisional solve places them
+   every step), split at the knee in Drillis & Contini's proportion (:data:`THIGH_SHARE`);
+   each arm's as the shoulder to wrist distance when the arm is straight (a still pose's
+   median; motion: 95th percentile), the shoulders where a provisional solve places them
    (twice, so the clavicle's share of a reach follows the arm length); in a T-pose the shoulder
    height is the wrists'. Segment lengths never change, so a high percentile of a distance that
    only a straight limb reaches is that limb's length.
