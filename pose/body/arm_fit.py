@@ -28,6 +28,16 @@ hand): 10 unknowns, solved by :func:`scipy.optimize.least_squares` with
 * bounds: ``S`` and each ``v`` within :data:`BOUND_M` of the template, ``l1`` within
   :data:`UPPER_ARM_RANGE` of it.
 
+The model holds only where the hand's rotation carries the forearm's. Where it does not (a
+hand that turns freely about the wrist, as fanfive's synthetic performer's scripted palms do,
+or a marker whose mounting was measured with the hand bent) the fit is refused and the template
+stays: the residuals scatter more than :data:`MAX_SCATTER_M`, or a fitted forearm is shorter
+or longer than :data:`FOREARM_RANGE` of the template's, or bent more than
+:data:`MAX_WRIST_HABIT_DEG` from the template's forearm axis. On LaFAN1's actor (20 bodies
+made from it, every calibration kind) the fits scatter 0.2-1.2 cm, their forearms are 0.98-1.24
+of the template's and bent 5-34 degrees; on the synthetic performer 2.1-2.6 cm, 0.63-0.74 and
+45-50 degrees (the fit would move its shoulders 15 cm the wrong way).
+
 It needs the hands' rotations; from positions alone (a pose model's points) nothing here
 applies and the template stays.
 """
@@ -56,6 +66,10 @@ MIN_SAMPLES = 30
 MAX_SAMPLES = 150
 """At most this many frames are fitted, evenly spaced (10 s at 15 fps; more repeat their
 neighbours and only cost time: the calibration is a stall of the live loop)."""
+MAX_SCATTER_M = 0.015
+FOREARM_RANGE = (0.8, 1.3)
+MAX_WRIST_HABIT_DEG = 40.0
+"""The fit is refused past these (see the module docstring)."""
 TOLERANCE = 1e-6
 """The fit stops when a step changes the cost or the unknowns by less than this share (about
 0.05 mm on a shoulder)."""
@@ -97,7 +111,8 @@ def fit_arms(
     hand bone rotations ``hands`` (T, 2, 4), left and right, thorax frame, rows with anything
     unknown (NaN) left out; starting from (and drawn toward) the template's right
     ``shoulder`` (3,), ``upper_arm`` length and ``elbow_in_hand`` (2, 3). None with fewer than
-    :data:`MIN_SAMPLES` usable rows."""
+    :data:`MIN_SAMPLES` usable rows, or where the model does not hold (see the module
+    docstring)."""
     w = np.asarray(wrists, dtype=float)
     q = np.asarray(hands, dtype=float)
     usable = np.all(np.isfinite(w), axis=(1, 2)) & np.all(np.isfinite(q), axis=(1, 2))
@@ -168,10 +183,22 @@ def fit_arms(
         residuals, x0, jacobian, bounds=(lo, hi), x_scale=0.05, ftol=TOLERANCE, xtol=TOLERANCE
     ).x
     d = parts(x)[0].ravel()
+    scatter = float(np.median(np.abs(d - np.median(d))))
+    v = x[4:10].reshape(2, 3)
+    length = np.linalg.norm(v, axis=-1)
+    bend = np.degrees(np.arccos(np.clip(np.sum(v * v0, axis=-1) / (length * lengths0), -1, 1)))
+    ratio = length / lengths0
+    if (
+        scatter > MAX_SCATTER_M
+        or np.any(ratio < FOREARM_RANGE[0])
+        or np.any(ratio > FOREARM_RANGE[1])
+        or np.any(bend > MAX_WRIST_HABIT_DEG)
+    ):
+        return None
     return ArmFit(
         x[:3].copy(),
         float(x[3]),
-        x[4:10].reshape(2, 3).copy(),
-        float(np.median(np.abs(d - np.median(d)))),
+        v.copy(),
+        scatter,
         len(w),
     )
