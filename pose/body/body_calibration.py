@@ -14,12 +14,18 @@ works with whatever the performer did:
 4. Measured from the joints: head and Hips heights while standing upright (both ankles at the
    floor, head high); each leg's length as the hip joint to ankle distance when the leg is
    straight (a still stand: its median; motion: its 90th percentile, as legs straighten at
-   every step); each arm's as the shoulder to wrist distance when the arm is straight (a still
-   pose's median; motion: 95th percentile), the shoulders where a provisional solve places them
+   every step), split at the knee in Drillis & Contini's proportion (:data:`THIGH_SHARE`);
+   each arm's as the shoulder to wrist distance when the arm is straight (a still pose's
+   median; motion: 95th percentile), the shoulders where a provisional solve places them
    (twice, so the clavicle's share of a reach follows the arm length); in a T-pose the shoulder
    height is the wrists'. Segment lengths never change, so a high percentile of a distance that
    only a straight limb reaches is that limb's length.
-5. Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given, measure what the points
+5. Shoulders and arm segments from the hands' motion, when the hands' rotations are known
+   (:mod:`fanfive.pose.body.arm_fit`): the elbows, found from each wrist and hand rotation,
+   lie on a sphere about the shoulder in the thorax's frame; its centre places the shoulders
+   (the template's place misses by 5-11 cm), its radius is the upper arm, the wrist-to-elbow
+   distance the forearm. From positions alone the shoulders stay the template's.
+6. Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given, measure what the points
    cannot: upper and lower segment lengths, shoulder and hip widths, the shoulders' drop below
    the head and the hip joints' below the Hips.
 
@@ -48,6 +54,7 @@ from fanfive.capture.points import (
 )
 
 from . import quaternion as quat
+from .arm_fit import fit_arms
 from .calibration import T_POSE_SPAN_RATIO, mean_rotation, measure_mounting
 from .ik import PoseSolver, marker_joints
 from .joint_hints import HintsTrack
@@ -68,6 +75,12 @@ about a third; a 45 degree A-pose about 0.72, see :data:`T_POSE_SPAN_RATIO`)."""
 ARM_PERCENTILE = 95
 """From ordinary motion, an arm's length is this percentile of its shoulder-to-wrist distance
 (a leg's the 90th: legs straighten at every step, arms only now and then)."""
+THIGH_SHARE = 0.245 / (0.245 + 0.246)
+"""The thigh's share of a measured leg (hip joint to knee over hip joint to ankle): Drillis &
+Contini's proportions as Winter tabulates them (fig. 4.1: hip 0.530, knee 0.285, ankle 0.039
+of the height). The template's own joints (:mod:`.skeleton`) put the hip lower, which makes its
+thigh 0.48 of the leg; with that split the knees sat 4.5 cm off on the tuning bodies, 3.4 with
+this one."""
 HELD_POSES = ("T-pose", "A-pose", "arms down")
 """The calibration kinds measured from a pose held still."""
 KINDS = ("T-pose", "A-pose", "arms down", "motion", "height", "file")
@@ -89,6 +102,9 @@ class BodyCalibration:
         scatter: (3,) metres: the scatter (median absolute deviation) of the per-frame head
             height, arm length and leg length it used; NaN where not measured.
         hinted: whether joint hints measured the segments.
+        shoulder_fit: metres, the scatter of the shoulder and arm fit
+            (:class:`~fanfive.pose.body.arm_fit.ArmFit`) when the shoulders were placed from
+            the hands' motion; NaN where they sit at the template's place.
     """
 
     skeleton: Skeleton
@@ -98,6 +114,7 @@ class BodyCalibration:
     seconds: float
     scatter: np.ndarray
     hinted: bool = False
+    shoulder_fit: float = float("nan")
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -139,6 +156,8 @@ class BodyCalibration:
             if np.isfinite(v)
         )
         hints = ", joint hints" if self.hinted else ""
+        if np.isfinite(self.shoulder_fit):
+            hints += f", shoulders from the hands' motion +-{self.shoulder_fit * 100:.1f} cm"
         return (
             f"calibration from {source} ({self.seconds:.1f} s{hints}): height {s.height:.3f} m, "
             f"arms {arm:.3f} m, legs {leg:.3f} m; sure: {self.sure}"
@@ -392,7 +411,11 @@ def calibrate_body(
             arms, legs = reach[still[all_seen], :2].ravel(), reach[still[all_seen], 2:].ravel()
             arm, leg = max(float(np.median(arms)), arm), float(np.median(legs))
         scatter = [_mad(arms[arms > 0.97 * arm]), _mad(legs[legs > 0.97 * leg])]
-        body = _with(body, arm=_split(body.arm, arm), leg=_split(body.leg, leg))
+        body = _with(
+            body, arm=_split(body.arm, arm), leg=(THIGH_SHARE * leg, (1 - THIGH_SHARE) * leg)
+        )
+    # 4. Shoulders and arm segments from the hands' motion, when their rotations are known.
+    body, shoulder_fit = _arms_fitted(body, joints, bone_q, mounting, offsets, track)
     if hints is not None:
         body = _hinted(body, joints, hints, _skeleton(body), mounting, offsets, track)
     skeleton = _skeleton(body)
@@ -405,7 +428,37 @@ def calibrate_body(
         seconds,
         np.array([_mad(head_heights), *scatter]),
         hints is not None,
+        shoulder_fit,
     )
+
+
+def _arms_fitted(
+    b: _Body,
+    joints: np.ndarray,
+    bone_q: np.ndarray,
+    mounting: np.ndarray,
+    offsets: np.ndarray,
+    track: PointsTrack,
+) -> tuple[_Body, float]:
+    """``b`` with the shoulders and arm segments :func:`~fanfive.pose.body.arm_fit.fit_arms`
+    finds from the wrists ``joints`` and hand bone rotations ``bone_q`` in the thorax frame a
+    solve with ``b``'s skeleton places, and the fit's scatter (metres); ``b`` and NaN without
+    enough known hand rotations."""
+    skeleton = _skeleton(b)
+    solved = PoseSolver(skeleton, mounting, offsets).solve_track(track)
+    uc = BONE["UpperChest"]
+    thorax = skeleton.world_rotations(solved.local_rotations)[:, uc]
+    hands = [LEFT_HAND, RIGHT_HAND]
+    inverse = quat.conjugate(thorax)[:, None]
+    wrists = quat.rotate(inverse, joints[:, hands] - solved.joint_positions[:, uc, None])
+    rest = skeleton.rest_positions()
+    elbow_in_hand = np.stack([rest[BONE[s + "LowerArm"]] - rest[BONE[s + "Hand"]] for s in _SIDES])
+    fit = fit_arms(
+        wrists, quat.multiply(inverse, bone_q[:, hands]), b.shoulder, b.arm[0], elbow_in_hand
+    )
+    if fit is None:
+        return b, float("nan")
+    return _with(b, shoulder=fit.shoulder, arm=(fit.upper_arm, fit.forearm)), fit.scatter
 
 
 def _with(b: _Body, **changes: object) -> _Body:
