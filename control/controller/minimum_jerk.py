@@ -33,7 +33,7 @@ from numba import njit, types
 
 from fanfive.capture.errors import InputError
 
-from .rows import POINTS, points3
+from .rows import POINTS, all_finite, points3
 
 SUBMOVEMENT_PERIOD_S = 0.2  # Yeo et al. 2012: a new sub-movement starts every 200 ms
 SUBMOVEMENT_DURATION_S = 0.4  # Yeo et al. 2012: each sub-movement reaches its goal in 400 ms
@@ -249,6 +249,7 @@ _STATE = types.float64[:, :, ::1]
 @njit(
     types.void(POINTS, POINTS, POINTS, _ROWS, _ROWS, types.float64, _ROWS),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _limited_durations(
@@ -298,6 +299,7 @@ def _limited_durations(
 @njit(
     types.void(_STATE, _STATE, types.intp[::1], _ROWS, types.float64),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _feedback_rows(
@@ -328,6 +330,7 @@ def _feedback_rows(
 @njit(
     types.void(types.float64[:, ::1], _STATE, _STATE, types.intp),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _step_rows(matrix: np.ndarray, before: np.ndarray, after: np.ndarray, n: int) -> None:
@@ -662,7 +665,7 @@ class MinimumJerkTracker:
         target = np.asarray(target, dtype=float)
         if target.shape != (self._n, 3):
             raise InputError(f"update: target must have shape ({self._n}, 3), got {target.shape}")
-        if not math.isfinite(target.sum()):  # one pass; NaN and inf propagate
+        if not all_finite(target):
             seen = np.isfinite(target).all(axis=1, keepdims=True)
             target = np.where(seen, target, self._goal())
         last = self._view("last_target")
