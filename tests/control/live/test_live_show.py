@@ -21,6 +21,7 @@ from fanfive.capture.points import read_points_csv
 from fanfive.capture.sources.video import VideoFileSource, read_timestamps
 from fanfive.control.live.recorded import RecordedVideo, read_recording
 from fanfive.control.live.show import replay_recording
+from fanfive.pose.body.solve import CALIBRATION_SECONDS
 
 SOURCE = "synthetic:seconds=60,fps=30,size=640x360,pitch=6,seed=3,script=session"
 
@@ -72,7 +73,10 @@ def test_sigterm_mid_run_loses_nothing_and_replays_to_the_same_outputs(stopped_s
     with VideoFileSource(recording.video) as video:
         decoded = [f.index for f in video]
     assert decoded == sorted(stamps) == list(range(len(stamps)))  # every captured frame is there
-    assert len(recording.processed_frames) == _rows(rec / "points.csv") > 60
+    assert len(recording.processed_frames) == _rows(rec / "points.csv")
+    # The show ran past its calibration (copies were written); how many frames that took
+    # depends on how many a loaded machine skipped, so its span is checked, not a count.
+    assert recording.processed_t[-1] - recording.processed_t[0] > CALIBRATION_SECONDS
     replay = replay_recording(rec, tmp_path / "replay")
     assert replay.frames == len(recording.processed_frames)
     live_points = read_points_csv(rec / "points.csv")
