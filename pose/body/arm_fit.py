@@ -28,6 +28,12 @@ hand): 10 unknowns, solved by :func:`scipy.optimize.least_squares` with
 * bounds: ``S`` and each ``v`` within :data:`BOUND_M` of the template, ``l1`` within
   :data:`UPPER_ARM_RANGE` of it.
 
+The hands must turn for their rotations to place the elbows: with a hand that keeps one
+rotation while it moves (a scripted or a stuck marker) every elbow is its wrist moved by one
+fixed vector, any shoulder fits, and the fit is refused before it starts, when either hand's
+rotations spread less than :func:`min_turn` about their mean (RMS angle): the turn that moves
+an elbow by twice :data:`SPHERE_NOISE_M` at the template's forearm length.
+
 The model holds only where the hand's rotation carries the forearm's. Where it does not (a
 hand that turns freely about the wrist, as fanfive's synthetic performer's scripted palms do,
 or a marker whose mounting was measured with the hand bent) the fit is refused and the template
@@ -100,6 +106,18 @@ class ArmFit:
         return float(np.mean(np.linalg.norm(self.elbow_in_hand, axis=-1)))
 
 
+def min_turn(forearm: float) -> float:
+    """Radians: the least RMS spread of a hand's rotations the fit takes (module docstring),
+    for a forearm of ``forearm`` metres."""
+    return 2.0 * SPHERE_NOISE_M / forearm
+
+
+def _turn_spread(q: np.ndarray) -> float:
+    """RMS angle, radians, of rotations ``q`` (T, 4) (x, y, z, w) from their mean."""
+    turns = Rotation.from_quat(q)
+    return float(np.sqrt(np.mean((turns.mean().inv() * turns).magnitude() ** 2)))
+
+
 def fit_arms(
     wrists: np.ndarray,
     hands: np.ndarray,
@@ -111,8 +129,8 @@ def fit_arms(
     hand bone rotations ``hands`` (T, 2, 4), left and right, thorax frame, rows with anything
     unknown (NaN) left out; starting from (and drawn toward) the template's right
     ``shoulder`` (3,), ``upper_arm`` length and ``elbow_in_hand`` (2, 3). None with fewer than
-    :data:`MIN_SAMPLES` usable rows, or where the model does not hold (see the module
-    docstring)."""
+    :data:`MIN_SAMPLES` usable rows, with hands that do not turn, or where the model does not
+    hold (see the module docstring)."""
     w = np.asarray(wrists, dtype=float)
     q = np.asarray(hands, dtype=float)
     usable = np.all(np.isfinite(w), axis=(1, 2)) & np.all(np.isfinite(q), axis=(1, 2))
@@ -121,10 +139,12 @@ def fit_arms(
     rows = np.flatnonzero(usable)
     rows = rows[np.linspace(0, len(rows) - 1, min(len(rows), MAX_SAMPLES)).astype(int)]
     w = w[rows]
-    turn = Rotation.from_quat(q[rows].reshape(-1, 4)).as_matrix().reshape(-1, 2, 3, 3)
     s0 = np.asarray(shoulder, dtype=float)
     v0 = np.asarray(elbow_in_hand, dtype=float)
     lengths0 = np.linalg.norm(v0, axis=-1)
+    if min(_turn_spread(q[rows, side]) for side in (0, 1)) < min_turn(float(lengths0.mean())):
+        return None
+    turn = Rotation.from_quat(q[rows].reshape(-1, 4)).as_matrix().reshape(-1, 2, 3, 3)
     weight = np.sqrt(min(1.0, EFFECTIVE_SAMPLES / (2 * len(w))))
     mirror = np.stack((_MIRROR, np.ones(3)))
 

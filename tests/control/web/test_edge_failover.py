@@ -130,18 +130,20 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
     track = roots.of(pid)
     window = track[track[:, 0] > killed_at - 2.0]
     gaps = np.diff(np.concatenate([window[:, 0], [end]]))
-    worst = int(np.argmax(gaps))
-    back = window[worst + 1, 0] - killed_at
+    # The kill's gap: from the copy's last row before the kill to its first after it.
+    at_kill = int(np.searchsorted(window[:, 0], killed_at, side="right")) - 1
+    assert at_kill >= 0, "no copy of the tab in the 2 s before the kill"
+    back = window[at_kill + 1, 0] - killed_at
     flip = shown[-1]
     assert flip["edge"] == pages[1], shown
-    gap = (f"{pid} missing around the kill for {gaps[worst]:.2f} s (kill -9 -> the page chose "
+    gap = (f"{pid} missing around the kill for {gaps[at_kill]:.2f} s (kill -9 -> the page chose "
            f"the standby {flip['decided'] / 1e3 - killed_epoch:.2f} s -> its copy back "
            f"{back:.2f} s; the page's frame flipped {flip['shown'] / 1e3 - killed_epoch:.2f} "
-           "s)")  # fmt: skip
+           f"s; longest gap anywhere {gaps.max():.2f} s)")  # fmt: skip
     figure(gap)
-    assert window[worst, 0] < killed_at + 0.1, gap  # the copy stopped with the kill, not before
-    assert gaps[worst] <= 1.0, gap  # the limit
-    after = window[worst + 1 :, 1:]
+    assert gaps[at_kill] <= 1.0, gap  # the limit, at the kill ...
+    assert gaps.max() <= 1.0, gap  # ... and anywhere else (a loaded machine stalls an edge)
+    after = window[at_kill + 1 :, 1:]
     assert len(after) > 60
     np.testing.assert_allclose(after, np.broadcast_to(before, after.shape), atol=1e-4)
     final = summary_of(tmp_path / "e2.json")

@@ -84,6 +84,20 @@ def test_a_hand_that_turns_freely_about_the_wrist_is_refused() -> None:
     assert fit_arms(wrists, loose.as_quat().reshape(300, 2, 4), shoulder + 0.05, 0.3, v) is None
 
 
+def test_hands_that_keep_one_rotation_are_refused() -> None:
+    """Wrists that move while their hands never turn (a scripted or a stuck marker): every
+    elbow is its wrist moved by one vector and any shoulder fits, so the template stays; the
+    same arms with their hands turning are fitted."""
+    rng = np.random.default_rng(2)
+    shoulder = np.array([0.19, 0.21, -0.01])
+    v = np.stack(([0.25, 0.0, 0.0], [-0.25, 0.0, 0.0]))
+    wrists, hands = _arms(rng, shoulder, 0.3, v, 300, 0.0)
+    assert fit_arms(wrists, hands, shoulder + 0.05, 0.3, v) is not None
+    still = np.broadcast_to(Rotation.from_rotvec([0.1, 0.2, 0.0]).as_quat(), (300, 2, 4))
+    assert arm_fit._turn_spread(still[:, 0]) < 1e-6 < arm_fit.min_turn(0.25)
+    assert fit_arms(wrists, still, shoulder + 0.05, 0.3, v) is None
+
+
 def test_too_few_known_hand_rotations_leave_the_template() -> None:
     rng = np.random.default_rng(1)
     v = np.stack(([0.25, 0, 0], [-0.25, 0, 0]))
