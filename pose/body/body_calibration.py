@@ -54,7 +54,7 @@ from fanfive.capture.points import (
 )
 
 from . import quaternion as quat
-from .arm_fit import fit_arms
+from .arm_fit import MIN_SAMPLES, fit_arms
 from .calibration import T_POSE_SPAN_RATIO, mean_rotation, measure_mounting
 from .ik import PoseSolver, marker_joints
 from .joint_hints import HintsTrack
@@ -444,11 +444,15 @@ def _arms_fitted(
     finds from the wrists ``joints`` and hand bone rotations ``bone_q`` in the thorax frame a
     solve with ``b``'s skeleton places, and the fit's scatter (metres); ``b`` and NaN without
     enough known hand rotations."""
+    hands = [LEFT_HAND, RIGHT_HAND]
+    known = np.all(np.isfinite(joints[:, hands]), axis=(1, 2))
+    known &= np.all(np.isfinite(bone_q[:, hands]), axis=(1, 2))
+    if known.sum() < MIN_SAMPLES:  # positions only (a pose model's): no solve for a thorax
+        return b, float("nan")
     skeleton = _skeleton(b)
     solved = PoseSolver(skeleton, mounting, offsets).solve_track(track)
     uc = BONE["UpperChest"]
     thorax = skeleton.world_rotations(solved.local_rotations)[:, uc]
-    hands = [LEFT_HAND, RIGHT_HAND]
     inverse = quat.conjugate(thorax)[:, None]
     wrists = quat.rotate(inverse, joints[:, hands] - solved.joint_positions[:, uc, None])
     rest = skeleton.rest_positions()
