@@ -64,10 +64,8 @@ def atan2(y: float, x: float) -> float:
 
 
 @njit(inline="always", error_model="numpy")
-def sin_cos(x: float) -> tuple[float, float]:
-    """(sin x, cos x) of ``x`` radians (|x| up to about 1e5)."""
-    j = round_half_even(x * _TWO_OVER_PI)
-    r = ((x - j * _PIO2_1) - j * _PIO2_2) - j * _PIO2_3  # in [-pi/4, pi/4]
+def small_sin_cos(r: float) -> tuple[float, float]:
+    """(sin r, cos r) of ``r`` radians in [-pi/4, pi/4] (no range reduction)."""
     z = r * r
     ps = 1.58962301576546568060e-10 * z - 2.50507477628578072866e-8
     ps = (ps * z + 2.75573136213857245213e-6) * z - 1.98412698295895385996e-4
@@ -75,8 +73,14 @@ def sin_cos(x: float) -> tuple[float, float]:
     pc = -1.13585365213876817300e-11 * z + 2.08757008419747316778e-9
     pc = (pc * z - 2.75573141792967388112e-7) * z + 2.48015872888517045348e-5
     pc = (pc * z - 1.38888888888730564116e-3) * z + 4.16666666666665929218e-2
-    s = r + r * z * ps
-    c = 1.0 - 0.5 * z + z * z * pc
+    return r + r * z * ps, 1.0 - 0.5 * z + z * z * pc
+
+
+@njit(inline="always", error_model="numpy")
+def sin_cos(x: float) -> tuple[float, float]:
+    """(sin x, cos x) of ``x`` radians (|x| up to about 1e5)."""
+    j = round_half_even(x * _TWO_OVER_PI)
+    s, c = small_sin_cos(((x - j * _PIO2_1) - j * _PIO2_2) - j * _PIO2_3)  # in [-pi/4, pi/4]
     q = j - 4.0 * round_half_even(0.25 * j - 0.375)  # the quadrant, 0 to 3 (j an integer)
     odd = (q == 1.0) | (q == 3.0)
     sin = c if odd else s

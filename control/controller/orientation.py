@@ -10,7 +10,12 @@ looking down. Each angle moves toward its goal by first-order smoothing with tim
 Per frame every copy is turned by one compiled pass over the rows (:func:`_turn`: the body's
 goal and step, its facing's cosine and sine, the head's goal and step), with the double-
 precision atan2 and sine / cosine of :mod:`.angles`; :func:`_approach` and :func:`wrap_angle` are
-the same steps on arrays.
+the same steps on arrays. The pass measures each goal from the facing itself (the angle of the
+goal's direction turned into the copy's frame, already in [-pi, pi]), and turns the facing's
+cosine and sine by the frame's step (a short polynomial while the steps stay within pi / 4, as
+they do at any frame rate over 3 fps) rather than taking them afresh from the new yaw: the same
+angles to within rounding, at half the cost of the range-reduced sine and cosine (the pair then
+carries its rounding from frame to frame, about 1e-16 a frame).
 """
 
 from __future__ import annotations
@@ -24,11 +29,12 @@ from numba import njit, types
 from fanfive.capture.errors import InputError
 from fanfive.control.participants.table import Membership
 
-from .angles import atan2, round_half_even, sin_cos
+from .angles import atan2, cos_sin_rows, round_half_even, sin_cos, small_sin_cos
 from .interaction import CopyFrames
 from .rows import POINTS, points3
 
 TAU = 2 * math.pi
+_PER_TURN = 1 / TAU
 
 
 @dataclass(frozen=True)
@@ -96,7 +102,9 @@ def _gain(dt: float, tau: float) -> float:
 
 @njit(inline="always", error_model="numpy")
 def _wrap(a: float) -> float:
-    return a - TAU * round_half_even(a / TAU)
+    # (a product, not a / TAU: a division by a constant stays a division, the dearest
+    # operation in these loops)
+    return a - TAU * round_half_even(a * _PER_TURN)
 
 
 @njit(inline="always", error_model="numpy")
@@ -143,6 +151,8 @@ _LIMITS = types.float64[::1]  # body gain, body step, head gain, head step, yaw 
         _ROWS,
         _ROWS,
         _ROWS,
+        _ROWS,
+        _ROWS,
         types.float64[:, ::1],
     ),
     cache=True,
@@ -156,6 +166,8 @@ def _turn(
     offset: np.ndarray,
     limits: np.ndarray,
     body: np.ndarray,
+    body_cos: np.ndarray,
+    body_sin: np.ndarray,
     head_yaw: np.ndarray,
     head_pitch: np.ndarray,
     new_body: np.ndarray,
@@ -165,10 +177,11 @@ def _turn(
     sin: np.ndarray,
     scratch: np.ndarray,
 ) -> None:
-    """One frame of every row: the body (``body`` -> ``new_body``, wrapped) turned toward
-    ``heads``, its ``cos`` and ``sin``, then the head (``head_yaw``, ``head_pitch`` -> the new
-    ones) toward ``gaze``; ``scratch`` (2, N) holds the goals between the loops (a kept buffer:
-    a fresh one each frame costs more in page faults than the loops themselves at 100,000)."""
+    """One frame of every row: the body (``body``, its ``body_cos`` and ``body_sin`` ->
+    ``new_body``, wrapped, ``cos`` and ``sin``) turned toward ``heads``, then the head
+    (``head_yaw``, ``head_pitch`` -> the new ones) toward ``gaze``; ``scratch`` (2, N) holds the
+    goals between the loops (a kept buffer: a fresh one each frame costs more in page faults
+    than the loops themselves at 100,000)."""
     body_gain, body_step, head_gain, head_step, yaw_limit, pitch_limit = (
         limits[0],
         limits[1],
@@ -178,25 +191,34 @@ def _turn(
         limits[5],
     )
     lx, ly, lz = offset[0], offset[1], offset[2]
-    # Flat views indexed 3 i + axis, and four simple loops through two scratch rows: so numba
+    # Flat views indexed 3 i + axis, and simple loops through two scratch rows: so numba
     # vectorises each loop (it does not with [i, axis], nor all of it in one loop).
     r, h, g = roots.ravel(), heads.ravel(), gaze.ravel()
     n = body.shape[0]
     goal, pitch = scratch[0], scratch[1]
-    for i in range(n):
-        goal[i] = atan2(h[3 * i] - r[3 * i], h[3 * i + 2] - r[3 * i + 2])
-    for i in range(n):
-        yaw = _wrap(body[i] + _clip(_wrap(goal[i] - body[i]) * body_gain, body_step))
-        new_body[i] = yaw
-        sin[i], cos[i] = sin_cos(yaw)
-    for i in range(n):
+    for i in range(n):  # the body's goal, from its facing: (x, z) turned by -yaw
+        dx, dz, c, s = h[3 * i] - r[3 * i], h[3 * i + 2] - r[3 * i + 2], body_cos[i], body_sin[i]
+        goal[i] = atan2(dx * c - dz * s, dz * c + dx * s)
+    if body_step <= math.pi / 4:  # every step within the polynomials' range
+        for i in range(n):
+            step = _clip(goal[i] * body_gain, body_step)
+            new_body[i] = _wrap(body[i] + step)
+            ds, dc = small_sin_cos(step)
+            c, s = body_cos[i], body_sin[i]
+            cos[i], sin[i] = c * dc - s * ds, s * dc + c * ds
+    else:
+        for i in range(n):
+            yaw = _wrap(body[i] + _clip(goal[i] * body_gain, body_step))
+            new_body[i] = yaw
+            sin[i], cos[i] = sin_cos(yaw)
+    for i in range(n):  # the head's goals: its yaw from the new facing, its pitch
         c, s = cos[i], sin[i]
         hx = (g[3 * i] - r[3 * i]) - (c * lx + s * lz)
         hz = (g[3 * i + 2] - r[3 * i + 2]) - (c * lz - s * lx)
-        goal[i] = atan2(hx, hz)
+        goal[i] = atan2(hx * c - hz * s, hz * c + hx * s)
         pitch[i] = atan2(ly - (g[3 * i + 1] - r[3 * i + 1]), math.sqrt(hx * hx + hz * hz))
     for i in range(n):
-        rel = _clip(_wrap(goal[i] - new_body[i]), yaw_limit)
+        rel = _clip(goal[i], yaw_limit)
         yaw_step = head_yaw[i] + _clip((rel - head_yaw[i]) * head_gain, head_step)
         goal_pitch = _clip(pitch[i], pitch_limit)
         new_head_yaw[i] = _clip(yaw_step, yaw_limit)
@@ -206,7 +228,7 @@ def _turn(
 
 
 @njit(
-    types.void(POINTS, POINTS, _ROWS, _LIMITS, _ROWS, _ROWS, _ROWS),
+    types.void(POINTS, POINTS, _ROWS, _LIMITS, _ROWS, _ROWS, _ROWS, _ROWS, _ROWS),
     cache=True,
     error_model="numpy",
 )
@@ -216,22 +238,26 @@ def _face(
     offset: np.ndarray,
     limits: np.ndarray,
     body: np.ndarray,
+    body_cos: np.ndarray,
+    body_sin: np.ndarray,
     head_yaw: np.ndarray,
     head_pitch: np.ndarray,
 ) -> None:
-    """Rows facing ``heads`` from ``roots``, body and head, at once (joiners)."""
+    """Rows facing ``heads`` from ``roots``, body (its yaw, cosine and sine) and head, at once
+    (joiners)."""
     off = (offset[0], offset[1], offset[2])
     for i in range(body.shape[0]):
         to = (heads[i, 0] - roots[i, 0], heads[i, 1] - roots[i, 1], heads[i, 2] - roots[i, 2])
         yaw = atan2(to[0], to[2])
         s, c = sin_cos(yaw)
-        body[i] = yaw
+        body[i], body_cos[i], body_sin[i] = yaw, c, s
         head_yaw[i], head_pitch[i] = _head_goal(yaw, c, s, to, off, limits[4], limits[5])
 
 
 class OrientationController:
-    """Body yaw (N,), head yaw relative to the body (N,) and head pitch (N,), row-aligned:
-    new arrays each update, never changed afterwards (a frame's outputs may keep them).
+    """Body yaw (N,), its cosine and sine (N,), head yaw relative to the body (N,) and head
+    pitch (N,), row-aligned: new arrays each update, never changed afterwards (a frame's outputs
+    may keep them).
 
     A joining copy starts already facing its participant (body and head).
     """
@@ -243,9 +269,17 @@ class OrientationController:
         self.reset()
 
     def reset(self) -> None:
-        self.body_yaw = np.zeros(0)
-        self.head_yaw = np.zeros(0)
-        self.head_pitch = np.zeros(0)
+        self.set_angles(np.zeros(0), np.zeros(0), np.zeros(0))
+
+    def set_angles(
+        self, body_yaw: np.ndarray, head_yaw: np.ndarray, head_pitch: np.ndarray
+    ) -> None:
+        """Every row's angles (N,) radians at once, the facing's cosine and sine from them."""
+        self.body_yaw = np.ascontiguousarray(body_yaw, dtype=float)
+        self.body_cos, self.body_sin = np.empty((2, len(self.body_yaw)))
+        cos_sin_rows(self.body_yaw, self.body_cos, self.body_sin)
+        self.head_yaw = np.ascontiguousarray(head_yaw, dtype=float)
+        self.head_pitch = np.ascontiguousarray(head_pitch, dtype=float)
 
     def _limits(self, dt: float) -> np.ndarray:
         """The kernels' gains and limits for a frame of ``dt`` seconds (the last frame's
@@ -276,17 +310,21 @@ class OrientationController:
         """Drop left rows, append joiners facing their participant: ``joined_roots`` and
         ``joined_heads`` (k, 3) world, ``head_offset`` (3,) the copy's head in its frame."""
         k = len(joined_roots)
-        body, head_yaw, head_pitch = np.empty(k), np.empty(k), np.empty(k)
+        body, cos, sin, head_yaw, head_pitch = np.empty((5, k))
         _face(
             points3(joined_roots),
             points3(joined_heads),
             _offset(head_offset),
             self._limits(0.0),
             body,
+            cos,
+            sin,
             head_yaw,
             head_pitch,
         )
         self.body_yaw = np.concatenate([self.body_yaw[change.keep], body])
+        self.body_cos = np.concatenate([self.body_cos[change.keep], cos])
+        self.body_sin = np.concatenate([self.body_sin[change.keep], sin])
         self.head_yaw = np.concatenate([self.head_yaw[change.keep], head_yaw])
         self.head_pitch = np.concatenate([self.head_pitch[change.keep], head_pitch])
 
@@ -314,6 +352,8 @@ class OrientationController:
             _offset(head_offset),
             self._limits(dt),
             self.body_yaw,
+            self.body_cos,
+            self.body_sin,
             self.head_yaw,
             self.head_pitch,
             body,
@@ -325,6 +365,7 @@ class OrientationController:
         )
         # New arrays every frame: a frame's angles stay as they were after the next update.
         self.body_yaw, self.head_yaw, self.head_pitch = body, head_yaw, head_pitch
+        self.body_cos, self.body_sin = cos, sin
         return CopyFrames(roots, body, cos, sin)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 
 from fanfive.control.controller.angles import atan2, cos_sin_rows
+from fanfive.control.controller.contact import ContactDetector, ContactThresholds
 from fanfive.control.controller.interaction import ParticipantRows
 from fanfive.control.controller.minimum_jerk import (
     PEAK_SPEED_FACTOR,
@@ -88,10 +89,8 @@ def _turn_reference(o: OrientationController, dt, roots, heads, gaze, offset):
 def test_the_turning_pass_equals_the_numpy_steps() -> None:
     n = 3000
     o = OrientationController()
-    o.body_yaw, o.head_yaw, o.head_pitch = (
-        RNG.uniform(-math.pi, math.pi, n),
-        RNG.uniform(-1.0, 1.0, n),
-        RNG.uniform(-0.7, 0.7, n),
+    o.set_angles(
+        RNG.uniform(-math.pi, math.pi, n), RNG.uniform(-1.0, 1.0, n), RNG.uniform(-0.7, 0.7, n)
     )
     roots = RNG.normal(size=(n, 3)) * [3.0, 0.0, 3.0]
     heads = roots + RNG.normal(size=(n, 3)) + [0.0, 1.6, 0.0]
@@ -175,3 +174,73 @@ def test_rows_are_taken_and_put_as_numpy_indexes_them() -> None:
     put_rows(out, rows, points[:5])
     want[rows] = points[:5]
     assert np.array_equal(out, want)
+
+
+def _contacts_reference(frames, t, th, rows):
+    """The contact rule in plain Python, row by row and frame by frame (the closest approach
+    with its division): (time, row, speed) of every hit of ``rows``."""
+    hits = []
+    prev = {r: None for r in rows}
+    armed = dict.fromkeys(rows, True)
+    last = dict.fromkeys(rows, -math.inf)
+    for k, (a, b) in enumerate(frames):
+        for r in rows:
+            rel = a[r] - b[r]
+            p, prev[r] = prev[r], rel
+            if k == 0 or p is None:
+                continue
+            dt = t[k] - t[k - 1]
+            s = rel - p
+            step2, along, prev2 = s @ s, p @ s, p @ p
+            f = min(max(-along / step2, 0.0), 1.0) if step2 > 0 else 0.0
+            near = prev2 + f * (2 * along + f * step2) <= th.distance**2
+            if rel @ rel > th.rearm_distance**2 and t[k] - last[r] >= th.refractory:
+                armed[r] = True
+            if not (armed[r] and near):
+                continue
+            u = 0.0
+            if prev2 > th.distance**2:
+                u = (
+                    -along - math.sqrt(max(along**2 - step2 * (prev2 - th.distance**2), 0))
+                ) / step2
+            at = p + u * s
+            if -(at @ s) / (max(math.sqrt(at @ at), 1e-12) * dt) >= th.closing_speed:
+                armed[r], last[r] = False, t[k - 1] + u * dt
+                hits.append((last[r], r, math.sqrt(step2) / dt))
+    return sorted(hits)
+
+
+def test_contacts_equal_the_rule_row_by_row_for_every_row_and_a_subset() -> None:
+    n, frames = 400, 90
+    t = np.cumsum(RNG.uniform(1 / 90, 1 / 30, frames))
+    phase = RNG.uniform(0, 2 * math.pi, (n, 1))
+    # Hands swinging through each other (some pass within 10 cm, some never), with jitter.
+    b = RNG.normal(size=(n, 3))
+    swing = [
+        (
+            b
+            + np.hstack([0.25 * np.sin(3 * tk + phase), 0.05 * np.cos(5 * tk + phase), 0 * phase])
+            + RNG.normal(scale=0.01, size=(n, 3)),
+            b,
+        )
+        for tk in t
+    ]
+    th = ContactThresholds()
+    for rows in (slice(None), np.flatnonzero(RNG.random(n) < 0.4)):
+        served = list(range(n)) if isinstance(rows, slice) else rows.tolist()
+        detector = ContactDetector("highfive", th)
+        detector.relative = np.full((n, 3), np.nan)
+        detector.armed = np.ones(n, dtype=bool)
+        detector.last_t = np.full(n, -np.inf)
+        got = []
+        ids = tuple(str(i) for i in range(n))
+        for tk, (a, bb) in zip(t, swing, strict=True):
+            ev = detector.update(float(tk), a, bb, ids, rows)
+            got += [(w, int(p), v) for w, p, v in zip(ev.t, ev.participant, ev.speed, strict=True)]
+        want = _contacts_reference(swing, t, th, served)
+        assert len(want) > 50
+        assert [r for _, r, _ in sorted(got)] == [r for _, r, _ in want]
+        np.testing.assert_allclose(
+            [w for w, _, _ in sorted(got)], [w for w, _, _ in want], atol=1e-12
+        )
+        np.testing.assert_allclose([v for *_, v in sorted(got)], [v for *_, v in want], rtol=1e-12)
