@@ -8,8 +8,7 @@ or more at that moment. Its time is where the distance crossed ``distance``; its
 relative speed of the effectors over that frame, metres per second (for a head-on approach,
 the closing speed). Exact for effectors moving at constant velocity over the frame. It is then
 disarmed (debounced) until the effectors are ``rearm_distance`` apart again and
-``refractory`` seconds have passed. One compiled pass over the rows per frame
-(:func:`_contacts`).
+``refractory`` seconds have passed. One compiled kernel per frame (:func:`_contacts`).
 """
 
 from __future__ import annotations
@@ -118,6 +117,7 @@ class ContactDetector:
     def reset(self) -> None:
         self.relative = np.zeros((0, 3))
         self.armed = np.zeros(0, dtype=bool)
+        self._candidates = np.zeros(0, dtype=bool)
         self._hit_rows = np.zeros(0, np.intp)
         self._hit_times, self._hit_speeds = np.zeros(0), np.zeros(0)
         self.last_t = np.zeros(0)
@@ -153,7 +153,7 @@ class ContactDetector:
             self.relative[rows] = a[rows] - b[rows]
             return ContactEvents.none()
         index = row_index(rows)
-        hit, when, speed = self._hits(len(a) if isinstance(rows, slice) else len(rows))
+        candidate, hit, when, speed = self._hits(len(a) if isinstance(rows, slice) else len(rows))
         k = _contacts(
             np.ascontiguousarray(a, dtype=float),
             np.ascontiguousarray(b, dtype=float),
@@ -164,6 +164,7 @@ class ContactDetector:
             self.relative,
             self.armed,
             self.last_t,
+            candidate,
             hit,
             when,
             speed,
@@ -177,16 +178,61 @@ class ContactDetector:
             speed[:k].copy(),
         )
 
-    def _hits(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Room for ``k`` hits (rows, times, speeds): kept from frame to frame, as a frame
-        rarely has any."""
+    def _hits(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Room for ``k`` served rows' flags and ``k`` hits (rows, times, speeds): kept from
+        frame to frame, as a frame rarely has any hits."""
         if len(self._hit_rows) < k:
+            self._candidates = np.empty(k, dtype=bool)
             self._hit_rows = np.empty(k, np.intp)
             self._hit_times, self._hit_speeds = np.empty(k), np.empty(k)
-        return self._hit_rows, self._hit_times, self._hit_speeds
+        return self._candidates, self._hit_rows, self._hit_times, self._hit_speeds
 
 
 _ROWS = types.float64[::1]
+
+
+@njit(inline="always", error_model="numpy")
+def _near(
+    px: float, py: float, pz: float, sx: float, sy: float, sz: float, distance2: float
+) -> bool:
+    """Whether the segment from ``p`` to ``p + s`` comes within sqrt(``distance2``) of 0:
+    its closest point is p (moving away), its end, or between, where |p|^2 - along^2 / |s|^2
+    (compared multiplied out, without a division: a loop with one does not vectorise as
+    well). False with a NaN (no previous position)."""
+    step2 = sx * sx + sy * sy + sz * sz
+    along = px * sx + py * sy + pz * sz
+    prev2 = px * px + py * py + pz * pz
+    end2 = prev2 + 2 * along + step2
+    between = prev2 * step2 - along * along <= distance2 * step2
+    return (
+        (prev2 <= distance2)
+        if along >= 0
+        else ((end2 <= distance2) if -along >= step2 else between)
+    )
+
+
+@njit(inline="always", error_model="numpy")
+def _armed(
+    r: int,
+    j: int,
+    a: np.ndarray,
+    b: np.ndarray,
+    t: float,
+    limits: np.ndarray,
+    relative: np.ndarray,
+    armed: np.ndarray,
+    last_t: np.ndarray,
+    candidate: np.ndarray,
+) -> None:
+    """Row ``r`` (the ``j``-th served; ``a``, ``b``, ``relative`` flat, indexed 3 r + axis):
+    re-armed if far apart and past the refractory time; ``candidate[j]``: armed and near (its
+    contact is then checked). Bitwise ``|`` and ``&``, not ``or`` and ``and``: no branches."""
+    px, py, pz = relative[3 * r], relative[3 * r + 1], relative[3 * r + 2]
+    ex, ey, ez = a[3 * r] - b[3 * r], a[3 * r + 1] - b[3 * r + 1], a[3 * r + 2] - b[3 * r + 2]
+    end2 = ex * ex + ey * ey + ez * ez
+    arm = armed[r] | ((end2 > limits[2] * limits[2]) & (t - last_t[r] >= limits[3]))
+    armed[r] = arm
+    candidate[j] = arm & _near(px, py, pz, ex - px, ey - py, ez - pz, limits[0] * limits[0])
 
 
 @njit(
@@ -200,6 +246,7 @@ _ROWS = types.float64[::1]
         POINTS,
         types.boolean[::1],
         _ROWS,
+        types.boolean[::1],
         types.intp[::1],
         _ROWS,
         _ROWS,
@@ -218,33 +265,36 @@ def _contacts(
     relative: np.ndarray,
     armed: np.ndarray,
     last_t: np.ndarray,
+    candidate: np.ndarray,
     hit: np.ndarray,
     when: np.ndarray,
     speed: np.ndarray,
 ) -> int:
     """One frame of the rows ``index`` (:func:`~.rows.row_index`) of ``a``, ``b`` (N, 3): the state
     updated, hits written to ``hit`` (rows), ``when`` and ``speed``; returns how many.
-    ``limits``: distance, closing speed, rearm distance, refractory."""
+    ``limits``: distance, closing speed, rearm distance, refractory; ``candidate``: room for a
+    flag per served row. Three loops: every row re-armed and flagged when near (branch-free,
+    so it vectorises), the flagged few checked for a contact, every row's relative position
+    kept."""
     distance2, closing_speed = limits[0] ** 2, limits[1]
-    rearm2, refractory = limits[2] ** 2, limits[3]
+    n = rows_served(index, a.shape[0])
+    af, bf, rf = a.ravel(), b.ravel(), relative.ravel()
+    if index.shape[0] == 0:  # every row: r = j, a loop numba vectorises
+        for j in range(n):
+            _armed(j, j, af, bf, t, limits, rf, armed, last_t, candidate)
+    else:
+        for j in range(n):
+            _armed(index[j], j, af, bf, t, limits, rf, armed, last_t, candidate)
     k = 0
-    for j in range(rows_served(index, a.shape[0])):
+    for j in range(n):
+        if not candidate[j]:
+            continue
         r = nth_row(index, j)
-        rx, ry, rz = a[r, 0] - b[r, 0], a[r, 1] - b[r, 1], a[r, 2] - b[r, 2]
         px, py, pz = relative[r, 0], relative[r, 1], relative[r, 2]
-        relative[r, 0], relative[r, 1], relative[r, 2] = rx, ry, rz
-        sx, sy, sz = rx - px, ry - py, rz - pz
+        sx, sy, sz = a[r, 0] - b[r, 0] - px, a[r, 1] - b[r, 1] - py, a[r, 2] - b[r, 2] - pz
         step2 = sx * sx + sy * sy + sz * sz
         along = px * sx + py * sy + pz * sz
         prev2 = px * px + py * py + pz * pz
-        # Closest approach on the segment prev -> rel, and the squared distance at its end.
-        f = min(max(-along / (step2 if step2 > 0 else 1.0), 0.0), 1.0)
-        near = prev2 + f * (2 * along + f * step2) <= distance2
-        far = prev2 + 2 * along + step2 > rearm2
-        if far and t - last_t[r] >= refractory:
-            armed[r] = True
-        if not (armed[r] and near):
-            continue
         # First crossing of the threshold: |prev + s step|^2 = distance^2 (s = 0 if inside).
         disc = max(along**2 - step2 * (prev2 - distance2), 0.0)
         s = 0.0 if prev2 <= distance2 else (-along - math.sqrt(disc)) / step2
@@ -258,4 +308,12 @@ def _contacts(
             last_t[r] = at
             hit[k], when[k], speed[k] = r, at, math.sqrt(step2) / dt
             k += 1
+    if index.shape[0] == 0:
+        for i in range(3 * n):
+            rf[i] = af[i] - bf[i]
+    else:
+        for j in range(n):
+            r = index[j]
+            for axis in range(3):
+                relative[r, axis] = a[r, axis] - b[r, axis]
     return k
