@@ -33,6 +33,8 @@ from fanfive.control.participants.table import (
     interaction_code,
 )
 
+from .sine import sines
+
 CROWD_SPACING_M = 2.0
 """Grid spacing between standing participants."""
 CROWD_FRONT_M = 3.0
@@ -196,8 +198,8 @@ class SimulatedCrowd:
 
     def sample(self, t: float) -> ParticipantsSample:
         """Heads and right hands of the participants present at ``t`` (seconds): one compiled
-        pass over them (:func:`_sample_rows`; 25,000: 4.2 ms of CPU, against 16 ms as numpy
-        array passes, load 7)."""
+        kernel over them (:func:`_sample_rows`; 25,000: ?? ms of CPU, against 16 ms as numpy
+        array passes and 4.2 ms with libm's sines)."""
         present = (self.join_t <= t) & (t < self.leave_t)
         k = np.flatnonzero(present)
         head, hand = np.empty((len(k), 3)), np.empty((len(k), 3))
@@ -244,12 +246,20 @@ def _min_jerk(x0: float, xf: float, tau: float) -> float:
 def _sample_rows(t, seed, rows, members, kinds, stand, facing, head, hand):
     """Each present member's head and hand at ``t`` (see :class:`SimulatedCrowd`), world frame,
     into ``head`` and ``hand`` (R, 3) for the members ``rows`` (R,). Without the GIL: an
-    edge's NATS thread stamps a performer frame's arrival while its crowd is sampled (3-4 ms
-    at 25,000).
+    edge's NATS thread stamps a performer frame's arrival while its crowd is sampled.
 
     ``members`` (n, 9): height (m), period, phase, reach, hold and return (s), three sway
     rates (rad/s); ``kinds`` (n,) interaction codes or :data:`_NO_KIND`; ``stand`` (n, 3)
-    floor points; ``facing`` (n, 2) cosine and sine of the yaw."""
+    floor points; ``facing`` (n, 2) cosine and sine of the yaw.
+
+    Three passes: the head's sway angles into ``hand``, their sines into ``head`` in one
+    vectorised pass (:func:`~.sine.sines`: libm's sine, one call per angle, was two thirds of
+    the sample), then each member's motion from them, overwriting both."""
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        for a in range(3):
+            hand[j, a] = members[i, 6 + a] * t + members[i, 2]
+    sines(hand.reshape(-1), head.reshape(-1))
     for j in range(rows.shape[0]):
         i = rows[j]
         h, period, phase = members[i, 0], members[i, 1], members[i, 2]
@@ -278,9 +288,9 @@ def _sample_rows(t, seed, rows, members, kinds, stand, facing, head, hand):
             x, y, z = (_min_jerk(aim_x, rest[0], tau), _min_jerk(aim_y, rest[1], tau),
                        _min_jerk(aim_z, rest[2], tau))  # fmt: skip
         lean = min(max(min(u / reach, (reach + hold + back - u) / back), 0.0), 1.0)
-        hx = 0.03 * math.sin(members[i, 6] * t + phase)
-        hy = h - 0.1 + 0.015 * math.sin(members[i, 7] * t + phase)
-        hz = 0.02 * math.sin(members[i, 8] * t + phase) + 0.06 * lean
+        hx = 0.03 * head[j, 0]
+        hy = h - 0.1 + 0.015 * head[j, 1]
+        hz = 0.02 * head[j, 2] + 0.06 * lean
         if still:
             step = STEP_IN_M * lean
             hz += step
