@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from fanfive.capture.errors import InputError
 
@@ -125,18 +126,8 @@ def _ancestors() -> np.ndarray:
     return a
 
 
-def _generations() -> tuple[np.ndarray, ...]:
-    """The bones below the root by their depth in the tree (1, 2, ...): a generation's world
-    rotations need only the one before it."""
-    depth = [0] * N_BONES
-    for j in range(1, N_BONES):
-        depth[j] = depth[PARENTS[j]] + 1
-    return tuple(np.flatnonzero(np.array(depth) == d) for d in range(1, max(depth) + 1))
-
-
 _ANCESTORS = _ancestors()
 _PARENT_OR_SELF = np.array([max(p, 0) for p in PARENTS])
-_GENERATIONS = _generations()
 
 
 @dataclass(frozen=True)
@@ -193,19 +184,75 @@ class Skeleton:
     ) -> np.ndarray:
         """Joint positions (..., J, 3) from the root position (..., 3) and every bone's world
         rotation (..., J, 4); vectorised over leading axes."""
-        parent_rotations = world_rotations[..., _PARENT_OR_SELF, :]
-        steps = quat.rotate(parent_rotations, self.offsets)
-        return root_position[..., None, :] + np.einsum("jk,...kd->...jd", _ANCESTORS, steps)
+        q = np.asarray(world_rotations, dtype=float)
+        lead = q.shape[:-2]
+        roots = np.broadcast_to(np.asarray(root_position, dtype=float), (*lead, 3))
+        joints = np.empty((*lead, N_BONES, 3))
+        _forward_kinematics(
+            np.ascontiguousarray(roots.reshape(-1, 3)),
+            np.ascontiguousarray(q.reshape(-1, N_BONES, 4)),
+            self.offsets,
+            _PARENT_OR_SELF,
+            joints.reshape(-1, N_BONES, 3),
+        )
+        return joints
 
     def world_rotations(self, local_rotations: np.ndarray) -> np.ndarray:
-        """World rotations (..., J, 4) from local rotations (..., J, 4): one product a
-        generation of bones (7), not one a bone (21; an edge's frame spent 1.4 ms of CPU on
-        them for its one performer pose)."""
-        world = np.array(local_rotations, dtype=float)  # the root's world is its local
-        for bones in _GENERATIONS:
-            parents = _PARENT_OR_SELF[bones]
-            world[..., bones, :] = quat.multiply(world[..., parents, :], world[..., bones, :])
+        """World rotations (..., J, 4) from local rotations (..., J, 4), one compiled pass (an
+        edge's frame spent 1.4 ms of CPU on them for its one performer pose as a product a
+        bone in numpy, 0.5 ms as one a generation of bones)."""
+        local = np.asarray(local_rotations, dtype=float)
+        world = np.empty(local.shape)
+        _world_rotations(
+            np.ascontiguousarray(local.reshape(-1, N_BONES, 4)),
+            _PARENT_OR_SELF,
+            world.reshape(-1, N_BONES, 4),
+        )
         return world
+
+
+@njit(cache=True, nogil=True)
+def _world_rotations(local: np.ndarray, parents: np.ndarray, world: np.ndarray) -> None:
+    """``world[m, j] = world[m, parents[j]] * local[m, j]`` (Hamilton product, as
+    :func:`~.quaternion.multiply`), the root's world its local; parents come before their
+    children in :data:`BONE_NAMES`. ``local`` and ``world`` (M, J, 4)."""
+    for m in range(local.shape[0]):
+        world[m, 0] = local[m, 0]
+        for j in range(1, local.shape[1]):
+            a, b = world[m, parents[j]], local[m, j]
+            ax, ay, az, aw = a[0], a[1], a[2], a[3]
+            bx, by, bz, bw = b[0], b[1], b[2], b[3]
+            world[m, j, 0] = aw * bx + ax * bw + ay * bz - az * by
+            world[m, j, 1] = aw * by - ax * bz + ay * bw + az * bx
+            world[m, j, 2] = aw * bz + ax * by - ay * bx + az * bw
+            world[m, j, 3] = aw * bw - ax * bx - ay * by - az * bz
+
+
+@njit(cache=True, nogil=True)
+def _forward_kinematics(
+    roots: np.ndarray,
+    world: np.ndarray,
+    offsets: np.ndarray,
+    parents: np.ndarray,
+    joints: np.ndarray,
+) -> None:
+    """``joints[m, j] = joints[m, parents[j]] + world[m, parents[j]] · offsets[j]`` (the
+    rotation as :func:`~.quaternion.rotate`), the root joint at ``roots[m]``. ``roots`` (M, 3),
+    ``world`` (M, J, 4), ``joints`` (M, J, 3)."""
+    for m in range(world.shape[0]):
+        joints[m, 0] = roots[m]
+        for j in range(1, world.shape[1]):
+            p = parents[j]
+            qx, qy, qz, qw = world[m, p, 0], world[m, p, 1], world[m, p, 2], world[m, p, 3]
+            vx, vy, vz = offsets[j, 0], offsets[j, 1], offsets[j, 2]
+            tx, ty, tz = (
+                2.0 * (qy * vz - qz * vy),
+                2.0 * (qz * vx - qx * vz),
+                2.0 * (qx * vy - qy * vx),
+            )
+            joints[m, j, 0] = joints[m, p, 0] + (vx + qw * tx + (qy * tz - qz * ty))
+            joints[m, j, 1] = joints[m, p, 1] + (vy + qw * ty + (qz * tx - qx * tz))
+            joints[m, j, 2] = joints[m, p, 2] + (vz + qw * tz + (qx * ty - qy * tx))
 
 
 def local_rotations(world_rotations: np.ndarray) -> np.ndarray:
