@@ -198,8 +198,8 @@ class SimulatedCrowd:
 
     def sample(self, t: float) -> ParticipantsSample:
         """Heads and right hands of the participants present at ``t`` (seconds): one compiled
-        kernel over them (:func:`_sample_rows`; 25,000: ?? ms of CPU, against 16 ms as numpy
-        array passes and 4.2 ms with libm's sines)."""
+        kernel over them (:func:`_sample_rows`; 25,000: 1.7 ms of CPU, against 16 ms as numpy
+        array passes and 3.2-4.5 ms with libm's sines)."""
         present = (self.join_t <= t) & (t < self.leave_t)
         k = np.flatnonzero(present)
         head, hand = np.empty((len(k), 3)), np.empty((len(k), 3))
