@@ -26,14 +26,13 @@ import numpy as np
 from numba import njit
 
 from fanfive.capture.errors import InputError
+from fanfive.control.controller.angles import sin_cos
 from fanfive.control.controller.placement import DEFAULT_IN_FRONT_DISTANCE_M, grid_slots
 from fanfive.control.participants.table import (
     INTERACTION_KINDS,
     ParticipantsSample,
     interaction_code,
 )
-
-from .sine import sines
 
 CROWD_SPACING_M = 2.0
 """Grid spacing between standing participants."""
@@ -217,6 +216,10 @@ class SimulatedCrowd:
 _SHAKE, _HIGH_FIVE = INTERACTION_KINDS.index("handshake"), INTERACTION_KINDS.index("high_five")
 _NO_KIND = -1
 """A member's kind in the kernel when the crowd has no mix: every one reaches high."""
+LIBM_SINE_FROM_RAD = 1e5
+"""Sway angles from here on take libm's sine: the controller's vectorised
+:func:`~fanfive.control.controller.angles.sin_cos` is accurate to about 1e5 rad (a show's first
+4.4 hours for the fastest sway, 1 turn a second)."""
 
 
 @njit(inline="always")
@@ -243,6 +246,19 @@ def _min_jerk(x0: float, xf: float, tau: float) -> float:
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
+def _sines(angle: np.ndarray, out: np.ndarray) -> None:
+    """``out = sin(angle)`` (flat arrays, radians) in one pass LLVM vectorises (the controller's
+    branch-free :func:`~fanfive.control.controller.angles.sin_cos`: libm's sine, one call per
+    angle, was two thirds of a 25,000-member sample), then libm's for angles from
+    :data:`LIBM_SINE_FROM_RAD` on."""
+    for i in range(angle.shape[0]):
+        out[i] = sin_cos(angle[i])[0]
+    for i in range(angle.shape[0]):
+        if abs(angle[i]) >= LIBM_SINE_FROM_RAD:
+            out[i] = math.sin(angle[i])
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def _sample_rows(t, seed, rows, members, kinds, stand, facing, head, hand):
     """Each present member's head and hand at ``t`` (see :class:`SimulatedCrowd`), world frame,
     into ``head`` and ``hand`` (R, 3) for the members ``rows`` (R,). Without the GIL: an
@@ -252,14 +268,13 @@ def _sample_rows(t, seed, rows, members, kinds, stand, facing, head, hand):
     rates (rad/s); ``kinds`` (n,) interaction codes or :data:`_NO_KIND`; ``stand`` (n, 3)
     floor points; ``facing`` (n, 2) cosine and sine of the yaw.
 
-    Three passes: the head's sway angles into ``hand``, their sines into ``head`` in one
-    vectorised pass (:func:`~.sine.sines`: libm's sine, one call per angle, was two thirds of
-    the sample), then each member's motion from them, overwriting both."""
+    Three passes: the head's sway angles into ``hand``, their sines into ``head``
+    (:func:`_sines`), then each member's motion from them, overwriting both."""
     for j in range(rows.shape[0]):
         i = rows[j]
         for a in range(3):
             hand[j, a] = members[i, 6 + a] * t + members[i, 2]
-    sines(hand.reshape(-1), head.reshape(-1))
+    _sines(hand.reshape(-1), head.reshape(-1))
     for j in range(rows.shape[0]):
         i = rows[j]
         h, period, phase = members[i, 0], members[i, 1], members[i, 2]

@@ -123,8 +123,8 @@ def _reference_sample(crowd: SimulatedCrowd, t: float) -> tuple[np.ndarray, np.n
 def test_compiled_sample_equals_the_numpy_reference(churn: bool) -> None:
     mix = {"high_five": 0.4, "handshake": 0.3, "shoulder_tap": 0.2, "head_pat": 0.1}
     for crowd in (SimulatedCrowd(500, seed=4, churn=churn), SimulatedCrowd(500, 2, mix=mix)):
-        # At 4e5 s some sway angles are past sine.EXACT_BELOW (libm sines).
-        for t in (0.0, 0.4, 1.9, 3.3, 8.25, 61.7, 3600.3, 4e5):
+        # From 2e4 s on some sway angles are past LIBM_SINE_FROM_RAD (libm's sines).
+        for t in (0.0, 0.4, 1.9, 3.3, 8.25, 61.7, 3600.3, 2e4, 4e5):
             sample = crowd.sample(t)
             head, hand = _reference_sample(crowd, t)
             np.testing.assert_allclose(sample.head, head, rtol=0, atol=1e-12)
