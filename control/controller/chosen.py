@@ -6,9 +6,11 @@
 :class:`~.head_pat.HeadPat`) and one minimum-jerk tracker for every row, speed-limited
 (:data:`~.minimum_jerk.HUMAN_PEAK_SPEED_M_S` by default), the sum of tracked and performer-
 driven motion guarded by :class:`~.speed_limit.SpeedGuard`. Each frame the rows are grouped by
-their kind (index arrays; every row at once when all share one), each plug-in computes its rows'
-goals, the tracker advances all rows in one call, each plug-in composes its rows' hand targets
-and events. A participant who changes their choice has their open episode closed and starts
+their kind (index arrays, remade only when the choices or the rows change; every row at once
+when all share one), the points the plug-ins aim at are made (:func:`~.participant_body.aim_rows`,
+straight into the copies' gaze where they look at them), each plug-in computes its rows' goals,
+the tracker advances all rows in one call, each plug-in composes its rows' hand targets and
+events. A participant who changes their choice has their open episode closed and starts
 fresh in the new one; their hand moves on from where it is, at human speed. No Python loop per
 participant.
 """
@@ -29,8 +31,9 @@ from .head_pat import HeadPat
 from .high_five import HighFive
 from .interaction import FrameContext, HandInteraction, Interaction, ParticipantRows
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
+from .participant_body import aim_rows
 from .performer_motion import PerformerSmoother
-from .rows import Rows, put_rows
+from .rows import Rows
 from .shoulder_tap import ShoulderTap
 from .speed_limit import SpeedGuard
 
@@ -104,10 +107,16 @@ class ChosenInteractions(Interaction):
         self._groups: list[tuple[HandInteraction, Rows]] = []
         self._row_wire: np.ndarray | None = None
         self._uniform = False
-        self._codes: np.ndarray | None = None  # the choices the groups were made from
+        self._codes: bytes | None = None  # the choices the groups were made from
         self._regrouped = False  # rows' kinds may differ from last frame's (see _switch)
         self._ids: tuple[str, ...] = ()
         self._pending: list[ContactEvents] = []
+        # This frame's aims, world (kept buffers): of the kinds the copy looks at, in the gaze
+        # (the participant's head in the other rows); of the others, apart.
+        self._gaze = np.zeros((0, 3))
+        self._aimed = np.zeros((0, 3))
+        self._gazing = False  # whether a row's copy looks at its aim
+        self._aimed_for: ParticipantRows | None = None  # whose rows the aims are of
 
     def row_interactions(self) -> np.ndarray:
         if self._row_wire is None or len(self._row_wire) != len(self._now):
@@ -127,31 +136,54 @@ class ChosenInteractions(Interaction):
         return groups
 
     def look_at(self, participants: ParticipantRows) -> np.ndarray | None:
+        self._aim(participants)
+        return self._gaze if self._gazing else None
+
+    def _aim(self, participants: ParticipantRows) -> None:
+        """This frame's groups (regrouped if the choices changed), the points the plug-ins aim
+        at and the gaze, once a frame (the gaze is asked for first, the goals need them)."""
+        if self._aimed_for is participants:
+            return
+        self._aimed_for = participants
         n = len(participants.head)
         codes = participants.interaction
-        if codes is None and len(self._now) == n and self._uniform:
-            now = self._now  # everyone the default, as last frame: nothing to regroup
-        elif codes is not None and self._codes is not None and np.array_equal(codes, self._codes):
-            now = self._now  # the same choices as last frame: the same groups
+        choices = None
+        if codes is None:
+            # Everyone the default: nothing to regroup unless the rows changed or they chose.
+            same = len(self._now) == n and self._uniform
         else:
-            self._codes = None if codes is None else codes.copy()
+            # The same choices as last frame: the same groups (bytes compare in one memcmp;
+            # np.array_equal was a tenth of a mixed crowd's extra cost).
+            choices = codes.tobytes()
+            same = choices == self._codes
+        if not same:
+            self._codes = choices
             if codes is None:
                 now = np.full(n, self._to_plugin[-1], dtype=np.int8)
             else:
                 now = self._to_plugin[codes]  # -1 indexes the last entry: the default
             self._now, self._row_wire, self._uniform = now, None, codes is None
             self._groups = self._group(now, codes is None)
+            self._gazing = any(p.looks_at_aim for p, _ in self._groups)
             self._regrouped = True
-        if len(self._groups) == 1:
-            plugin, rows = self._groups[0]
-            return plugin.look_at(participants, rows)
-        out: np.ndarray | None = None
+        if self._gazing:
+            if len(self._gaze) != n:
+                self._gaze = np.empty((n, 3))
+            np.copyto(self._gaze, participants.head)
         for plugin, rows in self._groups:
-            seen = plugin.look_at(participants, rows)
-            if seen is not None:
-                out = np.array(participants.head, dtype=float) if out is None else out
-                put_rows(out, rows, seen)
-        return out
+            if plugin.aim is None:
+                continue
+            if plugin.looks_at_aim:
+                aimed = self._gaze
+            elif plugin.aim == "right_hand":
+                plugin.aimed(participants.right_hand)  # as sent
+                continue
+            else:
+                if len(self._aimed) != n:
+                    self._aimed = np.empty((n, 3))
+                aimed = self._aimed
+            aim_rows(participants, rows, plugin.aim, aimed)
+            plugin.aimed(aimed)
 
     def apply(self, change: Membership, ctx: FrameContext) -> None:
         gone = np.flatnonzero(~change.keep)
@@ -197,6 +229,8 @@ class ChosenInteractions(Interaction):
         return self.guard.limit(ctx.t, hands, ctx.copies.yaw, ctx.performer.right_hand_world)
 
     def _targets(self, ctx: FrameContext) -> np.ndarray:
+        assert ctx.participants is not None
+        self._aim(ctx.participants)
         self._switch(ctx)
         self._ids = ctx.ids
         signals = self.performer.update(ctx.performer)

@@ -19,10 +19,10 @@ import numpy as np
 from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, ParticipantRows, PerformerFrame
+from .interaction import FrameContext, PerformerFrame
 from .performer_motion import PerformerSignals
 from .reaching import ReachingInteraction
-from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, take_rows
+from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, rows_served
 
 GRIP_RADIUS_M = 0.06
 """The copy's hand locks onto the participant's from this close (a palm is about 8 cm wide)."""
@@ -43,6 +43,7 @@ class Handshake(ReachingInteraction):
 
     kind = "handshake"
     event_kind = "handshake"
+    aim = "right_hand"  # the copy looks at the participant's face
     touch_from = 0.0  # the grip is the hands meeting (it locks only when reaching)
 
     def __init__(self) -> None:
@@ -60,12 +61,6 @@ class Handshake(ReachingInteraction):
         super().observe(ctx, signals)
         height = signals.height - signals.smooth_height
         self._shake = min(max(height, -SHAKE_MAX_M), SHAKE_MAX_M)
-
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
-        return None  # the face
-
-    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        return take_rows(participants.right_hand, rows)
 
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([0.0, self._shake, 0.0])
@@ -93,15 +88,15 @@ def _grip(
     out: np.ndarray,
 ) -> None:
     """The gripping hands: rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <-
-    their tracked points (``tracked`` (N, 3)) pulled onto their targets (``target`` (k, 3), the
+    their tracked points (``tracked`` (N, 3)) pulled onto their targets (``target`` (N, 3), the
     participants' hands) by closeness within :data:`GRIP_RADIUS_M`, times ``lock``, with the
     ``shake`` (3,) on top, copy frames."""
-    for j in range(target.shape[0]):
+    for j in range(rows_served(index, tracked.shape[0])):
         r = nth_row(index, j)
         gx, gy, gz = (
-            target[j, 0] - tracked[r, 0],
-            target[j, 1] - tracked[r, 1],
-            target[j, 2] - tracked[r, 2],
+            target[r, 0] - tracked[r, 0],
+            target[r, 1] - tracked[r, 1],
+            target[r, 2] - tracked[r, 2],
         )
         closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / GRIP_RADIUS_M
         grip = min(max(closeness, 0.0), 1.0) * lock

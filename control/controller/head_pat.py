@@ -17,11 +17,10 @@ import numpy as np
 from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, ParticipantRows, PerformerFrame
-from .participant_body import head_top
+from .interaction import FrameContext, PerformerFrame
 from .performer_motion import lift, stroke
-from .reaching import ReachingInteraction
-from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index
+from .reaching import ReachingInteraction, served
+from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, rows_served
 
 ARC_M = 0.2
 """How high over the head the hand comes in (and goes away) ..."""
@@ -44,12 +43,11 @@ class HeadPat(ReachingInteraction):
 
     kind = "head_pat"
     event_kind = "head_pat"
+    aim = "head_top"
+    looks_at_aim = True
 
     def detector(self) -> EpisodeDetector:
         return EpisodeDetector(self.event_kind, PAT_ON_M, PAT_OFF_M, PAT_GAP_S, STROKE_MIN_M)
-
-    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        return head_top(participants, rows)
 
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([stroke(performer), lift(performer), 0.0])
@@ -61,15 +59,17 @@ class HeadPat(ReachingInteraction):
         height = self.engaged * ARC_M
         _arc(self._target, np.ascontiguousarray(tracked), offset, height, row_index(rows), out)
 
-    def distance(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray:
+    def distance(self, reached: np.ndarray, rows: Rows) -> np.ndarray:
         # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
         # beside the head is not on it (infinitely far).
-        out = np.empty(len(target))
-        _over_head(np.ascontiguousarray(reached), row_index(rows), target, out)
+        out = np.empty(served(rows, reached))
+        _over_head(np.ascontiguousarray(reached), row_index(rows), self._target, out)
         return out
 
-    def sweep(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray | None:
-        return reached[rows, 0] - target[:, 0]
+    def sweep(self, reached: np.ndarray, rows: Rows) -> np.ndarray | None:
+        out = np.empty(served(rows, reached))
+        _across(np.ascontiguousarray(reached), row_index(rows), self._target, out)
+        return out
 
 
 @njit(
@@ -90,14 +90,14 @@ def _arc(
 ) -> None:
     """The patting hands: rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- their
     tracked points (``tracked`` (N, 3)) plus the ``offset`` (3,), held up by ``height`` metres
-    while :data:`ARC_RADIUS_M` or more from their ``target`` (k, 3), less as they near, copy
+    while :data:`ARC_RADIUS_M` or more from their ``target`` (N, 3), less as they near, copy
     frames."""
-    for j in range(target.shape[0]):
+    for j in range(rows_served(index, tracked.shape[0])):
         r = nth_row(index, j)
         gx, gy, gz = (
-            tracked[r, 0] - target[j, 0],
-            tracked[r, 1] - target[j, 1],
-            tracked[r, 2] - target[j, 2],
+            tracked[r, 0] - target[r, 0],
+            tracked[r, 1] - target[r, 1],
+            tracked[r, 2] - target[r, 2],
         )
         far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / ARC_RADIUS_M, 1.0)
         out[r, 0] = tracked[r, 0] + offset[0]
@@ -115,10 +115,26 @@ def _arc(
 )
 def _over_head(hands: np.ndarray, index: np.ndarray, top: np.ndarray, out: np.ndarray) -> None:
     """``out`` (k,) <- the height of the hands of rows ``index`` (``hands`` (N, 3)) above the
-    top of the head (``top`` (k, 3)) while within :data:`HEAD_RADIUS_M` of its centre line
+    top of their heads (``top`` (N, 3)) while within :data:`HEAD_RADIUS_M` of its centre line
     across, else infinity."""
     for j in range(out.shape[0]):
         r = nth_row(index, j)
-        dx, dz = hands[r, 0] - top[j, 0], hands[r, 2] - top[j, 2]
+        dx, dz = hands[r, 0] - top[r, 0], hands[r, 2] - top[r, 2]
         over = math.sqrt(dx * dx + dz * dz) <= HEAD_RADIUS_M
-        out[j] = abs(hands[r, 1] - top[j, 1]) if over else math.inf
+        out[j] = abs(hands[r, 1] - top[r, 1]) if over else math.inf
+
+
+@njit(
+    [
+        types.void(points, types.intp[::1], POINTS, types.float64[::1])
+        for points in (POINTS, READ_ONLY_POINTS)
+    ],
+    cache=True,
+    error_model="numpy",
+)
+def _across(hands: np.ndarray, index: np.ndarray, top: np.ndarray, out: np.ndarray) -> None:
+    """``out`` (k,) <- how far across (copy x) the hands of rows ``index`` (``hands`` (N, 3))
+    are from the top of their heads (``top`` (N, 3)): what strokes are counted along."""
+    for j in range(out.shape[0]):
+        r = nth_row(index, j)
+        out[j] = hands[r, 0] - top[r, 0]

@@ -220,15 +220,6 @@ class CopyFrames:
         _to_local(points3(self.roots), self._cos(), self._sin(), points3(world), out)
         return out
 
-    def to_local_rows(self, world: np.ndarray, rows: Rows) -> np.ndarray:
-        """World points (k, 3) of the copies ``rows`` (:data:`Rows`) into their frames."""
-        if isinstance(rows, slice):
-            return self.to_local(world)
-        out = np.empty((len(rows), 3))
-        index = np.ascontiguousarray(rows, dtype=np.intp)
-        _to_local_rows(points3(self.roots), self._cos(), self._sin(), index, points3(world), out)
-        return out
-
     def to_world(self, local: np.ndarray) -> np.ndarray:
         """Points (N, 3), or one point (3,) shared by all copies, from copy frames to world."""
         n = len(self.yaw)
@@ -260,29 +251,6 @@ def _to_local(
         o[3 * i] = c * dx - s * dz
         o[3 * i + 1] = w[3 * i + 1] - r[3 * i + 1]
         o[3 * i + 2] = s * dx + c * dz
-
-
-@njit(
-    types.void(POINTS, _ROWS, _ROWS, types.intp[::1], POINTS, POINTS),
-    cache=True,
-    error_model="numpy",
-)
-def _to_local_rows(
-    roots: np.ndarray,
-    cos: np.ndarray,
-    sin: np.ndarray,
-    rows: np.ndarray,
-    world: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """:func:`_to_local` of the copies ``rows``: ``world`` and ``out`` row j is copy rows[j]'s."""
-    for j in range(rows.shape[0]):
-        i = rows[j]
-        c, s = cos[i], sin[i]
-        dx, dz = world[j, 0] - roots[i, 0], world[j, 2] - roots[i, 2]
-        out[j, 0] = c * dx - s * dz
-        out[j, 1] = world[j, 1] - roots[i, 1]
-        out[j, 2] = s * dx + c * dz
 
 
 @njit(
@@ -406,8 +374,11 @@ class HandInteraction(ABC):
     """One kind of interaction of a copy's right hand with its participant, for the rows
     whose participant chose it (a plug-in of :class:`~.chosen.ChosenInteractions`).
 
-    Each frame, for its rows (:data:`Rows`): :meth:`look_at` (gaze and body turn), then
-    :meth:`goal` (what the shared, speed-limited minimum-jerk tracker follows, copy frames),
+    Each frame, for its rows (:data:`Rows`): the point on the participant it aims at
+    (:attr:`aim`) is made for every kind's rows in one pass, is what the copy looks at where
+    :attr:`looks_at_aim` (else the participant's face) and is handed over (:meth:`aimed`);
+    then :meth:`goal` (what the shared, speed-limited minimum-jerk
+    tracker follows, copy frames),
     :meth:`compose` (the hand target: the tracked point plus what the performer's own hand
     drives exactly, at the performer's speed), :meth:`events` (given where IK got the hand).
     :meth:`goal` and :meth:`compose` write their rows of arrays of every row, and
@@ -418,11 +389,18 @@ class HandInteraction(ABC):
 
     Subclasses set ``kind`` (the wire name, one of
     :data:`~fanfive.control.participants.table.INTERACTION_KINDS`) and ``event_kind`` (the kind
-    in events.csv).
+    in events.csv), and may set ``aim`` and ``looks_at_aim``.
     """
 
     kind: str
     event_kind: str
+    aim: str | None = None
+    """What on the participant the hand goes to (one of
+    :data:`~.participant_body.AIMS`; ``None``: none of them), handed to :meth:`aimed`."""
+    looks_at_aim = False
+    """Whether the copy looks at :attr:`aim` (else at the participant's face). (The body turns
+    toward the participant's head whatever the interaction, so the right hand stays on the
+    participant's left, within reach.)"""
 
     @abstractmethod
     def reset(self) -> None:
@@ -447,11 +425,11 @@ class HandInteraction(ABC):
         episodes, closed now."""
         return ContactEvents.none()
 
-    @abstractmethod
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
-        """(k, 3) world points the copies of ``rows`` look at, or ``None``: the participant's
-        face. (The body turns toward the participant's head whatever the interaction, so the
-        right hand stays on the participant's left, within reach.)"""
+    def aimed(self, world: np.ndarray) -> None:
+        """This frame's :attr:`aim` of the rows of this kind, ``world`` (N, 3) world frame
+        (other rows: anything; an array valid for this frame), before :meth:`goal`. Only
+        called for a plug-in with an aim."""
+        return None
 
     @abstractmethod
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:

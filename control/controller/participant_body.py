@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, types
 
 from .interaction import ParticipantRows
-from .rows import POINTS, Rows, nth_row, row_index, rows_served
+from .rows import POINTS, Rows, copy_rows, nth_row, points3, row_index, rows_served, take_rows
 
 SHOULDER_DROP_M = 0.20
 """Head point (the head's centre, as VR headsets report it) to the shoulder line, vertically:
@@ -31,39 +31,46 @@ HEAD_FRONT_M = 0.04
 """... and this far toward the face: a pat lands on the front of the crown."""
 
 
-def facing(participants: ParticipantRows, rows: Rows) -> np.ndarray:
-    """(k, 3) unit horizontal directions the participants of ``rows`` face, world frame."""
-    return _estimate(participants, rows, _FACING)
-
-
 def left_shoulder(participants: ParticipantRows, rows: Rows) -> np.ndarray:
     """(k, 3) the left shoulders of ``rows``: sent, else estimated (module docstring)."""
-    return _estimate(participants, rows, _LEFT_SHOULDER)
+    return _taken(participants, rows, "left_shoulder")
 
 
 def head_top(participants: ParticipantRows, rows: Rows) -> np.ndarray:
     """(k, 3) where a hand patting the head of ``rows`` rests, world frame."""
-    return _estimate(participants, rows, _HEAD_TOP)
+    return _taken(participants, rows, "head_top")
 
 
-_FACING, _LEFT_SHOULDER, _HEAD_TOP = 0, 1, 2
+AIMS: tuple[str, ...] = ("right_hand", "left_shoulder", "head_top")
+"""What on a participant a copy's hand may go to (:func:`aim_rows`): their right hand, their
+left shoulder (:func:`left_shoulder`), the top of their head (:func:`head_top`)."""
+
 _NONE = np.zeros((0, 4))
+_NO_POINTS = np.zeros((0, 3))
 
 
-def _estimate(participants: ParticipantRows, rows: Rows, what: int) -> np.ndarray:
-    index = row_index(rows)
-    out = np.empty((len(participants.head) if isinstance(rows, slice) else len(rows), 3))
+def aim_rows(participants: ParticipantRows, rows: Rows, aim: str, out: np.ndarray) -> None:
+    """Rows ``rows`` (:data:`~.rows.Rows`) of ``out`` (N, 3) <- the point ``aim`` (one of
+    :data:`AIMS`) of their participants, world frame, metres (other rows as they are)."""
+    if aim == "right_hand":
+        copy_rows(participants.right_hand, rows, out)
+        return
     q, sent = participants.head_rotation, participants.left_shoulder
-    _points(
-        np.ascontiguousarray(participants.head, dtype=float),
-        np.ascontiguousarray(participants.roots, dtype=float),
+    _aim_rows(
+        points3(participants.head),
+        points3(participants.roots),
         _NONE if q is None else np.ascontiguousarray(q, dtype=float),
-        _NONE[:, :3] if sent is None or what != _LEFT_SHOULDER else np.ascontiguousarray(sent),
-        index,
-        what,
+        _NO_POINTS if sent is None or aim != "left_shoulder" else points3(sent),
+        row_index(rows),
+        AIMS.index(aim),
         out,
     )
-    return out
+
+
+def _taken(participants: ParticipantRows, rows: Rows, aim: str) -> np.ndarray:
+    out = np.empty((len(participants.head), 3))
+    aim_rows(participants, rows, aim, out)
+    return take_rows(out, rows)
 
 
 @njit(
@@ -71,7 +78,7 @@ def _estimate(participants: ParticipantRows, rows: Rows, what: int) -> np.ndarra
     cache=True,
     error_model="numpy",
 )
-def _points(
+def _aim_rows(
     head: np.ndarray,
     roots: np.ndarray,
     rotation: np.ndarray,
@@ -80,13 +87,17 @@ def _points(
     what: int,
     out: np.ndarray,
 ) -> None:
-    """For each row of ``index`` (:func:`~.rows.row_index`): its facing, left shoulder or head
-    top (``what``) from the heads, the copies' roots, the sent head rotations and shoulders
+    """For each row of ``index`` (:func:`~.rows.row_index`): its left shoulder (``what`` 1)
+    or head top (2) from the heads, the copies' roots, the sent head rotations and shoulders
     (empty: none sent)."""
     rotated, shoulders = rotation.shape[0] > 0, sent.shape[0] > 0
     for j in range(rows_served(index, head.shape[0])):
         r = nth_row(index, j)
+        if what == 1 and shoulders and math.isfinite(sent[r, 0] + sent[r, 1] + sent[r, 2]):
+            out[r, 0], out[r, 1], out[r, 2] = sent[r, 0], sent[r, 1], sent[r, 2]
+            continue
         hx, hy, hz = head[r, 0], head[r, 1], head[r, 2]
+        # Facing: the sent head rotation's yaw, else toward the participant's copy.
         fx, fz = roots[r, 0] - hx, roots[r, 2] - hz
         if rotated:
             x, y, z, w = rotation[r, 0], rotation[r, 1], rotation[r, 2], rotation[r, 3]
@@ -95,16 +106,11 @@ def _points(
                 fx, fz = qx, qz
         norm = max(math.sqrt(fx * fx + fz * fz), 1e-9)
         fx, fz = fx / norm, fz / norm
-        if what == 0:
-            out[j, 0], out[j, 1], out[j, 2] = fx, 0.0, fz
-        elif what == 1:
-            if shoulders and math.isfinite(sent[r, 0] + sent[r, 1] + sent[r, 2]):
-                out[j, 0], out[j, 1], out[j, 2] = sent[r, 0], sent[r, 1], sent[r, 2]
-            else:
-                out[j, 0] = hx + SHOULDER_HALF_WIDTH_M * -fz
-                out[j, 1] = hy + SHOULDER_HALF_WIDTH_M * (-SHOULDER_DROP_M / SHOULDER_HALF_WIDTH_M)
-                out[j, 2] = hz + SHOULDER_HALF_WIDTH_M * fx
+        if what == 1:
+            out[r, 0] = hx + SHOULDER_HALF_WIDTH_M * -fz
+            out[r, 1] = hy + SHOULDER_HALF_WIDTH_M * (-SHOULDER_DROP_M / SHOULDER_HALF_WIDTH_M)
+            out[r, 2] = hz + SHOULDER_HALF_WIDTH_M * fx
         else:
-            out[j, 0] = hx + HEAD_FRONT_M * fx
-            out[j, 1] = (hy + HEAD_FRONT_M * 0.0) + HEAD_TOP_M
-            out[j, 2] = hz + HEAD_FRONT_M * fz
+            out[r, 0] = hx + HEAD_FRONT_M * fx
+            out[r, 1] = (hy + HEAD_FRONT_M * 0.0) + HEAD_TOP_M
+            out[r, 2] = hz + HEAD_FRONT_M * fz

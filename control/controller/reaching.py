@@ -3,10 +3,12 @@ the common part of their :class:`~.interaction.HandInteraction` plug-ins.
 
 In each copy's frame: the tracker follows a point between the performer's own hand (not
 reaching: the copy's hand mirrors the performer's) and the interaction's target on the
-participant (reaching), by :func:`~.performer_motion.engagement`; the hand target is that
-tracked point plus the interaction's offset driven exactly by the performer's hand (lift off,
-stroke, shake), scaled by the engagement smoothed by the same minimum-jerk law as the hand (so
-an offset fades as the hand leaves the target, not before: withdrawing does not tap once more).
+participant (reaching; its ``aim``, made for every row in one pass by
+:class:`~.chosen.ChosenInteractions`), by :func:`~.performer_motion.engagement`; the hand
+target is that tracked point plus the interaction's offset driven exactly by the performer's
+hand (lift off, stroke, shake), scaled by the engagement smoothed by the same minimum-jerk law
+as the hand (so an offset fades as the hand leaves the target, not before: withdrawing does not
+tap once more).
 Touches are episodes (:class:`~.episodes.EpisodeDetector`), counted once the reach has arrived
 (smoothed engagement at least :data:`TOUCH_FROM`; a hand passing near the target on its way
 there does not touch).
@@ -25,25 +27,24 @@ from fanfive.control.participants.table import Membership
 
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, HandInteraction, ParticipantRows, PerformerFrame
+from .interaction import FrameContext, HandInteraction, PerformerFrame
 from .performer_motion import PerformerSignals, engagement
-from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, rows_served
+from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, points3, row_index, rows_served
 
 TOUCH_FROM = 0.9
 """Smoothed engagement from which the hand's touches count (``touch_from`` of the class)."""
 
 
 class ReachingInteraction(HandInteraction):
-    """A reach-started interaction; subclasses give the target, the offset, the distance to
-    the touched surface and the episode detector."""
+    """A reach-started interaction; subclasses give the target (``aim``), the offset, the
+    distance to the touched surface and the episode detector."""
 
     touch_from = TOUCH_FROM
 
     def __init__(self) -> None:
         self.episodes = self.detector()
-        self._target = np.zeros((0, 3))
-        self._world = np.zeros((0, 3))
-        self._world_of: ParticipantRows | None = None  # whose rows ``_world`` is of
+        self._world = np.zeros((0, 3))  # this frame's aims (N, 3), world ...
+        self._target = np.zeros((0, 3))  # ... and copy frames
         self._engaged = 0.0
         self.engaged = 0.0
         """The engagement smoothed as the hand is (what scales the offset)."""
@@ -53,10 +54,6 @@ class ReachingInteraction(HandInteraction):
         """The episode detector of this kind."""
 
     @abstractmethod
-    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        """(k, 3) the hand's target on the participants of ``rows``, world frame."""
-
-    @abstractmethod
     def action(self, performer: PerformerFrame) -> np.ndarray:
         """(3,) the performer-driven offset at full engagement, copy frame."""
 
@@ -64,21 +61,20 @@ class ReachingInteraction(HandInteraction):
         """(3,) the offset added to the tracked point this frame, copy frame."""
         return self.engaged * self.action(performer)
 
-    def distance(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray:
+    def distance(self, reached: np.ndarray, rows: Rows) -> np.ndarray:
         """(k,) metres from the hands of ``rows`` (``reached`` (N, 3), every row) to the
-        touched surface at ``target`` (k, 3)."""
-        out = np.empty(len(target))
-        _distances(np.ascontiguousarray(reached), row_index(rows), target, out)
+        touched surface at their targets."""
+        out = np.empty(served(rows, reached))
+        _distances(np.ascontiguousarray(reached), row_index(rows), self._target, out)
         return out
 
-    def sweep(self, reached: np.ndarray, rows: Rows, target: np.ndarray) -> np.ndarray | None:
+    def sweep(self, reached: np.ndarray, rows: Rows) -> np.ndarray | None:
         """(k,) the coordinate strokes are counted along, or None (as :meth:`distance`)."""
         return None
 
     def reset(self) -> None:
         self.episodes.reset()
         self.engaged = 0.0
-        self._world_of = None
 
     def observe(self, ctx: FrameContext, signals: PerformerSignals) -> None:
         self.engaged = signals.engaged
@@ -92,23 +88,32 @@ class ReachingInteraction(HandInteraction):
     def leave(self, rows: np.ndarray, t: float, ids: tuple[str, ...]) -> ContactEvents:
         return self.episodes.close(rows, t, ids)
 
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
-        return self._target_world(participants, rows)
-
-    def _target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        """:meth:`target_world`, made once a frame (the gaze and the goal both need it)."""
-        if self._world_of is not participants:
-            self._world = self.target_world(participants, rows)
-            self._world_of = participants
-        return self._world
+    def aimed(self, world: np.ndarray) -> None:
+        self._world = world
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
-        assert ctx.participants is not None
-        world = self._target_world(ctx.participants, rows)
-        self._target = ctx.copies.to_local_rows(world, rows)
-        self._engaged = engagement(ctx.performer)
+        self._engaged = share = engagement(ctx.performer)
         own = ctx.performer.points[RIGHT_HAND]
-        _toward(own, self._engaged, self._target, row_index(rows), out)
+        index = row_index(rows)
+        if self.aim == "right_hand":
+            # In the copies' frames already (the high-five's goal).
+            self._target = ctx.participant_right_hand_local
+            _toward(own, share, self._target, index, out)
+            return out
+        if len(self._target) != len(out):
+            self._target = np.empty((len(out), 3))
+        copies = ctx.copies
+        _toward_local(
+            points3(copies.roots),
+            np.ascontiguousarray(copies.cos, dtype=float),
+            np.ascontiguousarray(copies.sin, dtype=float),
+            points3(self._world),
+            own,
+            share,
+            index,
+            self._target,
+            out,
+        )
         return out
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
@@ -116,11 +121,10 @@ class ReachingInteraction(HandInteraction):
         _offset_rows(np.ascontiguousarray(tracked), offset, row_index(rows), out)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
-        target = self._target
-        distance = self.distance(reached, rows, target)
+        distance = self.distance(reached, rows)
         if self.engaged < self.touch_from:
             distance = np.full(len(distance), np.inf)
-        sweep = self.sweep(reached, rows, target)
+        sweep = self.sweep(reached, rows)
         return self.episodes.update(ctx.t, rows, distance, ctx.ids, sweep)
 
 
@@ -133,11 +137,52 @@ def _toward(
     own: np.ndarray, share: float, target: np.ndarray, index: np.ndarray, out: np.ndarray
 ) -> None:
     """Rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- ``own`` (3,) moved the
-    ``share`` of the way to each of theirs of ``target`` (k, 3)."""
+    ``share`` of the way to theirs of ``target`` (N, 3)."""
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
         for x in range(3):
-            out[r, x] = own[x] + share * (target[j, x] - own[x])
+            out[r, x] = own[x] + share * (target[r, x] - own[x])
+
+
+@njit(
+    types.void(
+        POINTS,
+        types.float64[::1],
+        types.float64[::1],
+        POINTS,
+        types.float64[::1],
+        types.float64,
+        types.intp[::1],
+        POINTS,
+        POINTS,
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def _toward_local(
+    roots: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    world: np.ndarray,
+    own: np.ndarray,
+    share: float,
+    index: np.ndarray,
+    target: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Rows ``index`` of ``target`` (N, 3) <- those of ``world`` (N, 3) in their copies' frames
+    (origins ``roots``, yaws' ``cos`` and ``sin``, as
+    :meth:`~.interaction.CopyFrames.to_local`), and of ``out`` <- :func:`_toward` them: one
+    pass."""
+    for j in range(rows_served(index, out.shape[0])):
+        r = nth_row(index, j)
+        c, s = cos[r], sin[r]
+        dx, dz = world[r, 0] - roots[r, 0], world[r, 2] - roots[r, 2]
+        target[r, 0] = c * dx - s * dz
+        target[r, 1] = world[r, 1] - roots[r, 1]
+        target[r, 2] = s * dx + c * dz
+        for x in range(3):
+            out[r, x] = own[x] + share * (target[r, x] - own[x])
 
 
 @njit(
@@ -167,8 +212,14 @@ def _offset_rows(
     error_model="numpy",
 )
 def _distances(a: np.ndarray, index: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out`` (k,) <- the distances from the rows ``index`` of ``a`` (N, 3) to ``b`` (k, 3)."""
+    """``out`` (k,) <- the distances from the rows ``index`` of ``a`` (N, 3) to theirs of
+    ``b`` (N, 3)."""
     for j in range(out.shape[0]):
         r = nth_row(index, j)
-        dx, dy, dz = a[r, 0] - b[j, 0], a[r, 1] - b[j, 1], a[r, 2] - b[j, 2]
+        dx, dy, dz = a[r, 0] - b[r, 0], a[r, 1] - b[r, 1], a[r, 2] - b[r, 2]
         out[j] = math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def served(rows: Rows, points: np.ndarray) -> int:
+    """How many rows ``rows`` serves of ``points`` (N, ...)."""
+    return len(points) if isinstance(rows, slice) else len(rows)

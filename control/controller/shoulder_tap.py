@@ -14,11 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from .episodes import EpisodeDetector
-from .interaction import ParticipantRows, PerformerFrame
-from .participant_body import left_shoulder
+from .interaction import PerformerFrame
 from .performer_motion import lift
 from .reaching import ReachingInteraction
-from .rows import Rows
 
 TAP_ON_M = 0.02
 """A tap touches when the hand comes within 2 cm of the shoulder point ..."""
@@ -33,12 +31,11 @@ class ShoulderTap(ReachingInteraction):
 
     kind = "shoulder_tap"
     event_kind = "shoulder_tap"
+    aim = "left_shoulder"
+    looks_at_aim = True
 
     def detector(self) -> EpisodeDetector:
         return EpisodeDetector(self.event_kind, TAP_ON_M, TAP_OFF_M, TAP_SERIES_GAP_S)
-
-    def target_world(self, participants: ParticipantRows, rows: Rows) -> np.ndarray:
-        return left_shoulder(participants, rows)
 
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([0.0, lift(performer), 0.0])
