@@ -1,15 +1,18 @@
 """Touch episodes of a copy's hand on its participant (a grip, a series of taps, a pat), as
 events with a start, an end and a count, vectorised over the rows that use one interaction.
 
-Per row, each frame: the distance from the hand to its target surface. A touch starts when the
-distance falls to ``on`` metres or less and ends when it rises above ``off`` (hysteresis, so a
-hand resting at the threshold does not chatter); both instants are interpolated linearly between
-the two frames around the crossing. Touches less than ``gap_s`` apart belong to one episode,
-which is reported once ``gap_s`` has passed after its last touch ended (or when the row stops
-using the interaction, leaves, or the run ends): start = first touch began, end = last touch
-ended, count = touches, or with ``sweep_min`` the strokes: movements of the hand along a
-given coordinate, while touching, of at least ``sweep_min`` metres in one direction (a reversal
-after such a movement starts the next stroke). Speed = closing speed at the first touch.
+Per row, each frame: the distance from the hand to its target surface (a point, or with
+``disc_radius`` a horizontal disc of that radius centred on the target: the height above it
+while over it, infinitely far beside it). A touch starts when the distance falls to ``on``
+metres or less and ends when it rises above ``off`` (hysteresis, so a hand resting at the
+threshold does not chatter); both instants are interpolated linearly between the two frames
+around the crossing. Touches less than ``gap_s`` apart belong to one episode, which is reported
+once ``gap_s`` has passed after its last touch ended (or when the row stops using the
+interaction, leaves, or the run ends): start = first touch began, end = last touch
+ended, count = touches, or with ``sweep_min`` the strokes: movements of the hand along the
+copy's x from the target, while touching, of at least ``sweep_min`` metres in one direction (a
+reversal after such a movement starts the next stroke). Speed = closing speed at the first
+touch. One compiled pass over the rows per frame, the distances made in it.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from numba import njit, types
 from fanfive.control.participants.table import Membership
 
 from .contact import ContactEvents
-from .rows import Rows, nth_row, row_index, rows_served
+from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, points3, row_index, rows_served
 
 _FIELDS: dict[str, tuple[type, float]] = {
     "distance": (float, np.nan),  # last frame's distance
@@ -45,14 +48,29 @@ class EpisodeDetector:
         on, off: metres, 0 < on < off.
         gap_s: seconds between touches of one episode.
         sweep_min: metres; ``None`` counts touches, else strokes of this length.
+        disc_radius: metres; ``None``: the target is a point, else a horizontal disc.
     """
 
     def __init__(
-        self, kind: str, on: float, off: float, gap_s: float, sweep_min: float | None = None
+        self,
+        kind: str,
+        on: float,
+        off: float,
+        gap_s: float,
+        sweep_min: float | None = None,
+        disc_radius: float | None = None,
     ) -> None:
         self.kind, self.on, self.off, self.gap_s, self.sweep_min = kind, on, off, gap_s, sweep_min
-        self._limits = np.array([on, off, gap_s, np.nan if sweep_min is None else sweep_min])
-        self._t = np.nan
+        self.disc_radius = disc_radius
+        self._limits = np.array(
+            [
+                on,
+                off,
+                gap_s,
+                np.nan if sweep_min is None else sweep_min,
+                np.nan if disc_radius is None else disc_radius,
+            ]
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -60,6 +78,8 @@ class EpisodeDetector:
             k: np.full(0, v, dtype=d) for k, (d, v) in _FIELDS.items()
         }
         self._t = np.nan
+        self._done = np.zeros(0, np.intp)  # room for the episodes ended in a frame (kept)
+        self._ended = np.zeros((0, 4))
 
     def apply(self, change: Membership) -> None:
         k = change.n_joined
@@ -99,29 +119,25 @@ class EpisodeDetector:
         self,
         t: float,
         rows: Rows,
-        distance: np.ndarray,
+        hands: np.ndarray,
+        targets: np.ndarray,
         ids: tuple[str, ...],
-        sweep: np.ndarray | None = None,
+        away: bool = False,
     ) -> ContactEvents:
-        """Advance ``rows`` to ``t`` with their hands' ``distance`` (k,) metres to the target
-        surface and, for strokes, the hand's coordinate along the stroke ``sweep`` (k,);
-        returns the episodes that ended. One compiled pass over the rows (:func:`_advance`)."""
+        """Advance ``rows`` to ``t`` with their ``hands`` and ``targets`` (N, 3, every row;
+        copy frames, metres); ``away``: every hand counts as infinitely far (not touching).
+        Returns the episodes that ended. One compiled pass over the rows (:func:`_advance`)."""
         st = self.state
         dt = t - self._t
         self._t = t
-        index = row_index(rows)
-        distance = np.ascontiguousarray(distance, dtype=float)
-        if not dt > 0:
-            st["distance"][rows] = distance
-            return ContactEvents.none()
-        strokes = self.sweep_min is not None and sweep is not None
-        k = len(distance)
-        done = np.empty(k, np.intp)
-        start, end, speed, count = np.empty(k), np.empty(k), np.empty(k), np.empty(k, np.int64)
+        k = len(hands) if isinstance(rows, slice) else len(rows)
+        if len(self._done) < k:
+            self._done, self._ended = np.empty(k, np.intp), np.empty((k, 4))
         found = _advance(
-            index,
-            distance,
-            np.ascontiguousarray(sweep, dtype=float) if strokes else _NO_SWEEP,
+            row_index(rows),
+            points3(hands),
+            points3(targets),
+            away,
             t,
             dt,
             self._limits,
@@ -134,59 +150,58 @@ class EpisodeDetector:
             st["speed"],
             st["sweep_from"],
             st["sweep_dir"],
-            done,
-            start,
-            end,
-            speed,
-            count,
+            self._done,
+            self._ended,
         )
         if not found:
             return ContactEvents.none()
+        ended = self._ended[:found]
         return ContactEvents(
-            start[:found],
-            tuple(ids[i] for i in done[:found].tolist()),
+            ended[:, 0].copy(),
+            tuple(ids[i] for i in self._done[:found].tolist()),
             (self.kind,) * found,
-            speed[:found],
-            end[:found],
-            count[:found],
+            ended[:, 2].copy(),
+            ended[:, 1].copy(),
+            ended[:, 3].copy(),
         )
 
 
-_NO_SWEEP = np.zeros(0)
 _F = types.float64[::1]
 _B = types.boolean[::1]
 
 
 @njit(
-    types.intp(
-        types.intp[::1],
-        _F,
-        _F,
-        types.float64,
-        types.float64,
-        _F,
-        _F,  # distance
-        _B,  # touching
-        _B,  # open
-        _F,  # start
-        _F,  # released
-        types.int64[::1],  # count
-        _F,  # speed
-        _F,  # sweep_from
-        types.int8[::1],  # sweep_dir
-        types.intp[::1],
-        _F,
-        _F,
-        _F,
-        types.int64[::1],
-    ),
+    [
+        types.intp(
+            types.intp[::1],
+            hands,
+            POINTS,
+            types.boolean,
+            types.float64,
+            types.float64,
+            _F,
+            _F,  # distance
+            _B,  # touching
+            _B,  # open
+            _F,  # start
+            _F,  # released
+            types.int64[::1],  # count
+            _F,  # speed
+            _F,  # sweep_from
+            types.int8[::1],  # sweep_dir
+            types.intp[::1],
+            POINTS,
+        )
+        for hands in (POINTS, READ_ONLY_POINTS)
+    ],
     cache=True,
     error_model="numpy",
 )
 def _advance(
     index: np.ndarray,
-    distance: np.ndarray,
-    sweep: np.ndarray,
+    hands: np.ndarray,
+    targets: np.ndarray,
+    away: bool,
     t: float,
     dt: float,
     limits: np.ndarray,
@@ -200,24 +215,34 @@ def _advance(
     sweep_from: np.ndarray,
     sweep_dir: np.ndarray,
     done: np.ndarray,
-    done_start: np.ndarray,
-    done_end: np.ndarray,
-    done_speed: np.ndarray,
-    done_count: np.ndarray,
+    ended: np.ndarray,
 ) -> int:
-    """One frame (``dt`` > 0) of the rows ``index`` (:func:`~.rows.row_index`) with their
-    ``distance`` (and ``sweep``, empty when strokes are not counted), in the order of the
-    module docstring; the episodes that ended are written to ``done``... in row order;
-    returns how many. ``limits``: on, off, gap_s, sweep_min (NaN: count touches)."""
-    on, off, gap_s, sweep_min = limits[0], limits[1], limits[2], limits[3]
-    strokes = sweep.shape[0] > 0
+    """One frame of the rows ``index`` (:func:`~.rows.row_index`), in the order of the module
+    docstring (``dt`` <= 0: only the distances kept); the episodes that ended are written to
+    ``done`` (rows) and ``ended`` (start, end, speed, count) in row order; returns how many.
+    ``limits``: on, off, gap_s, sweep_min (NaN: count touches), disc radius (NaN: a point)."""
+    on, off, gap_s, sweep_min, radius = limits[0], limits[1], limits[2], limits[3], limits[4]
     per_touch = math.isnan(sweep_min)
+    disc = not math.isnan(radius)
     t0 = t - dt
     found = 0
     for j in range(rows_served(index, last.shape[0])):
         r = nth_row(index, j)
-        p, d = last[r], distance[j]
+        dx, dy, dz = (
+            hands[r, 0] - targets[r, 0],
+            hands[r, 1] - targets[r, 1],
+            hands[r, 2] - targets[r, 2],
+        )
+        if away:
+            d = math.inf
+        elif disc:
+            d = abs(dy) if math.sqrt(dx * dx + dz * dz) <= radius else math.inf
+        else:
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        p = last[r]
         last[r] = d
+        if not dt > 0:
+            continue
         was_touching = touching[r]
         seen = not (math.isnan(p) or math.isnan(d))
         if seen and not was_touching and d <= on:  # a touch starts
@@ -235,12 +260,12 @@ def _advance(
             touching[r] = True
             if per_touch:
                 count[r] += 1
-            elif strokes:
-                sweep_from[r] = sweep[j]
+            else:
+                sweep_from[r] = dx
                 sweep_dir[r] = 0
         ends = seen and was_touching and d > off
-        if strokes and was_touching and not ends:
-            x, ext, sd = sweep[j], sweep_from[r], float(sweep_dir[r])
+        if not per_touch and was_touching and not ends:
+            x, ext, sd = dx, sweep_from[r], float(sweep_dir[r])
             moved = x - ext
             first = sd == 0 and abs(moved) >= sweep_min
             further = sd != 0 and moved * sd > 0
@@ -260,8 +285,9 @@ def _advance(
                 released[r] = t0 + dt * (off - p) / max(d - p, 1e-12)
             touching[r] = False
         if open_[r] and not touching[r] and t - released[r] >= gap_s:
-            done[found], done_start[found], done_end[found] = r, start[r], released[r]
-            done_speed[found], done_count[found] = speed[r], count[r]
+            done[found] = r
+            ended[found, 0], ended[found, 1] = start[r], released[r]
+            ended[found, 2], ended[found, 3] = speed[r], count[r]
             found += 1
             # forget(): the row starts fresh
             last[r], touching[r], open_[r], start[r] = math.nan, False, False, math.nan

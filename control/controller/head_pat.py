@@ -19,7 +19,7 @@ from numba import njit, types
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, PerformerFrame
 from .performer_motion import lift, stroke
-from .reaching import ReachingInteraction, served
+from .reaching import ReachingInteraction
 from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, rows_served
 
 ARC_M = 0.2
@@ -47,7 +47,11 @@ class HeadPat(ReachingInteraction):
     looks_at_aim = True
 
     def detector(self) -> EpisodeDetector:
-        return EpisodeDetector(self.event_kind, PAT_ON_M, PAT_OFF_M, PAT_GAP_S, STROKE_MIN_M)
+        # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
+        # beside the head is not on it.
+        return EpisodeDetector(
+            self.event_kind, PAT_ON_M, PAT_OFF_M, PAT_GAP_S, STROKE_MIN_M, HEAD_RADIUS_M
+        )
 
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([stroke(performer), lift(performer), 0.0])
@@ -58,18 +62,6 @@ class HeadPat(ReachingInteraction):
         offset = self.offset(ctx.performer)
         height = self.engaged * ARC_M
         _arc(self._target, np.ascontiguousarray(tracked), offset, height, row_index(rows), out)
-
-    def distance(self, reached: np.ndarray, rows: Rows) -> np.ndarray:
-        # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
-        # beside the head is not on it (infinitely far).
-        out = np.empty(served(rows, reached))
-        _over_head(np.ascontiguousarray(reached), row_index(rows), self._target, out)
-        return out
-
-    def sweep(self, reached: np.ndarray, rows: Rows) -> np.ndarray | None:
-        out = np.empty(served(rows, reached))
-        _across(np.ascontiguousarray(reached), row_index(rows), self._target, out)
-        return out
 
 
 @njit(
@@ -103,38 +95,3 @@ def _arc(
         out[r, 0] = tracked[r, 0] + offset[0]
         out[r, 1] = (tracked[r, 1] + offset[1]) + height * far
         out[r, 2] = tracked[r, 2] + offset[2]
-
-
-@njit(
-    [
-        types.void(points, types.intp[::1], POINTS, types.float64[::1])
-        for points in (POINTS, READ_ONLY_POINTS)
-    ],
-    cache=True,
-    error_model="numpy",
-)
-def _over_head(hands: np.ndarray, index: np.ndarray, top: np.ndarray, out: np.ndarray) -> None:
-    """``out`` (k,) <- the height of the hands of rows ``index`` (``hands`` (N, 3)) above the
-    top of their heads (``top`` (N, 3)) while within :data:`HEAD_RADIUS_M` of its centre line
-    across, else infinity."""
-    for j in range(out.shape[0]):
-        r = nth_row(index, j)
-        dx, dz = hands[r, 0] - top[r, 0], hands[r, 2] - top[r, 2]
-        over = math.sqrt(dx * dx + dz * dz) <= HEAD_RADIUS_M
-        out[j] = abs(hands[r, 1] - top[r, 1]) if over else math.inf
-
-
-@njit(
-    [
-        types.void(points, types.intp[::1], POINTS, types.float64[::1])
-        for points in (POINTS, READ_ONLY_POINTS)
-    ],
-    cache=True,
-    error_model="numpy",
-)
-def _across(hands: np.ndarray, index: np.ndarray, top: np.ndarray, out: np.ndarray) -> None:
-    """``out`` (k,) <- how far across (copy x) the hands of rows ``index`` (``hands`` (N, 3))
-    are from the top of their heads (``top`` (N, 3)): what strokes are counted along."""
-    for j in range(out.shape[0]):
-        r = nth_row(index, j)
-        out[j] = hands[r, 0] - top[r, 0]

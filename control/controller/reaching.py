@@ -16,7 +16,6 @@ there does not touch).
 
 from __future__ import annotations
 
-import math
 from abc import abstractmethod
 
 import numpy as np
@@ -36,8 +35,8 @@ TOUCH_FROM = 0.9
 
 
 class ReachingInteraction(HandInteraction):
-    """A reach-started interaction; subclasses give the target (``aim``), the offset, the
-    distance to the touched surface and the episode detector."""
+    """A reach-started interaction; subclasses give the target (``aim``), the offset and the
+    episode detector (which measures the distance to the touched surface)."""
 
     touch_from = TOUCH_FROM
 
@@ -60,17 +59,6 @@ class ReachingInteraction(HandInteraction):
     def offset(self, performer: PerformerFrame) -> np.ndarray:
         """(3,) the offset added to the tracked point this frame, copy frame."""
         return self.engaged * self.action(performer)
-
-    def distance(self, reached: np.ndarray, rows: Rows) -> np.ndarray:
-        """(k,) metres from the hands of ``rows`` (``reached`` (N, 3), every row) to the
-        touched surface at their targets."""
-        out = np.empty(served(rows, reached))
-        _distances(np.ascontiguousarray(reached), row_index(rows), self._target, out)
-        return out
-
-    def sweep(self, reached: np.ndarray, rows: Rows) -> np.ndarray | None:
-        """(k,) the coordinate strokes are counted along, or None (as :meth:`distance`)."""
-        return None
 
     def reset(self) -> None:
         self.episodes.reset()
@@ -121,11 +109,8 @@ class ReachingInteraction(HandInteraction):
         _offset_rows(np.ascontiguousarray(tracked), offset, row_index(rows), out)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
-        distance = self.distance(reached, rows)
-        if self.engaged < self.touch_from:
-            distance = np.full(len(distance), np.inf)
-        sweep = self.sweep(reached, rows)
-        return self.episodes.update(ctx.t, rows, distance, ctx.ids, sweep)
+        away = self.engaged < self.touch_from
+        return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away)
 
 
 @njit(
@@ -201,25 +186,3 @@ def _offset_rows(
         r = nth_row(index, j)
         for x in range(3):
             out[r, x] = points[r, x] + offset[x]
-
-
-@njit(
-    [
-        types.void(points, types.intp[::1], POINTS, types.float64[::1])
-        for points in (POINTS, READ_ONLY_POINTS)
-    ],
-    cache=True,
-    error_model="numpy",
-)
-def _distances(a: np.ndarray, index: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out`` (k,) <- the distances from the rows ``index`` of ``a`` (N, 3) to theirs of
-    ``b`` (N, 3)."""
-    for j in range(out.shape[0]):
-        r = nth_row(index, j)
-        dx, dy, dz = a[r, 0] - b[r, 0], a[r, 1] - b[r, 1], a[r, 2] - b[r, 2]
-        out[j] = math.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-def served(rows: Rows, points: np.ndarray) -> int:
-    """How many rows ``rows`` serves of ``points`` (N, ...)."""
-    return len(points) if isinstance(rows, slice) else len(rows)
