@@ -18,6 +18,7 @@ participant.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -33,6 +34,7 @@ from .interaction import FrameContext, HandInteraction, Interaction, Participant
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
 from .participant_body import aim_rows
 from .performer_motion import PerformerSmoother
+from .reaching import ReachingInteraction, SideBySide
 from .rows import Rows
 from .shoulder_tap import ShoulderTap
 from .speed_limit import SpeedGuard
@@ -42,6 +44,16 @@ TRACKED_SHARE = 0.8
 """The tracker plans under this share of the speed limit, leaving the rest to what the
 performer drives on top (a lift, a stroke, the high-five's push), so that the guard, which
 holds the sum to the limit and depends on frame times when it acts, rarely has to."""
+
+
+class _Stage(Protocol):
+    """What serves rows in the goal and compose steps: a plug-in, or several side by side."""
+
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray: ...
+
+    def compose(
+        self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray
+    ) -> None: ...
 
 
 def default_plugins() -> list[HandInteraction]:
@@ -89,6 +101,12 @@ class ChosenInteractions(Interaction):
         ]
         self._to_plugin = np.array([*to_plugin, kinds.index(default)], dtype=np.int8)
         self._wire = np.array([INTERACTION_KINDS.index(k) for k in kinds], dtype=np.int8)
+        # The reaching plug-ins' goals and hand targets are made side by side, a pass each
+        # for all their rows; member code of each plug-in (-1: not reaching).
+        reaching = [p for p in self.plugins if isinstance(p, ReachingInteraction)]
+        self._side_by_side = SideBySide(reaching)
+        member = [reaching.index(p) if p in reaching else -1 for p in self.plugins]
+        self._member = np.array(member, dtype=np.int8)
         planned = None if max_speed is None else TRACKED_SHARE * max_speed
         self._tracker_options = {"max_speed": planned, **tracker_options}
         self.guard = SpeedGuard(max_speed) if max_speed is not None else None
@@ -105,6 +123,7 @@ class ChosenInteractions(Interaction):
         self._kinds = np.zeros(0, dtype=np.int8)  # plug-in index of each row, last frame
         self._now = np.zeros(0, dtype=np.int8)  # and this frame
         self._groups: list[tuple[HandInteraction, Rows]] = []
+        self._stages: list[tuple[_Stage, Rows]] = []  # the groups, reaching ones side by side
         self._row_wire: np.ndarray | None = None
         self._uniform = False
         self._codes: bytes | None = None  # the choices the groups were made from
@@ -135,6 +154,18 @@ class ChosenInteractions(Interaction):
                 groups.append((plugin, rows))
         return groups
 
+    def _side_by_side_stages(self, now: np.ndarray) -> list[tuple[_Stage, Rows]]:
+        """The groups, with those of two or more reaching plug-ins served side by side."""
+        reaching = [(p, rows) for p, rows in self._groups if isinstance(p, ReachingInteraction)]
+        if len(reaching) < 2:
+            return list(self._groups)
+        member = self._member[now]
+        self._side_by_side.member = member
+        rows = np.flatnonzero(member >= 0)
+        together: Rows = _EVERY_ROW if rows.size == len(now) else rows
+        others = [(p, r) for p, r in self._groups if not isinstance(p, ReachingInteraction)]
+        return [*others, (self._side_by_side, together)]
+
     def look_at(self, participants: ParticipantRows) -> np.ndarray | None:
         self._aim(participants)
         return self._gaze if self._gazing else None
@@ -164,6 +195,7 @@ class ChosenInteractions(Interaction):
                 now = self._to_plugin[codes]  # -1 indexes the last entry: the default
             self._now, self._row_wire, self._uniform = now, None, codes is None
             self._groups = self._group(now, codes is None)
+            self._stages = self._side_by_side_stages(now)
             self._gazing = any(p.looks_at_aim for p, _ in self._groups)
             self._regrouped = True
         if self._gazing:
@@ -238,12 +270,12 @@ class ChosenInteractions(Interaction):
             plugin.observe(ctx, signals)
         n = len(ctx.ids)
         goal = np.empty((n, 3))
-        for plugin, rows in self._groups:
-            goal = plugin.goal(ctx, rows, goal)  # its own array only if it serves every row
+        for stage, rows in self._stages:
+            goal = stage.goal(ctx, rows, goal)  # its own array only if it serves every row
         tracked = self.tracker.update(ctx.t, goal)
         out = np.empty((n, 3))
-        for plugin, rows in self._groups:
-            plugin.compose(ctx, rows, tracked, out)
+        for stage, rows in self._stages:
+            stage.compose(ctx, rows, tracked, out)
         return out
 
     def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:

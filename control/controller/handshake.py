@@ -13,16 +13,12 @@ duration), count 1 (regrips within :data:`GRIP_GAP_S` are one handshake, counted
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit, types
 
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, PerformerFrame
 from .performer_motion import PerformerSignals
-from .reaching import ReachingInteraction
-from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, rows_served
+from .reaching import GRIP, ReachingInteraction
 
 GRIP_RADIUS_M = 0.06
 """The copy's hand locks onto the participant's from this close (a palm is about 8 cm wide)."""
@@ -45,6 +41,9 @@ class Handshake(ReachingInteraction):
     event_kind = "handshake"
     aim = "right_hand"  # the copy looks at the participant's face
     touch_from = 0.0  # the grip is the hands meeting (it locks only when reaching)
+    # Pulled onto the participant's hand by closeness within GRIP_RADIUS_M, times the lock,
+    # with the shake on top.
+    compose_mode = GRIP
 
     def __init__(self) -> None:
         super().__init__()
@@ -65,41 +64,6 @@ class Handshake(ReachingInteraction):
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([0.0, self._shake, 0.0])
 
-    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
+    def compose_params(self, performer: PerformerFrame) -> tuple[float, ...]:
         lock = min(max((self._engaged - LOCK_FROM) / (1.0 - LOCK_FROM), 0.0), 1.0)
-        shake = self.offset(ctx.performer)
-        _grip(self._target, np.ascontiguousarray(tracked), lock, shake, row_index(rows), out)
-
-
-@njit(
-    [
-        types.void(POINTS, points, types.float64, types.float64[::1], types.intp[::1], POINTS)
-        for points in (POINTS, READ_ONLY_POINTS)
-    ],
-    cache=True,
-    error_model="numpy",
-)
-def _grip(
-    target: np.ndarray,
-    tracked: np.ndarray,
-    lock: float,
-    shake: np.ndarray,
-    index: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """The gripping hands: rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <-
-    their tracked points (``tracked`` (N, 3)) pulled onto their targets (``target`` (N, 3), the
-    participants' hands) by closeness within :data:`GRIP_RADIUS_M`, times ``lock``, with the
-    ``shake`` (3,) on top, copy frames."""
-    for j in range(rows_served(index, tracked.shape[0])):
-        r = nth_row(index, j)
-        gx, gy, gz = (
-            target[r, 0] - tracked[r, 0],
-            target[r, 1] - tracked[r, 1],
-            target[r, 2] - tracked[r, 2],
-        )
-        closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / GRIP_RADIUS_M
-        grip = min(max(closeness, 0.0), 1.0) * lock
-        out[r, 0] = tracked[r, 0] + grip * (gx + shake[0])
-        out[r, 1] = tracked[r, 1] + grip * (gy + shake[1])
-        out[r, 2] = tracked[r, 2] + grip * (gz + shake[2])
+        return (*self.offset(performer).tolist(), 0.0, GRIP_RADIUS_M, lock)

@@ -11,16 +11,12 @@ strokes (sideways movements of at least :data:`STROKE_MIN_M` while touching).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit, types
 
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, PerformerFrame
+from .interaction import PerformerFrame
 from .performer_motion import lift, stroke
-from .reaching import ReachingInteraction
-from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, row_index, rows_served
+from .reaching import ARC, ReachingInteraction
 
 ARC_M = 0.2
 """How high over the head the hand comes in (and goes away) ..."""
@@ -45,6 +41,7 @@ class HeadPat(ReachingInteraction):
     event_kind = "head_pat"
     aim = "head_top"
     looks_at_aim = True
+    compose_mode = ARC
 
     def detector(self) -> EpisodeDetector:
         # Height above the top of the head while over it (within HEAD_RADIUS_M across); a hand
@@ -56,42 +53,7 @@ class HeadPat(ReachingInteraction):
     def action(self, performer: PerformerFrame) -> np.ndarray:
         return np.array([stroke(performer), lift(performer), 0.0])
 
-    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
+    def compose_params(self, performer: PerformerFrame) -> tuple[float, ...]:
         # The hand comes down onto the head from above: held up by ARC_M while the tracked
         # point is ARC_RADIUS_M or more from the top of the head, less as it nears.
-        offset = self.offset(ctx.performer)
-        height = self.engaged * ARC_M
-        _arc(self._target, np.ascontiguousarray(tracked), offset, height, row_index(rows), out)
-
-
-@njit(
-    [
-        types.void(POINTS, points, types.float64[::1], types.float64, types.intp[::1], POINTS)
-        for points in (POINTS, READ_ONLY_POINTS)
-    ],
-    cache=True,
-    error_model="numpy",
-)
-def _arc(
-    target: np.ndarray,
-    tracked: np.ndarray,
-    offset: np.ndarray,
-    height: float,
-    index: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """The patting hands: rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- their
-    tracked points (``tracked`` (N, 3)) plus the ``offset`` (3,), held up by ``height`` metres
-    while :data:`ARC_RADIUS_M` or more from their ``target`` (N, 3), less as they near, copy
-    frames."""
-    for j in range(rows_served(index, tracked.shape[0])):
-        r = nth_row(index, j)
-        gx, gy, gz = (
-            tracked[r, 0] - target[r, 0],
-            tracked[r, 1] - target[r, 1],
-            tracked[r, 2] - target[r, 2],
-        )
-        far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / ARC_RADIUS_M, 1.0)
-        out[r, 0] = tracked[r, 0] + offset[0]
-        out[r, 1] = (tracked[r, 1] + offset[1]) + height * far
-        out[r, 2] = tracked[r, 2] + offset[2]
+        return (*self.offset(performer).tolist(), self.engaged * ARC_M, ARC_RADIUS_M, 0.0)

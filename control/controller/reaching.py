@@ -16,6 +16,7 @@ there does not touch).
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 
 import numpy as np
@@ -34,11 +35,20 @@ TOUCH_FROM = 0.9
 """Smoothed engagement from which the hand's touches count (``touch_from`` of the class)."""
 
 
+SHIFT, ARC, GRIP = 0, 1, 2
+"""How a reach's hand target is made from its tracked point (:meth:`ReachingInteraction.compose`):
+plus the offset; plus the offset, held up by a height while a radius or more from the target
+(:class:`~.head_pat.HeadPat`); pulled onto the target by closeness within a radius, times a
+lock, with the offset on top (:class:`~.handshake.Handshake`)."""
+
+
 class ReachingInteraction(HandInteraction):
-    """A reach-started interaction; subclasses give the target (``aim``), the offset and the
-    episode detector (which measures the distance to the touched surface)."""
+    """A reach-started interaction; subclasses give the target (``aim``), the offset, how the
+    hand target is composed (``compose_mode``, :meth:`compose_params`) and the episode
+    detector (which measures the distance to the touched surface)."""
 
     touch_from = TOUCH_FROM
+    compose_mode = SHIFT
 
     def __init__(self) -> None:
         self.episodes = self.detector()
@@ -60,6 +70,11 @@ class ReachingInteraction(HandInteraction):
         """(3,) the offset added to the tracked point this frame, copy frame."""
         return self.engaged * self.action(performer)
 
+    def compose_params(self, performer: PerformerFrame) -> tuple[float, ...]:
+        """This frame's offset (3 floats, copy frame), then the height, radius (metres) and
+        lock of ``compose_mode``."""
+        return (*self.offset(performer).tolist(), 0.0, 0.0, 0.0)
+
     def reset(self) -> None:
         self.episodes.reset()
         self.engaged = 0.0
@@ -80,53 +95,84 @@ class ReachingInteraction(HandInteraction):
         self._world = world
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
-        self._engaged = share = engagement(ctx.performer)
-        own = ctx.performer.points[RIGHT_HAND]
-        index = row_index(rows)
-        if self.aim == "right_hand":
-            # In the copies' frames already (the high-five's goal).
-            self._target = ctx.participant_right_hand_local
-            _toward(own, share, self._target, index, out)
-            return out
         if len(self._target) != len(out):
             self._target = np.empty((len(out), 3))
-        copies = ctx.copies
-        _toward_local(
-            points3(copies.roots),
-            np.ascontiguousarray(copies.cos, dtype=float),
-            np.ascontiguousarray(copies.sin, dtype=float),
-            points3(self._world),
-            own,
-            share,
-            index,
-            self._target,
-            out,
-        )
+        reach_goals(ctx, [self], _ONE, rows, self._target, out)
         return out
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
-        offset = self.offset(ctx.performer)
-        _offset_rows(np.ascontiguousarray(tracked), offset, row_index(rows), out)
+        reach_targets(ctx, [self], _ONE, rows, tracked, self._target, out)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         away = self.engaged < self.touch_from
         return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away)
 
 
-@njit(
-    types.void(types.float64[::1], types.float64, POINTS, types.intp[::1], POINTS),
-    cache=True,
-    error_model="numpy",
-)
-def _toward(
-    own: np.ndarray, share: float, target: np.ndarray, index: np.ndarray, out: np.ndarray
+_ONE = np.zeros(0, dtype=np.int8)
+"""The member codes of rows all of one plug-in (:func:`reach_goals`)."""
+
+
+def reach_goals(
+    ctx: FrameContext,
+    members: list[ReachingInteraction],
+    member: np.ndarray,
+    rows: Rows,
+    target: np.ndarray,
+    out: np.ndarray,
 ) -> None:
-    """Rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- ``own`` (3,) moved the
-    ``share`` of the way to theirs of ``target`` (N, 3)."""
-    for j in range(rows_served(index, out.shape[0])):
-        r = nth_row(index, j)
-        for x in range(3):
-            out[r, x] = own[x] + share * (target[r, x] - own[x])
+    """The goals of the rows ``rows`` of several reaching plug-ins in one pass: row r is of
+    ``members[member[r]]`` (``member`` (N,) int8; empty: all of ``members[0]``). Their targets
+    (aims in the copies' frames) to ``target`` (N, 3), the goals to ``out`` (N, 3)."""
+    share = engagement(ctx.performer)
+    worlds: list[np.ndarray] = []  # the aims' arrays, world frame (at most two: the gaze's
+    sources = np.empty(len(members), dtype=np.intp)  # and another)
+    for m, plugin in enumerate(members):
+        plugin._engaged = share
+        plugin._target = target
+        if plugin.aim == "right_hand":  # in the copies' frames already (the high-five's goal)
+            sources[m] = 0
+            continue
+        known = [k for k, w in enumerate(worlds) if w is plugin._world]
+        if not known:
+            worlds.append(plugin._world)
+            known = [len(worlds) - 1]
+        sources[m] = 1 + known[0]
+    first, second = [*worlds, target, target][:2]
+    hand = ctx.participant_right_hand_local if (sources == 0).any() else target
+    copies = ctx.copies
+    _reach_goals(
+        points3(copies.roots),
+        np.ascontiguousarray(copies.cos, dtype=float),
+        np.ascontiguousarray(copies.sin, dtype=float),
+        points3(hand),
+        points3(first),
+        points3(second),
+        sources,
+        member,
+        ctx.performer.points[RIGHT_HAND],
+        share,
+        row_index(rows),
+        target,
+        out,
+    )
+
+
+def reach_targets(
+    ctx: FrameContext,
+    members: list[ReachingInteraction],
+    member: np.ndarray,
+    rows: Rows,
+    tracked: np.ndarray,
+    target: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The hand targets of the rows ``rows`` (as :func:`reach_goals`) from their tracked points
+    (``tracked`` (N, 3)) and targets, to ``out`` (N, 3), in one pass."""
+    params = np.array([p.compose_params(ctx.performer) for p in members])
+    modes = np.array([p.compose_mode for p in members], dtype=np.intp)
+    _reach_targets(
+        np.ascontiguousarray(tracked), target, params, modes, member, row_index(rows), out
+    )
 
 
 @njit(
@@ -135,6 +181,10 @@ def _toward(
         types.float64[::1],
         types.float64[::1],
         POINTS,
+        POINTS,
+        POINTS,
+        types.intp[::1],
+        types.int8[::1],
         types.float64[::1],
         types.float64,
         types.intp[::1],
@@ -144,45 +194,122 @@ def _toward(
     cache=True,
     error_model="numpy",
 )
-def _toward_local(
+def _reach_goals(
     roots: np.ndarray,
     cos: np.ndarray,
     sin: np.ndarray,
-    world: np.ndarray,
+    hand: np.ndarray,
+    first: np.ndarray,
+    second: np.ndarray,
+    sources: np.ndarray,
+    member: np.ndarray,
     own: np.ndarray,
     share: float,
     index: np.ndarray,
     target: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Rows ``index`` of ``target`` (N, 3) <- those of ``world`` (N, 3) in their copies' frames
-    (origins ``roots``, yaws' ``cos`` and ``sin``, as
-    :meth:`~.interaction.CopyFrames.to_local`), and of ``out`` <- :func:`_toward` them: one
-    pass."""
+    """Rows ``index`` of ``target`` (N, 3) <- their aims in their copies' frames: by their
+    member's ``sources``: 0 ``hand`` (N, 3, copy frames already), 1 ``first``, 2 ``second``
+    (N, 3 world: turned into the frames of origins ``roots``, yaws' ``cos`` and ``sin``, as
+    :meth:`~.interaction.CopyFrames.to_local`); and of ``out`` <- ``own`` (3,) moved the
+    ``share`` of the way to them."""
+    one = member.shape[0] == 0
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        c, s = cos[r], sin[r]
-        dx, dz = world[r, 0] - roots[r, 0], world[r, 2] - roots[r, 2]
-        target[r, 0] = c * dx - s * dz
-        target[r, 1] = world[r, 1] - roots[r, 1]
-        target[r, 2] = s * dx + c * dz
+        source = sources[0] if one else sources[member[r]]
+        if source == 0:
+            target[r, 0], target[r, 1], target[r, 2] = hand[r, 0], hand[r, 1], hand[r, 2]
+        else:
+            world = first if source == 1 else second
+            c, s = cos[r], sin[r]
+            dx, dz = world[r, 0] - roots[r, 0], world[r, 2] - roots[r, 2]
+            target[r, 0] = c * dx - s * dz
+            target[r, 1] = world[r, 1] - roots[r, 1]
+            target[r, 2] = s * dx + c * dz
         for x in range(3):
             out[r, x] = own[x] + share * (target[r, x] - own[x])
 
 
 @njit(
     [
-        types.void(points, types.float64[::1], types.intp[::1], POINTS)
+        types.void(
+            points,
+            POINTS,
+            POINTS,
+            types.intp[::1],
+            types.int8[::1],
+            types.intp[::1],
+            POINTS,
+        )
         for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
     error_model="numpy",
 )
-def _offset_rows(
-    points: np.ndarray, offset: np.ndarray, index: np.ndarray, out: np.ndarray
+def _reach_targets(
+    tracked: np.ndarray,
+    target: np.ndarray,
+    params: np.ndarray,
+    modes: np.ndarray,
+    member: np.ndarray,
+    index: np.ndarray,
+    out: np.ndarray,
 ) -> None:
-    """Rows ``index`` of ``out`` <- those of ``points`` (N, 3) plus ``offset`` (3,)."""
-    for j in range(rows_served(index, points.shape[0])):
+    """Rows ``index`` of ``out`` (N, 3) <- their hand targets from ``tracked`` and ``target``
+    (N, 3) by their member's mode (:data:`SHIFT`, :data:`ARC`, :data:`GRIP`) and ``params``
+    (offset x, y, z, height, radius, lock), copy frames."""
+    one = member.shape[0] == 0
+    for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        for x in range(3):
-            out[r, x] = points[r, x] + offset[x]
+        m = 0 if one else member[r]
+        mode, p = modes[m], params[m]
+        if mode == 2:  # GRIP
+            gx, gy, gz = (
+                target[r, 0] - tracked[r, 0],
+                target[r, 1] - tracked[r, 1],
+                target[r, 2] - tracked[r, 2],
+            )
+            closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / p[4]
+            grip = min(max(closeness, 0.0), 1.0) * p[5]
+            out[r, 0] = tracked[r, 0] + grip * (gx + p[0])
+            out[r, 1] = tracked[r, 1] + grip * (gy + p[1])
+            out[r, 2] = tracked[r, 2] + grip * (gz + p[2])
+        elif mode == 1:  # ARC
+            gx, gy, gz = (
+                tracked[r, 0] - target[r, 0],
+                tracked[r, 1] - target[r, 1],
+                tracked[r, 2] - target[r, 2],
+            )
+            far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / p[4], 1.0)
+            out[r, 0] = tracked[r, 0] + p[0]
+            out[r, 1] = (tracked[r, 1] + p[1]) + p[3] * far
+            out[r, 2] = tracked[r, 2] + p[2]
+        else:  # SHIFT
+            out[r, 0] = tracked[r, 0] + p[0]
+            out[r, 1] = tracked[r, 1] + p[1]
+            out[r, 2] = tracked[r, 2] + p[2]
+
+
+class SideBySide:
+    """Several reaching plug-ins ``members`` serving their rows together: the goals and hand
+    targets of all their rows in one pass each (:func:`reach_goals`, :func:`reach_targets`)
+    rather than one per plug-in. Their rows are scattered over the table, so that each
+    plug-in's pass alone touches nearly every cache line of the arrays it reads (at 100,000
+    rows, three such passes cost about three passes over every row). Their events stay each
+    plug-in's (they read the targets made here)."""
+
+    def __init__(self, members: list[ReachingInteraction]) -> None:
+        self.members = members
+        self.member = _ONE
+        """(N,) int8: each row's member (rows of none: anything)."""
+        self._target = np.zeros((0, 3))
+
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
+        if len(self._target) != len(out):
+            self._target = np.empty((len(out), 3))
+        reach_goals(ctx, self.members, self.member, rows, self._target, out)
+        return out
+
+    def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
+        reach_targets(ctx, self.members, self.member, rows, tracked, self._target, out)
