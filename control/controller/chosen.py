@@ -32,7 +32,7 @@ from .head_pat import HeadPat
 from .high_five import HighFive
 from .interaction import FrameContext, HandInteraction, Interaction, ParticipantRows
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
-from .participant_body import aim_rows
+from .participant_body import aim_code, aim_rows
 from .performer_motion import PerformerSmoother
 from .reaching import ReachingInteraction, SideBySide
 from .rows import Rows
@@ -106,6 +106,8 @@ class ChosenInteractions(Interaction):
         reaching = [p for p in self.plugins if isinstance(p, ReachingInteraction)]
         self._side_by_side = SideBySide(reaching)
         member = [reaching.index(p) if p in reaching else -1 for p in self.plugins]
+        aims = [-1 if p.aim is None else aim_code(p.aim) for p in self.plugins]
+        self._aim_codes = np.array(aims, dtype=np.int8)
         self._member = np.array(member, dtype=np.int8)
         planned = None if max_speed is None else TRACKED_SHARE * max_speed
         self._tracker_options = {"max_speed": planned, **tracker_options}
@@ -135,6 +137,8 @@ class ChosenInteractions(Interaction):
         self._gaze = np.zeros((0, 3))
         self._aimed = np.zeros((0, 3))
         self._gazing = False  # whether a row's copy looks at its aim
+        self._aim_passes: list[tuple[str, Rows]] = []  # buffer and rows of each aims' pass
+        self._aim_of_row = np.zeros(0, dtype=np.int8)
         self._aimed_for: ParticipantRows | None = None  # whose rows the aims are of
 
     def row_interactions(self) -> np.ndarray:
@@ -196,26 +200,43 @@ class ChosenInteractions(Interaction):
             self._now, self._row_wire, self._uniform = now, None, codes is None
             self._groups = self._group(now, codes is None)
             self._stages = self._side_by_side_stages(now)
+            self._aim_passes = self._aim_passes_of(now)
+            self._aim_of_row = self._aim_codes[now]
             self._gazing = any(p.looks_at_aim for p, _ in self._groups)
             self._regrouped = True
         if self._gazing:
             if len(self._gaze) != n:
                 self._gaze = np.empty((n, 3))
             np.copyto(self._gaze, participants.head)
-        for plugin, rows in self._groups:
-            if plugin.aim is None:
-                continue
-            if plugin.looks_at_aim:
-                aimed = self._gaze
-            elif plugin.aim == "right_hand":
-                plugin.aimed(participants.right_hand)  # as sent
-                continue
-            else:
-                if len(self._aimed) != n:
-                    self._aimed = np.empty((n, 3))
-                aimed = self._aimed
-            aim_rows(participants, rows, plugin.aim, aimed)
-            plugin.aimed(aimed)
+        for into, rows in self._aim_passes:
+            if into == "aimed" and len(self._aimed) != n:
+                self._aimed = np.empty((n, 3))
+            aim_rows(participants, rows, self._aim_of_row, self._buffer(into))
+        for plugin, _ in self._groups:
+            if plugin.aim is not None:
+                into = self._aims_into(plugin)
+                plugin.aimed(participants.right_hand if into == "" else self._buffer(into))
+
+    @staticmethod
+    def _aims_into(plugin: HandInteraction) -> str:
+        """Where the aims of ``plugin`` are made: the gaze where the copy looks at them, else
+        apart ("aimed"); "" for the participant's hand not looked at (as sent)."""
+        if plugin.looks_at_aim:
+            return "gaze"
+        return "" if plugin.aim == "right_hand" else "aimed"
+
+    def _buffer(self, into: str) -> np.ndarray:
+        return self._gaze if into == "gaze" else self._aimed
+
+    def _aim_passes_of(self, now: np.ndarray) -> list[tuple[str, Rows]]:
+        """One pass per buffer over the rows of every plug-in aiming into it."""
+        passes: list[tuple[str, Rows]] = []
+        for into in ("gaze", "aimed"):
+            kinds = [k for k, p in enumerate(self.plugins) if p.aim and self._aims_into(p) == into]
+            rows = np.flatnonzero(np.isin(now, kinds))
+            if rows.size:
+                passes.append((into, _EVERY_ROW if rows.size == len(now) else rows))
+        return passes
 
     def apply(self, change: Membership, ctx: FrameContext) -> None:
         gone = np.flatnonzero(~change.keep)

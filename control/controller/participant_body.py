@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, types
 
 from .interaction import ParticipantRows
-from .rows import POINTS, Rows, copy_rows, nth_row, points3, row_index, rows_served, take_rows
+from .rows import POINTS, Rows, nth_row, points3, row_index, rows_served, take_rows
 
 SHOULDER_DROP_M = 0.20
 """Head point (the head's centre, as VR headsets report it) to the shoulder line, vertically:
@@ -49,22 +49,32 @@ _NONE = np.zeros((0, 4))
 _NO_POINTS = np.zeros((0, 3))
 
 
-def aim_rows(participants: ParticipantRows, rows: Rows, aim: str, out: np.ndarray) -> None:
-    """Rows ``rows`` (:data:`~.rows.Rows`) of ``out`` (N, 3) <- the point ``aim`` (one of
-    :data:`AIMS`) of their participants, world frame, metres (other rows as they are)."""
-    if aim == "right_hand":
-        copy_rows(participants.right_hand, rows, out)
-        return
+def aim_code(aim: str) -> int:
+    """The code of ``aim`` (one of :data:`AIMS`) in :func:`aim_rows`."""
+    return AIMS.index(aim)
+
+
+def aim_rows(
+    participants: ParticipantRows, rows: Rows, aims: str | np.ndarray, out: np.ndarray
+) -> None:
+    """Rows ``rows`` (:data:`~.rows.Rows`) of ``out`` (N, 3) <- the point ``aims`` (one of
+    :data:`AIMS`, or each row's: (N,) int8 :func:`aim_code` s) of their participants, world
+    frame, metres (other rows as they are). One compiled pass."""
     q, sent = participants.head_rotation, participants.left_shoulder
     _aim_rows(
         points3(participants.head),
+        points3(participants.right_hand),
         points3(participants.roots),
         _NONE if q is None else np.ascontiguousarray(q, dtype=float),
-        _NO_POINTS if sent is None or aim != "left_shoulder" else points3(sent),
+        _NO_POINTS if sent is None else points3(sent),
         row_index(rows),
-        AIMS.index(aim),
+        _EACH_ONE if isinstance(aims, str) else aims,
+        aim_code(aims) if isinstance(aims, str) else 0,
         out,
     )
+
+
+_EACH_ONE = np.zeros(0, dtype=np.int8)
 
 
 def _taken(participants: ParticipantRows, rows: Rows, aim: str) -> np.ndarray:
@@ -74,26 +84,34 @@ def _taken(participants: ParticipantRows, rows: Rows, aim: str) -> np.ndarray:
 
 
 @njit(
-    types.void(POINTS, POINTS, POINTS, POINTS, types.intp[::1], types.intp, POINTS),
+    types.void(
+        POINTS, POINTS, POINTS, POINTS, POINTS, types.intp[::1], types.int8[::1], types.intp, POINTS
+    ),
     cache=True,
     error_model="numpy",
 )
 def _aim_rows(
     head: np.ndarray,
+    hand: np.ndarray,
     roots: np.ndarray,
     rotation: np.ndarray,
     sent: np.ndarray,
     index: np.ndarray,
+    whats: np.ndarray,
     what: int,
     out: np.ndarray,
 ) -> None:
-    """For each row of ``index`` (:func:`~.rows.row_index`): its left shoulder (``what`` 1)
-    or head top (2) from the heads, the copies' roots, the sent head rotations and shoulders
-    (empty: none sent)."""
+    """For each row of ``index`` (:func:`~.rows.row_index`): its right hand (aim code 0), left
+    shoulder (1) or head top (2), by ``whats`` (N,) or, empty, ``what``, from the heads,
+    hands, the copies' roots, the sent head rotations and left shoulders (empty: none sent)."""
     rotated, shoulders = rotation.shape[0] > 0, sent.shape[0] > 0
     for j in range(rows_served(index, head.shape[0])):
         r = nth_row(index, j)
-        if what == 1 and shoulders and math.isfinite(sent[r, 0] + sent[r, 1] + sent[r, 2]):
+        aim = what if whats.shape[0] == 0 else whats[r]
+        if aim == 0:
+            out[r, 0], out[r, 1], out[r, 2] = hand[r, 0], hand[r, 1], hand[r, 2]
+            continue
+        if aim == 1 and shoulders and math.isfinite(sent[r, 0] + sent[r, 1] + sent[r, 2]):
             out[r, 0], out[r, 1], out[r, 2] = sent[r, 0], sent[r, 1], sent[r, 2]
             continue
         hx, hy, hz = head[r, 0], head[r, 1], head[r, 2]
@@ -106,7 +124,7 @@ def _aim_rows(
                 fx, fz = qx, qz
         norm = max(math.sqrt(fx * fx + fz * fz), 1e-9)
         fx, fz = fx / norm, fz / norm
-        if what == 1:
+        if aim == 1:
             out[r, 0] = hx + SHOULDER_HALF_WIDTH_M * -fz
             out[r, 1] = hy + SHOULDER_HALF_WIDTH_M * (-SHOULDER_DROP_M / SHOULDER_HALF_WIDTH_M)
             out[r, 2] = hz + SHOULDER_HALF_WIDTH_M * fx
