@@ -221,11 +221,14 @@ def _reach_goals(
         if source == 0:
             target[r, 0], target[r, 1], target[r, 2] = hand[r, 0], hand[r, 1], hand[r, 2]
         else:
-            world = first if source == 1 else second
+            if source == 1:
+                wx, wy, wz = first[r, 0], first[r, 1], first[r, 2]
+            else:
+                wx, wy, wz = second[r, 0], second[r, 1], second[r, 2]
             c, s = cos[r], sin[r]
-            dx, dz = world[r, 0] - roots[r, 0], world[r, 2] - roots[r, 2]
+            dx, dz = wx - roots[r, 0], wz - roots[r, 2]
             target[r, 0] = c * dx - s * dz
-            target[r, 1] = world[r, 1] - roots[r, 1]
+            target[r, 1] = wy - roots[r, 1]
             target[r, 2] = s * dx + c * dz
         for x in range(3):
             out[r, x] = own[x] + share * (target[r, x] - own[x])
@@ -263,32 +266,40 @@ def _reach_targets(
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
         m = 0 if one else member[r]
-        mode, p = modes[m], params[m]
+        mode = modes[m]
+        ox, oy, oz, height, radius, lock = (
+            params[m, 0],
+            params[m, 1],
+            params[m, 2],
+            params[m, 3],
+            params[m, 4],
+            params[m, 5],
+        )
         if mode == 2:  # GRIP
             gx, gy, gz = (
                 target[r, 0] - tracked[r, 0],
                 target[r, 1] - tracked[r, 1],
                 target[r, 2] - tracked[r, 2],
             )
-            closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / p[4]
-            grip = min(max(closeness, 0.0), 1.0) * p[5]
-            out[r, 0] = tracked[r, 0] + grip * (gx + p[0])
-            out[r, 1] = tracked[r, 1] + grip * (gy + p[1])
-            out[r, 2] = tracked[r, 2] + grip * (gz + p[2])
+            closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / radius
+            grip = min(max(closeness, 0.0), 1.0) * lock
+            out[r, 0] = tracked[r, 0] + grip * (gx + ox)
+            out[r, 1] = tracked[r, 1] + grip * (gy + oy)
+            out[r, 2] = tracked[r, 2] + grip * (gz + oz)
         elif mode == 1:  # ARC
             gx, gy, gz = (
                 tracked[r, 0] - target[r, 0],
                 tracked[r, 1] - target[r, 1],
                 tracked[r, 2] - target[r, 2],
             )
-            far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / p[4], 1.0)
-            out[r, 0] = tracked[r, 0] + p[0]
-            out[r, 1] = (tracked[r, 1] + p[1]) + p[3] * far
-            out[r, 2] = tracked[r, 2] + p[2]
+            far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / radius, 1.0)
+            out[r, 0] = tracked[r, 0] + ox
+            out[r, 1] = (tracked[r, 1] + oy) + height * far
+            out[r, 2] = tracked[r, 2] + oz
         else:  # SHIFT
-            out[r, 0] = tracked[r, 0] + p[0]
-            out[r, 1] = tracked[r, 1] + p[1]
-            out[r, 2] = tracked[r, 2] + p[2]
+            out[r, 0] = tracked[r, 0] + ox
+            out[r, 1] = tracked[r, 1] + oy
+            out[r, 2] = tracked[r, 2] + oz
 
 
 class SideBySide:
