@@ -46,6 +46,14 @@ performer drives on top (a lift, a stroke, the high-five's push), so that the gu
 holds the sum to the limit and depends on frame times when it acts, rarely has to."""
 
 
+MEMBER_ORDER_UP_TO = 50_000
+"""Up to this many rows the reaching plug-ins' rows side by side are walked one plug-in after
+another (each compiled pass's branches then go one way for long runs); above, in row order (the
+arrays no longer fit in a cache, and walking the rows in order touches each cache line once).
+Measured on a 2-core EPYC (1 MiB L2, 8 MiB L3; a pass reads about 120 bytes a row): at 10,000
+rows plug-in order is about 0.05 ms faster a frame, at 100,000 row order about 0.5 ms."""
+
+
 class _Stage(Protocol):
     """What serves rows in the goal and compose steps: a plug-in, or several side by side."""
 
@@ -165,7 +173,10 @@ class ChosenInteractions(Interaction):
             return list(self._groups)
         member = self._member[now]
         self._side_by_side.member = member
-        rows = np.flatnonzero(member >= 0)
+        if len(now) <= MEMBER_ORDER_UP_TO:
+            rows = np.concatenate([r for _, r in reaching])  # index arrays, two or more groups
+        else:
+            rows = np.flatnonzero(member >= 0)
         together: Rows = _EVERY_ROW if rows.size == len(now) else rows
         others = [(p, r) for p, r in self._groups if not isinstance(p, ReachingInteraction)]
         return [*others, (self._side_by_side, together)]
