@@ -6,9 +6,11 @@
 :class:`~.head_pat.HeadPat`) and one minimum-jerk tracker for every row, speed-limited
 (:data:`~.minimum_jerk.HUMAN_PEAK_SPEED_M_S` by default), the sum of tracked and performer-
 driven motion guarded by :class:`~.speed_limit.SpeedGuard`. Each frame the rows are grouped by
-their kind (index arrays; every row at once when all share one), each plug-in computes its rows'
-goals, the tracker advances all rows in one call, each plug-in composes its rows' hand targets
-and events. A participant who changes their choice has their open episode closed and starts
+their kind (index arrays, remade only when the choices or the rows change; every row at once
+when all share one), the points the plug-ins aim at are made (:func:`~.participant_body.aim_rows`,
+straight into the copies' gaze where they look at them), each plug-in computes its rows' goals,
+the tracker advances all rows in one call, each plug-in composes its rows' hand targets and
+events. A participant who changes their choice has their open episode closed and starts
 fresh in the new one; their hand moves on from where it is, at human speed. No Python loop per
 participant.
 """
@@ -16,6 +18,7 @@ participant.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -29,8 +32,10 @@ from .head_pat import HeadPat
 from .high_five import HighFive
 from .interaction import FrameContext, HandInteraction, Interaction, ParticipantRows
 from .minimum_jerk import HUMAN_PEAK_SPEED_M_S, MinimumJerkTracker
+from .participant_body import aim_code, aim_rows
 from .performer_motion import PerformerSmoother
-from .rows import Rows, put_rows
+from .reaching import ReachingInteraction, SideBySide
+from .rows import Rows
 from .shoulder_tap import ShoulderTap
 from .speed_limit import SpeedGuard
 
@@ -39,6 +44,24 @@ TRACKED_SHARE = 0.8
 """The tracker plans under this share of the speed limit, leaving the rest to what the
 performer drives on top (a lift, a stroke, the high-five's push), so that the guard, which
 holds the sum to the limit and depends on frame times when it acts, rarely has to."""
+
+
+MEMBER_ORDER_UP_TO = 50_000
+"""Up to this many rows the reaching plug-ins' rows side by side are walked one plug-in after
+another (each compiled pass's branches then go one way for long runs); above, in row order (the
+arrays no longer fit in a cache, and walking the rows in order touches each cache line once).
+Measured on a 2-core EPYC (1 MiB L2, 8 MiB L3; a pass reads about 120 bytes a row): at 10,000
+rows plug-in order is about 0.05 ms faster a frame, at 100,000 row order about 0.5 ms."""
+
+
+class _Stage(Protocol):
+    """What serves rows in the goal and compose steps: a plug-in, or several side by side."""
+
+    def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray: ...
+
+    def compose(
+        self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray
+    ) -> None: ...
 
 
 def default_plugins() -> list[HandInteraction]:
@@ -86,6 +109,14 @@ class ChosenInteractions(Interaction):
         ]
         self._to_plugin = np.array([*to_plugin, kinds.index(default)], dtype=np.int8)
         self._wire = np.array([INTERACTION_KINDS.index(k) for k in kinds], dtype=np.int8)
+        # The reaching plug-ins' goals and hand targets are made side by side, a pass each
+        # for all their rows; member code of each plug-in (-1: not reaching).
+        reaching = [p for p in self.plugins if isinstance(p, ReachingInteraction)]
+        self._side_by_side = SideBySide(reaching)
+        member = [reaching.index(p) if p in reaching else -1 for p in self.plugins]
+        aims = [-1 if p.aim is None else aim_code(p.aim) for p in self.plugins]
+        self._aim_codes = np.array(aims, dtype=np.int8)
+        self._member = np.array(member, dtype=np.int8)
         planned = None if max_speed is None else TRACKED_SHARE * max_speed
         self._tracker_options = {"max_speed": planned, **tracker_options}
         self.guard = SpeedGuard(max_speed) if max_speed is not None else None
@@ -102,12 +133,21 @@ class ChosenInteractions(Interaction):
         self._kinds = np.zeros(0, dtype=np.int8)  # plug-in index of each row, last frame
         self._now = np.zeros(0, dtype=np.int8)  # and this frame
         self._groups: list[tuple[HandInteraction, Rows]] = []
+        self._stages: list[tuple[_Stage, Rows]] = []  # the groups, reaching ones side by side
         self._row_wire: np.ndarray | None = None
         self._uniform = False
-        self._codes: np.ndarray | None = None  # the choices the groups were made from
+        self._codes: bytes | None = None  # the choices the groups were made from
         self._regrouped = False  # rows' kinds may differ from last frame's (see _switch)
         self._ids: tuple[str, ...] = ()
         self._pending: list[ContactEvents] = []
+        # This frame's aims, world (kept buffers): of the kinds the copy looks at, in the gaze
+        # (the participant's head in the other rows); of the others, apart.
+        self._gaze = np.zeros((0, 3))
+        self._aimed = np.zeros((0, 3))
+        self._gazing = False  # whether a row's copy looks at its aim
+        self._aim_passes: list[tuple[str, Rows]] = []  # buffer and rows of each aims' pass
+        self._aim_of_row = np.zeros(0, dtype=np.int8)
+        self._aimed_for: ParticipantRows | None = None  # whose rows the aims are of
 
     def row_interactions(self) -> np.ndarray:
         if self._row_wire is None or len(self._row_wire) != len(self._now):
@@ -126,32 +166,88 @@ class ChosenInteractions(Interaction):
                 groups.append((plugin, rows))
         return groups
 
+    def _side_by_side_stages(self, now: np.ndarray) -> list[tuple[_Stage, Rows]]:
+        """The groups, with those of two or more reaching plug-ins served side by side."""
+        reaching = [(p, rows) for p, rows in self._groups if isinstance(p, ReachingInteraction)]
+        if len(reaching) < 2:
+            return list(self._groups)
+        member = self._member[now]
+        self._side_by_side.member = member
+        if len(now) <= MEMBER_ORDER_UP_TO:
+            rows = np.concatenate([r for _, r in reaching])  # index arrays, two or more groups
+        else:
+            rows = np.flatnonzero(member >= 0)
+        together: Rows = _EVERY_ROW if rows.size == len(now) else rows
+        others = [(p, r) for p, r in self._groups if not isinstance(p, ReachingInteraction)]
+        return [*others, (self._side_by_side, together)]
+
     def look_at(self, participants: ParticipantRows) -> np.ndarray | None:
+        self._aim(participants)
+        return self._gaze if self._gazing else None
+
+    def _aim(self, participants: ParticipantRows) -> None:
+        """This frame's groups (regrouped if the choices changed), the points the plug-ins aim
+        at and the gaze, once a frame (the gaze is asked for first, the goals need them)."""
+        if self._aimed_for is participants:
+            return
+        self._aimed_for = participants
         n = len(participants.head)
         codes = participants.interaction
-        if codes is None and len(self._now) == n and self._uniform:
-            now = self._now  # everyone the default, as last frame: nothing to regroup
-        elif codes is not None and self._codes is not None and np.array_equal(codes, self._codes):
-            now = self._now  # the same choices as last frame: the same groups
+        choices = None
+        if codes is None:
+            # Everyone the default: nothing to regroup unless the rows changed or they chose.
+            same = len(self._now) == n and self._uniform
         else:
-            self._codes = None if codes is None else codes.copy()
+            # The same choices as last frame: the same groups (bytes compare in one memcmp;
+            # np.array_equal was a tenth of a mixed crowd's extra cost).
+            choices = codes.tobytes()
+            same = choices == self._codes
+        if not same:
+            self._codes = choices
             if codes is None:
                 now = np.full(n, self._to_plugin[-1], dtype=np.int8)
             else:
                 now = self._to_plugin[codes]  # -1 indexes the last entry: the default
             self._now, self._row_wire, self._uniform = now, None, codes is None
             self._groups = self._group(now, codes is None)
+            self._stages = self._side_by_side_stages(now)
+            self._aim_passes = self._aim_passes_of(now)
+            self._aim_of_row = self._aim_codes[now]
+            self._gazing = any(p.looks_at_aim for p, _ in self._groups)
             self._regrouped = True
-        if len(self._groups) == 1:
-            plugin, rows = self._groups[0]
-            return plugin.look_at(participants, rows)
-        out: np.ndarray | None = None
-        for plugin, rows in self._groups:
-            seen = plugin.look_at(participants, rows)
-            if seen is not None:
-                out = np.array(participants.head, dtype=float) if out is None else out
-                put_rows(out, rows, seen)
-        return out
+        if self._gazing:
+            if len(self._gaze) != n:
+                self._gaze = np.empty((n, 3))
+            np.copyto(self._gaze, participants.head)
+        for into, rows in self._aim_passes:
+            if into == "aimed" and len(self._aimed) != n:
+                self._aimed = np.empty((n, 3))
+            aim_rows(participants, rows, self._aim_of_row, self._buffer(into))
+        for plugin, _ in self._groups:
+            if plugin.aim is not None:
+                into = self._aims_into(plugin)
+                plugin.aimed(participants.right_hand if into == "" else self._buffer(into))
+
+    @staticmethod
+    def _aims_into(plugin: HandInteraction) -> str:
+        """Where the aims of ``plugin`` are made: the gaze where the copy looks at them, else
+        apart ("aimed"); "" for the participant's hand not looked at (as sent)."""
+        if plugin.looks_at_aim:
+            return "gaze"
+        return "" if plugin.aim == "right_hand" else "aimed"
+
+    def _buffer(self, into: str) -> np.ndarray:
+        return self._gaze if into == "gaze" else self._aimed
+
+    def _aim_passes_of(self, now: np.ndarray) -> list[tuple[str, Rows]]:
+        """One pass per buffer over the rows of every plug-in aiming into it."""
+        passes: list[tuple[str, Rows]] = []
+        for into in ("gaze", "aimed"):
+            kinds = [k for k, p in enumerate(self.plugins) if p.aim and self._aims_into(p) == into]
+            rows = np.flatnonzero(np.isin(now, kinds))
+            if rows.size:
+                passes.append((into, _EVERY_ROW if rows.size == len(now) else rows))
+        return passes
 
     def apply(self, change: Membership, ctx: FrameContext) -> None:
         gone = np.flatnonzero(~change.keep)
@@ -197,6 +293,8 @@ class ChosenInteractions(Interaction):
         return self.guard.limit(ctx.t, hands, ctx.copies.yaw, ctx.performer.right_hand_world)
 
     def _targets(self, ctx: FrameContext) -> np.ndarray:
+        assert ctx.participants is not None
+        self._aim(ctx.participants)
         self._switch(ctx)
         self._ids = ctx.ids
         signals = self.performer.update(ctx.performer)
@@ -204,12 +302,12 @@ class ChosenInteractions(Interaction):
             plugin.observe(ctx, signals)
         n = len(ctx.ids)
         goal = np.empty((n, 3))
-        for plugin, rows in self._groups:
-            goal = plugin.goal(ctx, rows, goal)  # its own array only if it serves every row
+        for stage, rows in self._stages:
+            goal = stage.goal(ctx, rows, goal)  # its own array only if it serves every row
         tracked = self.tracker.update(ctx.t, goal)
         out = np.empty((n, 3))
-        for plugin, rows in self._groups:
-            plugin.compose(ctx, rows, tracked, out)
+        for stage, rows in self._stages:
+            stage.compose(ctx, rows, tracked, out)
         return out
 
     def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
