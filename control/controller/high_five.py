@@ -16,7 +16,7 @@ from fanfive.capture.points import RIGHT_HAND
 from fanfive.control.participants.table import Membership
 
 from .contact import ContactDetector, ContactEvents, ContactThresholds
-from .interaction import FrameContext, HandInteraction, ParticipantRows
+from .interaction import FrameContext, HandInteraction
 from .rows import POINTS, READ_ONLY_POINTS, Rows, copy_rows, nth_row, row_index, rows_served
 
 
@@ -37,9 +37,6 @@ class HighFive(HandInteraction):
 
     def enter(self, rows: np.ndarray) -> None:
         self.contact.forget(rows)
-
-    def look_at(self, participants: ParticipantRows, rows: Rows) -> np.ndarray | None:
-        return None  # the face
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
         # The tracker follows the participant's hand in all three axes; its z is then replaced

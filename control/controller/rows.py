@@ -2,9 +2,9 @@
 between rows: the one convention every per-row kernel of the controller keeps.
 
 A step serves every row (``slice(None)``) or some (an increasing intp index array). Python
-code indexes with :data:`Rows` directly or through :func:`take_rows`, :func:`put_rows` and
-:func:`copy_rows`; a compiled kernel takes :func:`row_index` (the index, or the empty
-:data:`EVERY_ROW` for every row) and walks it with :func:`rows_served` and :func:`nth_row`.
+code indexes with :data:`Rows` directly or through :func:`take_rows` and :func:`copy_rows`; a
+compiled kernel takes :func:`row_index` (the index, or the empty :data:`EVERY_ROW` for every
+row) and walks it with :func:`rows_served` and :func:`nth_row`.
 Points are (N, 3) float64 rows, C-contiguous as the kernels take them (:func:`points3`).
 """
 
@@ -29,7 +29,7 @@ def points3(a: np.ndarray) -> np.ndarray:
 Rows = slice | np.ndarray
 """Which rows a :class:`HandInteraction` serves this frame: ``slice(None)`` (every row) or an
 index array (intp, increasing); per-row arrays are indexed with it (points (N, 3) with
-:func:`take_rows` and :func:`put_rows`, or inside a compiled kernel with :func:`row_index`)."""
+:func:`take_rows`, or inside a compiled kernel with :func:`row_index`)."""
 
 EVERY_ROW = np.zeros(0, dtype=np.intp)
 """The index a kernel takes for every row (:func:`row_index`, :func:`nth_row`)."""
@@ -94,14 +94,6 @@ def take_rows(points: np.ndarray, rows: Rows) -> np.ndarray:
     return out
 
 
-def put_rows(points: np.ndarray, rows: Rows, values: np.ndarray) -> None:
-    """``points[rows] = values`` for points (N, 3) (contiguous), values (k, 3)."""
-    if isinstance(rows, slice):
-        points[rows] = values
-        return
-    _put_rows(points, np.ascontiguousarray(rows, dtype=np.intp), points3(values))
-
-
 @njit(
     [
         types.void(POINTS, types.intp[::1], POINTS),
@@ -126,10 +118,3 @@ def _copy_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
     for j in range(rows.shape[0]):
         r = rows[j]
         out[r, 0], out[r, 1], out[r, 2] = points[r, 0], points[r, 1], points[r, 2]
-
-
-@njit(types.void(POINTS, types.intp[::1], POINTS), cache=True)
-def _put_rows(points: np.ndarray, rows: np.ndarray, values: np.ndarray) -> None:
-    for j in range(rows.shape[0]):
-        r = rows[j]
-        points[r, 0], points[r, 1], points[r, 2] = values[j, 0], values[j, 1], values[j, 2]

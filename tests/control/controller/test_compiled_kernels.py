@@ -27,7 +27,7 @@ from fanfive.control.controller.participant_body import (
     head_top,
     left_shoulder,
 )
-from fanfive.control.controller.rows import put_rows, take_rows
+from fanfive.control.controller.rows import take_rows
 
 RNG = np.random.default_rng(16)
 
@@ -165,15 +165,11 @@ def test_shoulders_and_head_tops_are_the_formulas() -> None:
     assert np.abs(head_top(participants, rows) - top[rows]).max() < 1e-15
 
 
-def test_rows_are_taken_and_put_as_numpy_indexes_them() -> None:
+def test_rows_are_taken_as_numpy_indexes_them() -> None:
     points = RNG.normal(size=(100, 3))
     rows = np.array([3, 7, 8, 50, 99])
     assert np.array_equal(take_rows(points, rows), points[rows])
     assert np.array_equal(take_rows(points, slice(None)), points)
-    out, want = np.zeros((100, 3)), np.zeros((100, 3))
-    put_rows(out, rows, points[:5])
-    want[rows] = points[:5]
-    assert np.array_equal(out, want)
 
 
 def _contacts_reference(frames, t, th, rows):
