@@ -377,10 +377,10 @@ class HandInteraction(ABC):
     Each frame, for its rows (:data:`Rows`): the point on the participant it aims at
     (:attr:`aim`) is made for every kind's rows in one pass, is what the copy looks at where
     :attr:`looks_at_aim` (else the participant's face) and is handed over (:meth:`aimed`);
-    then :meth:`goal` (what the shared, speed-limited minimum-jerk
-    tracker follows, copy frames),
-    :meth:`compose` (the hand target: the tracked point plus what the performer's own hand
-    drives exactly, at the performer's speed), :meth:`events` (given where IK got the hand).
+    then :meth:`goal` (what the shared, speed-limited minimum-jerk tracker follows, copy
+    frames), :meth:`compose` (the hand target: the tracked point plus what the performer's own
+    hand drives exactly, at the performer's speed), :meth:`events` (given where IK got the
+    hand).
     :meth:`goal` and :meth:`compose` write their rows of arrays of every row, and
     :meth:`events` reads its rows of one, so that the plug-ins side by side need no gathers
     and scatters of their own.
