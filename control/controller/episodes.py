@@ -195,6 +195,7 @@ _B = types.boolean[::1]
         for hands in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _advance(

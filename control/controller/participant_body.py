@@ -88,6 +88,7 @@ def _taken(participants: ParticipantRows, rows: Rows, aim: str) -> np.ndarray:
         POINTS, POINTS, POINTS, POINTS, POINTS, types.intp[::1], types.int8[::1], types.intp, POINTS
     ),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _aim_rows(

@@ -192,6 +192,7 @@ def reach_targets(
         POINTS,
     ),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _reach_goals(
@@ -248,6 +249,7 @@ def _reach_goals(
         for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _reach_targets(

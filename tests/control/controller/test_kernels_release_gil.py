@@ -78,3 +78,36 @@ def test_turning_releases_the_gil(counter: list[int]) -> None:
     orientation.apply(joined, roots, heads, np.array([0.0, 1.5, 0.0]))
     offset = np.array([0.0, 1.5, 0.05])
     assert _counted_during(counter, lambda: orientation.update(1 / 60, roots, heads, offset)) > 0
+
+
+def test_every_pass_over_the_crowd_is_compiled_without_the_gil() -> None:
+    """The per-frame passes whose cost grows with the crowd, as compiled: each with ``nogil``
+    (the two tests above show what that flag does for two of them)."""
+    from fanfive.control.controller import (
+        contact,
+        episodes,
+        interaction,
+        limbs,
+        minimum_jerk,
+        orientation,
+        participant_body,
+        reaching,
+        speed_limit,
+    )
+
+    passes = {
+        "turning": orientation._turn,
+        "contacts": contact._contacts,
+        "touch episodes": episodes._advance,
+        "the arm's reach": limbs._within_reach,
+        "the tracker's step": minimum_jerk._step_rows,
+        "the tracker's longer plans": minimum_jerk._feedback_rows,
+        "the plans' durations": minimum_jerk._limited_durations,
+        "into the copies' frames": interaction._to_local,
+        "the plug-ins' aims": participant_body._aim_rows,
+        "the reaches' goals": reaching._reach_goals,
+        "the reaches' targets": reaching._reach_targets,
+        "the speed guard": speed_limit._limit_rows,
+    }
+    holding = [name for name, kernel in passes.items() if not kernel.targetoptions.get("nogil")]
+    assert not holding, f"compiled holding the GIL: {holding}"
