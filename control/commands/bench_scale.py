@@ -7,8 +7,8 @@ Runs, each a broker, edges with simulated crowds and a replayed points file at 6
 2. one edge of 25,000 alone: its whole frame, the controller's update, its CPU per frame and
    so the participants one core serves at 60 Hz;
 3. the full show: 4 edges x 25,000 for 60 s: every frame received in order, the hop under
-   that load (goal p95 <= 5 ms), the controller's update per edge against (2), the fraction of
-   frames each edge ran (it skips to the newest when it falls behind);
+   that load (goal p95 <= 5 ms), the controller's update per edge against (2) (wall and CPU
+   time), the fraction of frames each edge ran (it skips to the newest when it falls behind);
 4. the largest crowd per edge that keeps up (4 edges, every edge runs >= 95 % of the frames
    and the hop p95 <= 5 ms), trying 10,000, 5,000, 2,500, 1,000, 500, 250 and 100 for 20 s
    each.
@@ -72,23 +72,34 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
         "scale", f"edge alone N={crowd}: controller update", a["control_p50_ms"],
         a["control_p95_ms"], a["processed"],
     )  # fmt: skip
+    control_cpu_alone = BenchRow(
+        "scale", f"edge alone N={crowd}: controller update, CPU time", a["control_cpu_p50_ms"],
+        a["control_cpu_p95_ms"], a["processed"],
+    )  # fmt: skip
     rows += [
         BenchRow("scale", f"edge alone N={crowd}: whole frame ({alone.kept_up:.0%} of frames run)",
                  a["frame_p50_ms"], a["frame_p95_ms"], a["processed"]),
         control_alone,
+        control_cpu_alone,
         BenchRow("scale", f"edge alone N={crowd}: CPU per frame = {per_core:,.0f} participants "
                  f"per core at {RATE_HZ:g} Hz", cpu_ms, cpu_ms, a["processed"]),
     ]  # fmt: skip
     full = run(edges, crowd, seconds)
-    rows += _show_rows(full, control_alone)
+    rows += _show_rows(full, control_alone, control_cpu_alone)
     if not quick:
         rows.append(_largest(run, edges))
 
 
-def _show_rows(r: DeploymentRun, control_alone: BenchRow) -> list[BenchRow]:
+def _show_rows(
+    r: DeploymentRun, control_alone: BenchRow, control_cpu_alone: BenchRow
+) -> list[BenchRow]:
+    """The full show's rows; the controller's update against the edge alone's twice: as wall
+    time (which on shared cores includes the other edges' turns) and as the frame loop's CPU
+    time (what the update itself cost)."""
     name = f"{r.edges} edges x {r.crowd}, {r.seconds:g} s"
     got = "yes" if r.all_received else "NO"
     worst = max(r.summaries, key=lambda s: s["control_p50_ms"])
+    worst_cpu = max(r.summaries, key=lambda s: s["control_cpu_p50_ms"])
     return [
         BenchRow("scale", f"{name}: hop, worst edge (every frame received in order: {got}; run "
                  f"{r.wall_s:.0f} s incl. seating {r.seat_s:.0f} s, load {r.load:.1f})",
@@ -98,6 +109,10 @@ def _show_rows(r: DeploymentRun, control_alone: BenchRow) -> list[BenchRow]:
                             "frames run by the slowest edge)", worst["control_p50_ms"],
                             worst["control_p95_ms"], worst["processed"]),
                    control_alone, "~1 (as alone)"),
+        with_ratio(BenchRow("scale", f"{name}: controller update, CPU time, worst edge",
+                            worst_cpu["control_cpu_p50_ms"], worst_cpu["control_cpu_p95_ms"],
+                            worst_cpu["processed"]),
+                   control_cpu_alone, "~1 (as alone)"),
         BenchRow("scale", f"{name}: whole frame, worst edge", r.worst("frame_p50_ms"),
                  r.worst("frame_p95_ms"), worst["processed"]),
     ]  # fmt: skip

@@ -39,6 +39,7 @@ from fanfive.control.live.outputs import AvatarCopiesOutput, send_each
 from fanfive.control.live.pipeline import LiveResult
 from fanfive.control.live.session import parse_endpoint
 from fanfive.control.live.stop_signals import restore_signals, stop_on_signals
+from fanfive.control.live.thread_priority import lower_thread_priority
 from fanfive.control.outputs.avatar_copies import AvatarCopiesSender
 from fanfive.control.participants.live_table import DEFAULT_MAX_PARTICIPANTS
 from fanfive.control.serving.transport import ParticipantServing, serve_participants
@@ -66,6 +67,12 @@ a dropped frame or two stays well under it)."""
 HOLD_RATE_HZ = 60.0
 """Controller updates per second while holding."""
 SWITCH_INTERVAL_S = 0.0005
+FRAME_LOOP_NICE = 5
+"""How much lower the frame loop thread's CPU priority is than the edge's NATS thread (Linux
+nice levels, :func:`~fanfive.control.live.thread_priority.lower_thread_priority`): with edges
+sharing the cores, a frame's arrival is stamped and queued when it comes, not when the busy
+loops of other edges give up a core. 4 edges x 25,000 on 2 cores, 20 s (load 3-4): hop p95
+9.8-10.7 ms and 84 % of frames run at 0; 5.2-6.6 ms and 97 % at 5; 5.5-6.2 ms, 97 % at 10."""
 SEAT_CROWD_TIMEOUT_S = 600.0
 
 
@@ -107,9 +114,11 @@ class EdgeSettings:
 class EdgeSummary:
     """An edge's figures for the current publisher's stream (also its status messages, as
     JSON): frames as :class:`~.performer_feed.FeedStats`; ``processed`` and ``held`` frames run
-    through the controller, ``control_*`` the controller's update alone, ``frame_*`` the whole
-    frame (participants, booths, update, outputs), milliseconds; ``cpu_s`` the process's CPU
-    seconds (every thread) and ``seconds`` the wall time, since the stream began."""
+    through the controller, ``control_*`` the controller's update alone (wall time: on a busy
+    machine it includes the time other processes had the core) and ``control_cpu_*`` its CPU
+    time (the frame loop thread's: what the update itself cost), ``frame_*`` the whole frame
+    (participants, booths, update, outputs), milliseconds; ``cpu_s`` the process's CPU seconds
+    (every thread) and ``seconds`` the wall time, since the stream began."""
 
     user: str
     received: int = 0
@@ -132,6 +141,8 @@ class EdgeSummary:
     hop_max_ms: float = float("nan")
     control_p50_ms: float = float("nan")
     control_p95_ms: float = float("nan")
+    control_cpu_p50_ms: float = float("nan")
+    control_cpu_p95_ms: float = float("nan")
     frame_p50_ms: float = float("nan")
     frame_p95_ms: float = float("nan")
     cpu_s: float = 0.0
@@ -201,6 +212,7 @@ class Edge:
         self.controller: CopiesController | None = None
         self.processed = self.held = self.failed = 0
         self.control_ms: list[float] = []
+        self.control_cpu_ms: list[float] = []
         self.frame_ms: list[float] = []
         self._participants = self._seated = 0
         self._last_t = -np.inf
@@ -265,12 +277,12 @@ class Edge:
         if t != frame.t:
             frame = frame.at(t)
         pose = frame.pose(skeleton)
-        t1 = time.perf_counter()
+        t1, cpu1 = time.perf_counter(), time.thread_time()
         try:
             out = self.controller.update(t, frame.points, seated, pose)
         except PerformerUnseen:
             return False
-        t2 = time.perf_counter()
+        t2, cpu2 = time.perf_counter(), time.thread_time()
         hands = self.controller.table.in_row_order(seated.right_hand)
         result = LiveResult(
             t, frame.points, frame.points, pose, out.copies, out.events, hands,
@@ -278,6 +290,7 @@ class Edge:
         )  # fmt: skip
         send_each(self.outputs, result, self._errors_seen)
         self.control_ms.append(1e3 * (t2 - t1))
+        self.control_cpu_ms.append(1e3 * (cpu2 - cpu1))
         self.frame_ms.append(1e3 * (time.perf_counter() - t0))
         return True
 
@@ -285,7 +298,7 @@ class Edge:
         """A new publisher's stream: this edge's own counts start again with the feed's."""
         self._stats = self.feed.stats
         self.processed = self.held = self.failed = 0
-        self.control_ms, self.frame_ms = [], []
+        self.control_ms, self.control_cpu_ms, self.frame_ms = [], [], []
         self._cpu0, self._wall0 = time.process_time(), time.monotonic()
 
     def _step(
@@ -335,7 +348,9 @@ class Edge:
         s = self.feed.stats
         b = self.book
         ran = s is self._stats
-        control, frames = (self.control_ms, self.frame_ms) if ran else ([], [])
+        control, cpu, frames = (
+            (self.control_ms, self.control_cpu_ms, self.frame_ms) if ran else ([], [], [])
+        )
 
         def pct(values: Sequence[float], q: float) -> float:
             return float(np.percentile(values, q)) if len(values) else float("nan")
@@ -345,7 +360,8 @@ class Edge:
             s.last_seq, self.processed * ran, self.held * ran, self.failed * ran,
             self._participants, self._seated, b.claimed, b.resumed, b.conflicts,
             s.hop_percentile(50), s.hop_percentile(95), max(s.hop_ms, default=float("nan")),
-            pct(control, 50), pct(control, 95), pct(frames, 50), pct(frames, 95),
+            pct(control, 50), pct(control, 95), pct(cpu, 50), pct(cpu, 95), pct(frames, 50),
+            pct(frames, 95),
             (time.process_time() - self._cpu0) * ran, (time.monotonic() - self._wall0) * ran,
             self.nats.connected, final,
         )  # fmt: skip
@@ -369,6 +385,7 @@ class Edge:
         # The frame loop holds the GIL for up to the default 5 ms at a time, which the NATS
         # thread would add to every frame's measured hop; 0.5 ms keeps receipt prompt.
         sys.setswitchinterval(SWITCH_INTERVAL_S)
+        lower_thread_priority(FRAME_LOOP_NICE)  # after the NATS thread started: it keeps its own
         previous = stop_on_signals(self._stop)
         seconds = self.settings.seconds or None
         next_status = time.monotonic() + self.settings.status_interval

@@ -89,6 +89,7 @@ from .recording_video import (
     reason,
     why,
 )
+from .thread_priority import lower_thread_priority
 
 log = logging.getLogger(__name__)
 
@@ -193,15 +194,6 @@ ENCODER_NICE = 5
 FFmpeg worker threads inherit it). At 720p60 on two busy cores (12 s, 720 frames): at 0 the
 show took 281-309 frames from the camera and processed 123-137; at 5, 424-440 and 202-205, with
 all but 5-9 of those recorded; at 10, 463-507 and 231-250, but 139-165 of those not recorded."""
-
-
-def _lower_priority() -> None:
-    """Lower the calling thread's CPU priority by :data:`ENCODER_NICE` where the OS allows."""
-    try:
-        tid = threading.get_native_id()
-        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + ENCODER_NICE)
-    except (AttributeError, OSError):  # no per-thread priorities here (macOS, Windows)
-        pass
 
 
 _Message = tuple[float, str, Sequence[object]]
@@ -498,7 +490,9 @@ class SessionRecorder:
 
     # ---- encoder thread ---------------------------------------------------------------------
     def _encode_loop(self) -> None:
-        _lower_priority()  # the show first: capture and tracking get the CPU before the encoder
+        lower_thread_priority(
+            ENCODER_NICE
+        )  # the show first: capture and tracking get the CPU before the encoder
         try:
             while (item := self._queue.get()) is not None and self.stopped is None:
                 number, frame = item

@@ -6,15 +6,18 @@ frame, saying so, and they reconnect."""
 from __future__ import annotations
 
 import math
+import os
 import re
 import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
 from fanfive.control.edge.broker import Broker, Deployment, start_broker
+from fanfive.control.edge.edge import FRAME_LOOP_NICE
 from fanfive.control.edge.nats_thread import NatsThread
 from fanfive.control.edge.replay import PointsReplay
 from fanfive.control.edge.subjects import PERFORMER_FRAMES
@@ -32,6 +35,15 @@ def replay() -> PointsReplay:
     return PointsReplay(DEMO_RECORDING / "truth.csv", rate_hz=60.0)
 
 
+def _thread_nice_levels(pid: int) -> dict[int, int]:
+    """Each thread's nice level of process ``pid`` (Linux's /proc: field 19 of ``stat``)."""
+    levels = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        levels[int(task.name)] = int(fields[16])
+    return levels
+
+
 def test_every_edge_gets_every_frame_in_order(
     deployment: Deployment, broker: Broker, replay: PointsReplay, tmp_path
 ) -> None:  # type: ignore[no-untyped-def]
@@ -44,6 +56,10 @@ def test_every_edge_gets_every_frame_in_order(
     ]
     try:
         watch.wait(users)
+        for e in edges:  # the frame loop yields the cores to the thread that stamps arrivals
+            nice = _thread_nice_levels(e.pid)
+            assert nice[e.pid] == min(19, os.nice(0) + FRAME_LOOP_NICE)
+            assert os.nice(0) in nice.values()
         junk = NatsThread(deployment.url, deployment.credentials("capture"), "test-junk")
         stop = threading.Event()
 
@@ -69,6 +85,8 @@ def test_every_edge_gets_every_frame_in_order(
         assert s["malformed"] == 3
         assert s["processed"] > 0 and s["seated"] == 40 and s["failed"] == 0
         assert math.isfinite(s["hop_p95_ms"]) and 0 < s["hop_p50_ms"] <= s["hop_p95_ms"]
+        # The update's CPU time is its own thread's: never more than its wall time.
+        assert 0 < s["control_cpu_p50_ms"] <= s["control_p50_ms"] * 1.01 + 0.01
         print(f"{u}: hop p50 {s['hop_p50_ms']:.2f} ms p95 {s['hop_p95_ms']:.2f} ms, "
               f"{s['processed']} of {published} frames processed")  # fmt: skip
 
