@@ -46,9 +46,6 @@ _ACCELERATION_GAIN = 0.06779  # max over s of |A'(s)|, A = s^2/2 - 1.5 s^3 + 1.5
 _DURATION_RATIO = 1.15  # the ladder of plan durations tried when the quick bound fails
 _DURATION_STEPS = 24  # 0.4 s * 1.15^23: up to about 10 s
 _SPEED_SAMPLES = np.linspace(0.0, 1.0, 41)[1:]  # s where the checked plan's speed is sampled
-# ... checked from the middle outward, where a move's speed peaks (s = 0.5), so that a duration
-# too short fails at its first sample or so; whether all clear does not depend on the order.
-_CHECK_ORDER = _SPEED_SAMPLES[np.argsort(np.abs(_SPEED_SAMPLES - 0.5), kind="stable")]
 _SPEED_MARGIN = 0.99  # sampled peak kept this far under the limit (the peak between samples)
 
 Mode = Literal["feedback", "superposition", "constant_horizon"]
@@ -215,26 +212,32 @@ def limited_durations(
     that stays under ``0.99 * max_speed`` (or, if none does, the one with the lowest peak).
     """
     out = np.empty(len(e))
-    ladder = duration * _DURATION_RATIO ** np.arange(_DURATION_STEPS)
-    _limited_durations(
-        points3(e), points3(v), points3(a), ladder, _CHECK_ORDER, float(max_speed), out
-    )
+    ladder, weights = _speed_weights(float(duration))
+    _limited_durations(points3(e), points3(v), points3(a), ladder, weights, float(max_speed), out)
     return out
 
 
-@njit(inline="always", error_model="numpy")
-def _plan_speed(e: np.ndarray, v: np.ndarray, a: np.ndarray, duration: float, s: float) -> float:
-    """Speed (m/s) of the minimum-jerk plan from (``e`` = position - goal, ``v``, ``a``), one
-    row's 3-vectors, to the goal at rest in ``duration`` seconds, at the fraction ``s`` of it.
-    The plan is the sum of three overlapping parts: the rest-to-rest move e E(s), the decay of
-    the velocity v T V(s) and of the acceleration a T^2 A(s); these are their derivatives."""
+@functools.lru_cache(maxsize=8)
+def _speed_weights(duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ladder of durations (K,) from ``duration`` and, for each of its steps and each speed
+    sample, the weights (K, 6, S) that make the plan's squared speed from one row's Gram
+    products (e.e, v.v, a.a, e.v, e.a, v.a) (:func:`_limited_durations`).
+
+    The plan's velocity at the fraction s of a plan of T seconds is e E'(s) / T + v V'(s) +
+    a T A'(s) (the rest-to-rest move, the decay of the velocity and of the acceleration;
+    these are their derivatives): one row's three 3-vectors weighted by three numbers the
+    same for every row, so its squared norm is the Gram products weighted by their squares
+    and doubled cross products. Read-only: the cache hands the same arrays to every caller."""
+    ladder = duration * _DURATION_RATIO ** np.arange(_DURATION_STEPS)
+    s = _SPEED_SAMPLES
     de = s * s * (-30.0 + s * (60.0 - 30.0 * s))
     dv = 1.0 + s * s * (-18.0 + s * (32.0 - 15.0 * s))
     da = s * (1.0 + s * (-4.5 + s * (6.0 - 2.5 * s)))
-    x = e[0] * (de / duration) + v[0] * dv + a[0] * (da * duration)
-    y = e[1] * (de / duration) + v[1] * dv + a[1] * (da * duration)
-    z = e[2] * (de / duration) + v[2] * dv + a[2] * (da * duration)
-    return math.sqrt(x * x + y * y + z * z)
+    we, wa = de / ladder[:, None], da * ladder[:, None]
+    wv = np.broadcast_to(dv, we.shape)
+    weights = np.stack([we * we, wv * wv, wa * wa, 2 * we * wv, 2 * we * wa, 2 * wv * wa], axis=1)
+    ladder.flags.writeable = weights.flags.writeable = False
+    return ladder, weights
 
 
 @njit(inline="always", error_model="numpy")
@@ -242,12 +245,21 @@ def _norm(x: np.ndarray) -> float:
     return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
 
 
+@njit(inline="always", error_model="numpy")
+def _squared_speed(w: np.ndarray, k: int, j: int, g: tuple[float, ...]) -> float:
+    """The squared speed at sample ``j`` of ladder step ``k`` from the Gram products ``g``."""
+    return (w[k, 0, j] * g[0] + w[k, 1, j] * g[1] + w[k, 2, j] * g[2]
+            + w[k, 3, j] * g[3] + w[k, 4, j] * g[4] + w[k, 5, j] * g[5])  # fmt: skip
+
+
 _ROWS = types.float64[::1]
 _STATE = types.float64[:, :, ::1]
+_READ_ONLY_ROWS = types.Array(types.float64, 1, "C", readonly=True)
+_SPEED_WEIGHTS = types.Array(types.float64, 3, "C", readonly=True)
 
 
 @njit(
-    types.void(POINTS, POINTS, POINTS, _ROWS, _ROWS, types.float64, _ROWS),
+    types.void(POINTS, POINTS, POINTS, _READ_ONLY_ROWS, _SPEED_WEIGHTS, types.float64, _ROWS),
     cache=True,
     nogil=True,
     error_model="numpy",
@@ -257,41 +269,44 @@ def _limited_durations(
     v: np.ndarray,
     a: np.ndarray,
     ladder: np.ndarray,
-    samples: np.ndarray,
+    weights: np.ndarray,
     max_speed: float,
     out: np.ndarray,
 ) -> None:
-    """:func:`limited_durations` row by row: a ladder step fails at its first sample over the
-    margin; only a row no step clears compares the steps' peaks (for the lowest)."""
+    """:func:`limited_durations` row by row, the squared speeds from the row's Gram products
+    (:func:`_speed_weights`): a ladder step clears when none of its samples is over the
+    squared margin (a count over all of them, which vectorises, rather than a loop that stops
+    at the first); only a row no step clears compares the steps' peaks (the first lowest)."""
     duration = ladder[0]
-    margin = _SPEED_MARGIN * max_speed
+    margin = (_SPEED_MARGIN * max_speed) ** 2
+    steps, samples = weights.shape[0], weights.shape[2]
     for i in range(e.shape[0]):
         bound = PEAK_SPEED_FACTOR * _norm(e[i]) / duration + _VELOCITY_GAIN * _norm(v[i])
         bound += _ACCELERATION_GAIN * duration * _norm(a[i])
         out[i] = duration
         if not bound > max_speed:
             continue
+        ex, ey, ez = e[i, 0], e[i, 1], e[i, 2]
+        vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+        ax, ay, az = a[i, 0], a[i, 1], a[i, 2]
+        g = (ex * ex + ey * ey + ez * ez, vx * vx + vy * vy + vz * vz,
+             ax * ax + ay * ay + az * az, ex * vx + ey * vy + ez * vz,
+             ex * ax + ey * ay + ez * az, vx * ax + vy * ay + vz * az)  # fmt: skip
         pick = -1
-        for k in range(ladder.shape[0]):
-            clear = True
-            for s in samples:
-                if not _plan_speed(e[i], v[i], a[i], ladder[k], s) <= margin:
-                    clear = False
-                    break
-            if clear:
+        for k in range(steps):
+            over = 0
+            for j in range(samples):
+                over += _squared_speed(weights, k, j, g) > margin
+            if over == 0:
                 pick = k
                 break
         if pick < 0:
-            # The first step of the lowest peak, longest first (where it usually is): a step
-            # stops at its first sample faster than the lowest peak so far.
             lowest = math.inf
-            for k in range(ladder.shape[0] - 1, -1, -1):
-                peak = 0.0
-                for s in samples:
-                    peak = max(peak, _plan_speed(e[i], v[i], a[i], ladder[k], s))
-                    if peak > lowest:
-                        break
-                if peak <= lowest:
+            for k in range(steps):
+                peak = -math.inf
+                for j in range(samples):
+                    peak = max(peak, _squared_speed(weights, k, j, g))
+                if peak < lowest:
                     lowest, pick = peak, k
         out[i] = ladder[pick]
 
