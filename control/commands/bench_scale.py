@@ -7,8 +7,9 @@ Runs, each a broker, edges with simulated crowds and a replayed points file at 6
 2. one edge of 25,000 alone: its whole frame, the controller's update, its CPU per frame and
    so the participants one core serves at 60 Hz;
 3. the full show: 4 edges x 25,000 for 60 s: every frame received in order, the hop under
-   that load (goal p95 <= 5 ms), the controller's update per edge against (2) (wall and CPU
-   time), the fraction of frames each edge ran (it skips to the newest when it falls behind);
+   that load (goal p95 <= 5 ms), the controller's update (wall time) and each edge's CPU per
+   frame against (2), the fraction of frames each edge ran (it skips to the newest when it
+   falls behind);
 4. the largest crowd per edge that keeps up (4 edges, every edge runs >= 95 % of the frames
    and the hop p95 <= 5 ms), trying 10,000, 5,000, 2,500, 1,000, 500, 250 and 100 for 20 s
    each.
@@ -65,41 +66,41 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
     edges, crowd, seconds = QUICK if quick else FULL
     alone = run(1, crowd, seconds / 3)
     a = alone.summaries[0]
-    ran = a["processed"] + a["held"]
-    cpu_ms = 1e3 * a["cpu_s"] / ran if ran else float("nan")
-    per_core = crowd * 1e3 / (RATE_HZ * cpu_ms) if ran else float("nan")
+    cpu_ms = _cpu_per_frame_ms(a)
+    per_core = crowd * 1e3 / (RATE_HZ * cpu_ms)
     control_alone = BenchRow(
         "scale", f"edge alone N={crowd}: controller update", a["control_p50_ms"],
         a["control_p95_ms"], a["processed"],
     )  # fmt: skip
-    control_cpu_alone = BenchRow(
-        "scale", f"edge alone N={crowd}: controller update, CPU time", a["control_cpu_p50_ms"],
-        a["control_cpu_p95_ms"], a["processed"],
-    )  # fmt: skip
+    cpu_alone = BenchRow("scale", f"edge alone N={crowd}: CPU per frame = {per_core:,.0f} "
+                         f"participants per core at {RATE_HZ:g} Hz", cpu_ms, cpu_ms,
+                         a["processed"])  # fmt: skip
     rows += [
         BenchRow("scale", f"edge alone N={crowd}: whole frame ({alone.kept_up:.0%} of frames run)",
                  a["frame_p50_ms"], a["frame_p95_ms"], a["processed"]),
         control_alone,
-        control_cpu_alone,
-        BenchRow("scale", f"edge alone N={crowd}: CPU per frame = {per_core:,.0f} participants "
-                 f"per core at {RATE_HZ:g} Hz", cpu_ms, cpu_ms, a["processed"]),
+        cpu_alone,
     ]  # fmt: skip
     full = run(edges, crowd, seconds)
-    rows += _show_rows(full, control_alone, control_cpu_alone)
+    rows += _show_rows(full, control_alone, cpu_alone)
     if not quick:
         rows.append(_largest(run, edges))
 
 
-def _show_rows(
-    r: DeploymentRun, control_alone: BenchRow, control_cpu_alone: BenchRow
-) -> list[BenchRow]:
-    """The full show's rows; the controller's update against the edge alone's twice: as wall
-    time (which on shared cores includes the other edges' turns) and as the frame loop's CPU
-    time (what the update itself cost)."""
+def _cpu_per_frame_ms(summary: dict[str, float]) -> float:
+    """An edge's CPU time (every thread) per frame it ran, milliseconds."""
+    ran = summary["processed"] + summary["held"]
+    return 1e3 * summary["cpu_s"] / ran if ran else float("nan")
+
+
+def _show_rows(r: DeploymentRun, control_alone: BenchRow, cpu_alone: BenchRow) -> list[BenchRow]:
+    """The full show's rows: the hop; the controller's update against the edge alone's as wall
+    time (on shared cores it includes the other edges' turns) and each edge's CPU per frame
+    against the edge alone's (what the work itself cost)."""
     name = f"{r.edges} edges x {r.crowd}, {r.seconds:g} s"
     got = "yes" if r.all_received else "NO"
     worst = max(r.summaries, key=lambda s: s["control_p50_ms"])
-    worst_cpu = max(r.summaries, key=lambda s: s["control_cpu_p50_ms"])
+    cpu_ms = max(_cpu_per_frame_ms(s) for s in r.summaries)
     return [
         BenchRow("scale", f"{name}: hop, worst edge (every frame received in order: {got}; run "
                  f"{r.wall_s:.0f} s incl. seating {r.seat_s:.0f} s, load {r.load:.1f})",
@@ -109,10 +110,8 @@ def _show_rows(
                             "frames run by the slowest edge)", worst["control_p50_ms"],
                             worst["control_p95_ms"], worst["processed"]),
                    control_alone, "~1 (as alone)"),
-        with_ratio(BenchRow("scale", f"{name}: controller update, CPU time, worst edge",
-                            worst_cpu["control_cpu_p50_ms"], worst_cpu["control_cpu_p95_ms"],
-                            worst_cpu["processed"]),
-                   control_cpu_alone, "~1 (as alone)"),
+        with_ratio(BenchRow("scale", f"{name}: CPU per frame, worst edge", cpu_ms, cpu_ms,
+                            worst["processed"]), cpu_alone, "~1 (as alone)"),
         BenchRow("scale", f"{name}: whole frame, worst edge", r.worst("frame_p50_ms"),
                  r.worst("frame_p95_ms"), worst["processed"]),
     ]  # fmt: skip

@@ -114,11 +114,12 @@ class EdgeSettings:
 class EdgeSummary:
     """An edge's figures for the current publisher's stream (also its status messages, as
     JSON): frames as :class:`~.performer_feed.FeedStats`; ``processed`` and ``held`` frames run
-    through the controller, ``control_*`` the controller's update alone (wall time: on a busy
-    machine it includes the time other processes had the core) and ``control_cpu_*`` its CPU
-    time (the frame loop thread's: what the update itself cost), ``frame_*`` the whole frame
-    (participants, booths, update, outputs), milliseconds; ``cpu_s`` the process's CPU seconds
-    (every thread) and ``seconds`` the wall time, since the stream began."""
+    through the controller, ``control_*`` the controller's update alone, ``frame_*`` the whole
+    frame (participants, booths, update, outputs), milliseconds (wall time: on a busy machine
+    it includes the time other processes had the core); ``cpu_s`` the process's CPU seconds
+    (every thread) and ``seconds`` the wall time, since the stream began. (No CPU clock is read
+    per frame: that clock is a system call, and a thread preempted in it holds the GIL the NATS
+    thread needs to stamp an arrival; 25,000 a frame: a third of the GIL's held time.)"""
 
     user: str
     received: int = 0
@@ -141,8 +142,6 @@ class EdgeSummary:
     hop_max_ms: float = float("nan")
     control_p50_ms: float = float("nan")
     control_p95_ms: float = float("nan")
-    control_cpu_p50_ms: float = float("nan")
-    control_cpu_p95_ms: float = float("nan")
     frame_p50_ms: float = float("nan")
     frame_p95_ms: float = float("nan")
     cpu_s: float = 0.0
@@ -212,7 +211,6 @@ class Edge:
         self.controller: CopiesController | None = None
         self.processed = self.held = self.failed = 0
         self.control_ms: list[float] = []
-        self.control_cpu_ms: list[float] = []
         self.frame_ms: list[float] = []
         self._participants = self._seated = 0
         self._last_t = -np.inf
@@ -277,12 +275,12 @@ class Edge:
         if t != frame.t:
             frame = frame.at(t)
         pose = frame.pose(skeleton)
-        t1, cpu1 = time.perf_counter(), time.thread_time()
+        t1 = time.perf_counter()
         try:
             out = self.controller.update(t, frame.points, seated, pose)
         except PerformerUnseen:
             return False
-        t2, cpu2 = time.perf_counter(), time.thread_time()
+        t2 = time.perf_counter()
         hands = self.controller.table.in_row_order(seated.right_hand)
         result = LiveResult(
             t, frame.points, frame.points, pose, out.copies, out.events, hands,
@@ -290,7 +288,6 @@ class Edge:
         )  # fmt: skip
         send_each(self.outputs, result, self._errors_seen)
         self.control_ms.append(1e3 * (t2 - t1))
-        self.control_cpu_ms.append(1e3 * (cpu2 - cpu1))
         self.frame_ms.append(1e3 * (time.perf_counter() - t0))
         return True
 
@@ -298,7 +295,7 @@ class Edge:
         """A new publisher's stream: this edge's own counts start again with the feed's."""
         self._stats = self.feed.stats
         self.processed = self.held = self.failed = 0
-        self.control_ms, self.control_cpu_ms, self.frame_ms = [], [], []
+        self.control_ms, self.frame_ms = [], []
         self._cpu0, self._wall0 = time.process_time(), time.monotonic()
 
     def _step(
@@ -348,9 +345,7 @@ class Edge:
         s = self.feed.stats
         b = self.book
         ran = s is self._stats
-        control, cpu, frames = (
-            (self.control_ms, self.control_cpu_ms, self.frame_ms) if ran else ([], [], [])
-        )
+        control, frames = (self.control_ms, self.frame_ms) if ran else ([], [])
 
         def pct(values: Sequence[float], q: float) -> float:
             return float(np.percentile(values, q)) if len(values) else float("nan")
@@ -360,8 +355,7 @@ class Edge:
             s.last_seq, self.processed * ran, self.held * ran, self.failed * ran,
             self._participants, self._seated, b.claimed, b.resumed, b.conflicts,
             s.hop_percentile(50), s.hop_percentile(95), max(s.hop_ms, default=float("nan")),
-            pct(control, 50), pct(control, 95), pct(cpu, 50), pct(cpu, 95), pct(frames, 50),
-            pct(frames, 95),
+            pct(control, 50), pct(control, 95), pct(frames, 50), pct(frames, 95),
             (time.process_time() - self._cpu0) * ran, (time.monotonic() - self._wall0) * ran,
             self.nats.connected, final,
         )  # fmt: skip

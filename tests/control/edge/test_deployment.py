@@ -85,8 +85,6 @@ def test_every_edge_gets_every_frame_in_order(
         assert s["malformed"] == 3
         assert s["processed"] > 0 and s["seated"] == 40 and s["failed"] == 0
         assert math.isfinite(s["hop_p95_ms"]) and 0 < s["hop_p50_ms"] <= s["hop_p95_ms"]
-        # The update's CPU time is its own thread's: never more than its wall time.
-        assert 0 < s["control_cpu_p50_ms"] <= s["control_p50_ms"] * 1.01 + 0.01
         print(f"{u}: hop p50 {s['hop_p50_ms']:.2f} ms p95 {s['hop_p95_ms']:.2f} ms, "
               f"{s['processed']} of {published} frames processed")  # fmt: skip
 
