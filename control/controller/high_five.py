@@ -61,6 +61,7 @@ class HighFive(HandInteraction):
         for points in (POINTS, READ_ONLY_POINTS)
     ],
     cache=True,
+    nogil=True,
 )
 def _with_z(points: np.ndarray, z: float, index: np.ndarray, out: np.ndarray) -> None:
     """Rows ``index`` (:func:`~.interaction.row_index`) of ``out`` <- those of ``points``

@@ -256,6 +256,7 @@ def _to_local(
 @njit(
     types.void(POINTS, _ROWS, _ROWS, POINTS, types.intp, POINTS),
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def _to_world(

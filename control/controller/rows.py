@@ -63,6 +63,7 @@ def nth_row(index: np.ndarray, j: int) -> int:
         )
     ],
     cache=True,
+    nogil=True,
     error_model="numpy",
 )
 def all_finite(points: np.ndarray) -> bool:
@@ -100,6 +101,7 @@ def take_rows(points: np.ndarray, rows: Rows) -> np.ndarray:
         types.void(READ_ONLY_POINTS, types.intp[::1], POINTS),
     ],
     cache=True,
+    nogil=True,
 )
 def _take_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
     for j in range(rows.shape[0]):
@@ -113,6 +115,7 @@ def _take_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
         types.void(READ_ONLY_POINTS, types.intp[::1], POINTS),
     ],
     cache=True,
+    nogil=True,
 )
 def _copy_rows(points: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
     for j in range(rows.shape[0]):

@@ -86,12 +86,14 @@ def test_every_pass_over_the_crowd_is_compiled_without_the_gil() -> None:
     from fanfive.control.controller import (
         contact,
         episodes,
+        high_five,
         interaction,
         limbs,
         minimum_jerk,
         orientation,
         participant_body,
         reaching,
+        rows,
         speed_limit,
     )
 
@@ -108,6 +110,11 @@ def test_every_pass_over_the_crowd_is_compiled_without_the_gil() -> None:
         "the reaches' goals": reaching._reach_goals,
         "the reaches' targets": reaching._reach_targets,
         "the speed guard": speed_limit._limit_rows,
+        "the high-five's reach in depth": high_five._with_z,
+        "back into the world": interaction._to_world,
+        "finite checks": rows.all_finite,
+        "rows taken": rows._take_rows,
+        "rows copied": rows._copy_rows,
     }
     holding = [name for name, kernel in passes.items() if not kernel.targetoptions.get("nogil")]
     assert not holding, f"compiled holding the GIL: {holding}"
