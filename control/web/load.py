@@ -76,7 +76,6 @@ WATCH_S = 0.1
 """How often a client looks whether its time is up (it stops within this)."""
 CONNECT_RETRY_S = 0.5
 """How long a client waits before opening its websocket again after an open failed."""
-"""How often a client looks whether its time is up (it stops within this)."""
 
 
 @dataclass
