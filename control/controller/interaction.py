@@ -239,6 +239,16 @@ class CopyFrames:
 _ROWS = types.float64[::1]
 
 
+@njit(inline="always")
+def into_copy_frame(
+    wx: float, wy: float, wz: float, rx: float, ry: float, rz: float, cos: float, sin: float
+) -> tuple[float, float, float]:
+    """World point (``wx``, ``wy``, ``wz``) in the frame of a copy with origin (``rx``, ``ry``,
+    ``rz``) and yaw of cosine ``cos`` and sine ``sin`` (as :meth:`CopyFrames.to_local`)."""
+    dx, dz = wx - rx, wz - rz
+    return cos * dx - sin * dz, wy - ry, sin * dx + cos * dz
+
+
 @njit(types.void(POINTS, _ROWS, _ROWS, POINTS, POINTS), cache=True, nogil=True, error_model="numpy")
 def _to_local(
     roots: np.ndarray, cos: np.ndarray, sin: np.ndarray, world: np.ndarray, out: np.ndarray
@@ -246,11 +256,16 @@ def _to_local(
     # Flat views, indexed 3 i + axis: numba then vectorises the loop (not with [i, axis]).
     r, w, o = roots.ravel(), world.ravel(), out.ravel()
     for i in range(out.shape[0]):
-        c, s = cos[i], sin[i]
-        dx, dz = w[3 * i] - r[3 * i], w[3 * i + 2] - r[3 * i + 2]
-        o[3 * i] = c * dx - s * dz
-        o[3 * i + 1] = w[3 * i + 1] - r[3 * i + 1]
-        o[3 * i + 2] = s * dx + c * dz
+        o[3 * i], o[3 * i + 1], o[3 * i + 2] = into_copy_frame(
+            w[3 * i],
+            w[3 * i + 1],
+            w[3 * i + 2],
+            r[3 * i],
+            r[3 * i + 1],
+            r[3 * i + 2],
+            cos[i],
+            sin[i],
+        )
 
 
 @njit(

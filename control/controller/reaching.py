@@ -27,7 +27,7 @@ from fanfive.control.participants.table import Membership
 
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, HandInteraction, PerformerFrame
+from .interaction import FrameContext, HandInteraction, PerformerFrame, into_copy_frame
 from .performer_motion import PerformerSignals, engagement
 from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, points3, row_index, rows_served
 
@@ -212,8 +212,8 @@ def _reach_goals(
 ) -> None:
     """Rows ``index`` of ``target`` (N, 3) <- their aims in their copies' frames: by their
     member's ``sources``: 0 ``hand`` (N, 3, copy frames already), 1 ``first``, 2 ``second``
-    (N, 3 world: turned into the frames of origins ``roots``, yaws' ``cos`` and ``sin``, as
-    :meth:`~.interaction.CopyFrames.to_local`); and of ``out`` <- ``own`` (3,) moved the
+    (N, 3 world: turned into the frames of origins ``roots``, yaws' ``cos`` and ``sin``,
+    :func:`~.interaction.into_copy_frame`); and of ``out`` <- ``own`` (3,) moved the
     ``share`` of the way to them."""
     one = member.shape[0] == 0
     for j in range(rows_served(index, out.shape[0])):
@@ -226,11 +226,9 @@ def _reach_goals(
                 wx, wy, wz = first[r, 0], first[r, 1], first[r, 2]
             else:
                 wx, wy, wz = second[r, 0], second[r, 1], second[r, 2]
-            c, s = cos[r], sin[r]
-            dx, dz = wx - roots[r, 0], wz - roots[r, 2]
-            target[r, 0] = c * dx - s * dz
-            target[r, 1] = wy - roots[r, 1]
-            target[r, 2] = s * dx + c * dz
+            target[r, 0], target[r, 1], target[r, 2] = into_copy_frame(
+                wx, wy, wz, roots[r, 0], roots[r, 1], roots[r, 2], cos[r], sin[r]
+            )
         for x in range(3):
             out[r, x] = own[x] + share * (target[r, x] - own[x])
 
