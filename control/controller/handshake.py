@@ -13,8 +13,6 @@ duration), count 1 (regrips within :data:`GRIP_GAP_S` are one handshake, counted
 
 from __future__ import annotations
 
-import numpy as np
-
 from .episodes import EpisodeDetector
 from .interaction import FrameContext, PerformerFrame
 from .performer_motion import PerformerSignals
@@ -61,9 +59,9 @@ class Handshake(ReachingInteraction):
         height = signals.height - signals.smooth_height
         self._shake = min(max(height, -SHAKE_MAX_M), SHAKE_MAX_M)
 
-    def action(self, performer: PerformerFrame) -> np.ndarray:
-        return np.array([0.0, self._shake, 0.0])
+    def action(self, performer: PerformerFrame) -> tuple[float, float, float]:
+        return 0.0, self._shake, 0.0
 
     def compose_params(self, performer: PerformerFrame) -> tuple[float, ...]:
         lock = min(max((self._engaged - LOCK_FROM) / (1.0 - LOCK_FROM), 0.0), 1.0)
-        return (*self.offset(performer).tolist(), 0.0, GRIP_RADIUS_M, lock)
+        return (*self.offset(performer), 0.0, GRIP_RADIUS_M, lock)

@@ -11,8 +11,6 @@ strokes (sideways movements of at least :data:`STROKE_MIN_M` while touching).
 
 from __future__ import annotations
 
-import numpy as np
-
 from .episodes import EpisodeDetector
 from .interaction import PerformerFrame
 from .performer_motion import lift, stroke
@@ -50,10 +48,10 @@ class HeadPat(ReachingInteraction):
             self.event_kind, PAT_ON_M, PAT_OFF_M, PAT_GAP_S, STROKE_MIN_M, HEAD_RADIUS_M
         )
 
-    def action(self, performer: PerformerFrame) -> np.ndarray:
-        return np.array([stroke(performer), lift(performer), 0.0])
+    def action(self, performer: PerformerFrame) -> tuple[float, float, float]:
+        return stroke(performer), lift(performer), 0.0
 
     def compose_params(self, performer: PerformerFrame) -> tuple[float, ...]:
         # The hand comes down onto the head from above: held up by ARC_M while the tracked
         # point is ARC_RADIUS_M or more from the top of the head, less as it nears.
-        return (*self.offset(performer).tolist(), self.engaged * ARC_M, ARC_RADIUS_M, 0.0)
+        return (*self.offset(performer), self.engaged * ARC_M, ARC_RADIUS_M, 0.0)

@@ -54,6 +54,7 @@ class ReachingInteraction(HandInteraction):
         self.episodes = self.detector()
         self._world = np.zeros((0, 3))  # this frame's aims (N, 3), world ...
         self._target = np.zeros((0, 3))  # ... and copy frames
+        self._alone = SideBySide([self])  # its rows' goals and targets when served alone
         self._engaged = 0.0
         self.engaged = 0.0
         """The engagement smoothed as the hand is (what scales the offset)."""
@@ -63,17 +64,20 @@ class ReachingInteraction(HandInteraction):
         """The episode detector of this kind."""
 
     @abstractmethod
-    def action(self, performer: PerformerFrame) -> np.ndarray:
-        """(3,) the performer-driven offset at full engagement, copy frame."""
+    def action(self, performer: PerformerFrame) -> tuple[float, float, float]:
+        """The performer-driven offset (x, y, z) at full engagement, copy frame (floats: one
+        frame's few numbers cost less as floats than as an array)."""
 
-    def offset(self, performer: PerformerFrame) -> np.ndarray:
-        """(3,) the offset added to the tracked point this frame, copy frame."""
-        return self.engaged * self.action(performer)
+    def offset(self, performer: PerformerFrame) -> tuple[float, float, float]:
+        """The offset (x, y, z) added to the tracked point this frame, copy frame."""
+        e = self.engaged
+        x, y, z = self.action(performer)
+        return e * x, e * y, e * z
 
     def compose_params(self, performer: PerformerFrame) -> tuple[float, ...]:
         """This frame's offset (3 floats, copy frame), then the height, radius (metres) and
         lock of ``compose_mode``."""
-        return (*self.offset(performer).tolist(), 0.0, 0.0, 0.0)
+        return (*self.offset(performer), 0.0, 0.0, 0.0)
 
     def reset(self) -> None:
         self.episodes.reset()
@@ -95,13 +99,10 @@ class ReachingInteraction(HandInteraction):
         self._world = world
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
-        if len(self._target) != len(out):
-            self._target = np.empty((len(out), 3))
-        reach_goals(ctx, [self], _ONE, rows, self._target, out)
-        return out
+        return self._alone.goal(ctx, rows, out)
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
-        reach_targets(ctx, [self], _ONE, rows, tracked, self._target, out)
+        self._alone.compose(ctx, rows, tracked, out)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         away = self.engaged < self.touch_from
@@ -109,70 +110,7 @@ class ReachingInteraction(HandInteraction):
 
 
 _ONE = np.zeros(0, dtype=np.int8)
-"""The member codes of rows all of one plug-in (:func:`reach_goals`)."""
-
-
-def reach_goals(
-    ctx: FrameContext,
-    members: list[ReachingInteraction],
-    member: np.ndarray,
-    rows: Rows,
-    target: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """The goals of the rows ``rows`` of several reaching plug-ins in one pass: row r is of
-    ``members[member[r]]`` (``member`` (N,) int8; empty: all of ``members[0]``). Their targets
-    (aims in the copies' frames) to ``target`` (N, 3), the goals to ``out`` (N, 3)."""
-    share = engagement(ctx.performer)
-    worlds: list[np.ndarray] = []  # the aims' arrays, world frame (at most two: the gaze's
-    sources = np.empty(len(members), dtype=np.intp)  # and another)
-    for m, plugin in enumerate(members):
-        plugin._engaged = share
-        plugin._target = target
-        if plugin.aim == "right_hand":  # in the copies' frames already (the high-five's goal)
-            sources[m] = 0
-            continue
-        known = [k for k, w in enumerate(worlds) if w is plugin._world]
-        if not known:
-            worlds.append(plugin._world)
-            known = [len(worlds) - 1]
-        sources[m] = 1 + known[0]
-    first, second = [*worlds, target, target][:2]
-    hand = ctx.participant_right_hand_local if (sources == 0).any() else target
-    copies = ctx.copies
-    _reach_goals(
-        points3(copies.roots),
-        np.ascontiguousarray(copies.cos, dtype=float),
-        np.ascontiguousarray(copies.sin, dtype=float),
-        points3(hand),
-        points3(first),
-        points3(second),
-        sources,
-        member,
-        ctx.performer.points[RIGHT_HAND],
-        share,
-        row_index(rows),
-        target,
-        out,
-    )
-
-
-def reach_targets(
-    ctx: FrameContext,
-    members: list[ReachingInteraction],
-    member: np.ndarray,
-    rows: Rows,
-    tracked: np.ndarray,
-    target: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """The hand targets of the rows ``rows`` (as :func:`reach_goals`) from their tracked points
-    (``tracked`` (N, 3)) and targets, to ``out`` (N, 3), in one pass."""
-    params = np.array([p.compose_params(ctx.performer) for p in members])
-    modes = np.array([p.compose_mode for p in members], dtype=np.intp)
-    _reach_targets(
-        np.ascontiguousarray(tracked), target, params, modes, member, row_index(rows), out
-    )
+"""The member codes of rows all of one plug-in (:class:`SideBySide`)."""
 
 
 @njit(
@@ -303,24 +241,76 @@ def _reach_targets(
 
 
 class SideBySide:
-    """Several reaching plug-ins ``members`` serving their rows together: the goals and hand
-    targets of all their rows in one pass each (:func:`reach_goals`, :func:`reach_targets`)
-    rather than one per plug-in. Their rows are scattered over the table, so that each
-    plug-in's pass alone touches nearly every cache line of the arrays it reads (at 100,000
-    rows, three such passes cost about three passes over every row). Their events stay each
-    plug-in's (they read the targets made here)."""
+    """Several reaching plug-ins ``members`` (or one) serving their rows together: the goals
+    and hand targets of all their rows in one pass each (:func:`_reach_goals`,
+    :func:`_reach_targets`) rather than one per plug-in. Their rows are scattered over the
+    table, so that each plug-in's pass alone touches nearly every cache line of the arrays it
+    reads (at 100,000 rows, three such passes cost about three passes over every row). Their
+    events stay each plug-in's (they read the targets made here)."""
 
     def __init__(self, members: list[ReachingInteraction]) -> None:
         self.members = members
         self.member = _ONE
-        """(N,) int8: each row's member (rows of none: anything)."""
+        """(N,) int8: each row's member (rows of none: anything; empty: all of the first)."""
+        self._modes = np.array([p.compose_mode for p in members], dtype=np.intp)
         self._target = np.zeros((0, 3))
+        self._sources = np.zeros(0, dtype=np.intp)
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
+        """The goals of ``rows`` to ``out`` (N, 3); their targets (aims in the copies' frames)
+        to this frame's target buffer, which every member reads (its ``_target``)."""
         if len(self._target) != len(out):
             self._target = np.empty((len(out), 3))
-        reach_goals(ctx, self.members, self.member, rows, self._target, out)
+        target = self._target
+        share = engagement(ctx.performer)
+        # Each member's aims: 0 the participant's hand (in the copies' frames already, as the
+        # high-five's goal), else 1 + which of the aims' arrays (world frame; at most two: the
+        # gaze's and another).
+        worlds: list[np.ndarray] = []
+        sources: list[int] = []
+        for plugin in self.members:
+            plugin._engaged = share
+            plugin._target = target
+            if plugin.aim == "right_hand":
+                sources.append(0)
+                continue
+            known = [k for k, w in enumerate(worlds) if w is plugin._world]
+            if not known:
+                worlds.append(plugin._world)
+                known = [len(worlds) - 1]
+            sources.append(1 + known[0])
+        if sources != self._sources.tolist():
+            self._sources = np.array(sources, dtype=np.intp)
+        first, second = [*worlds, target, target][:2]
+        hand = ctx.participant_right_hand_local if 0 in sources else target
+        copies = ctx.copies
+        _reach_goals(
+            points3(copies.roots),
+            np.ascontiguousarray(copies.cos, dtype=float),
+            np.ascontiguousarray(copies.sin, dtype=float),
+            points3(hand),
+            points3(first),
+            points3(second),
+            self._sources,
+            self.member,
+            ctx.performer.points[RIGHT_HAND],
+            share,
+            row_index(rows),
+            target,
+            out,
+        )
         return out
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
-        reach_targets(ctx, self.members, self.member, rows, tracked, self._target, out)
+        """The hand targets of ``rows`` from their tracked points (``tracked`` (N, 3)) and
+        targets, to ``out`` (N, 3)."""
+        params = np.array([p.compose_params(ctx.performer) for p in self.members])
+        _reach_targets(
+            np.ascontiguousarray(tracked),
+            self._target,
+            params,
+            self._modes,
+            self.member,
+            row_index(rows),
+            out,
+        )

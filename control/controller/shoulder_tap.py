@@ -11,8 +11,6 @@ hand). One ``"shoulder_tap"`` event per series of taps
 
 from __future__ import annotations
 
-import numpy as np
-
 from .episodes import EpisodeDetector
 from .interaction import PerformerFrame
 from .performer_motion import lift
@@ -37,5 +35,5 @@ class ShoulderTap(ReachingInteraction):
     def detector(self) -> EpisodeDetector:
         return EpisodeDetector(self.event_kind, TAP_ON_M, TAP_OFF_M, TAP_SERIES_GAP_S)
 
-    def action(self, performer: PerformerFrame) -> np.ndarray:
-        return np.array([0.0, lift(performer), 0.0])
+    def action(self, performer: PerformerFrame) -> tuple[float, float, float]:
+        return 0.0, lift(performer), 0.0
