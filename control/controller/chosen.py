@@ -63,6 +63,8 @@ class _Stage(Protocol):
         self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray
     ) -> None: ...
 
+    def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents: ...
+
 
 def default_plugins() -> list[HandInteraction]:
     """One plug-in of each kind, with default settings."""
@@ -109,10 +111,12 @@ class ChosenInteractions(Interaction):
         ]
         self._to_plugin = np.array([*to_plugin, kinds.index(default)], dtype=np.int8)
         self._wire = np.array([INTERACTION_KINDS.index(k) for k in kinds], dtype=np.int8)
-        # The reaching plug-ins' goals and hand targets are made side by side, a pass each
-        # for all their rows; member code of each plug-in (-1: not reaching).
+        # The reaching plug-ins' goals, hand targets and episodes are made side by side, a
+        # pass each for all their rows; member code of each plug-in (-1: not reaching).
         reaching = [p for p in self.plugins if isinstance(p, ReachingInteraction)]
         self._side_by_side = SideBySide(reaching)
+        if reaching:
+            self._side_by_side.share_episodes()
         member = [reaching.index(p) if p in reaching else -1 for p in self.plugins]
         aims = [-1 if p.aim is None else aim_code(p.aim) for p in self.plugins]
         self._aim_codes = np.array(aims, dtype=np.int8)
@@ -130,6 +134,7 @@ class ChosenInteractions(Interaction):
             self.guard.reset()
         for p in self.plugins:
             p.reset()
+        self._side_by_side.reset()
         self._kinds = np.zeros(0, dtype=np.int8)  # plug-in index of each row, last frame
         self._now = np.zeros(0, dtype=np.int8)  # and this frame
         self._groups: list[tuple[HandInteraction, Rows]] = []
@@ -263,6 +268,7 @@ class ChosenInteractions(Interaction):
             self.tracker.add(np.broadcast_to(ctx.performer.points[RIGHT_HAND], (k, 3)))
         for plugin in self.plugins:
             plugin.apply(change)
+        self._side_by_side.apply(change)
         if self.guard is not None:
             self.guard.apply(change)
         self._kinds = np.concatenate([self._kinds[change.keep], self._now[len(self._now) - k :]])
@@ -271,7 +277,8 @@ class ChosenInteractions(Interaction):
     def _switch(self, ctx: FrameContext) -> None:
         """Rows whose participant changed their choice leave the old plug-in, enter the new.
         (Only after a regrouping or a change of rows: otherwise every row's kind is as last
-        frame's.)"""
+        frame's.) All leave before any enters: plug-ins side by side keep their episodes in
+        one detector."""
         if not self._regrouped:
             return
         self._regrouped = False
@@ -281,6 +288,7 @@ class ChosenInteractions(Interaction):
                 out = moved[self._kinds[moved] == k]
                 if out.size:
                     self._pending.append(plugin.leave(out, ctx.t, ctx.ids))
+            for k, plugin in enumerate(self.plugins):
                 into = moved[self._now[moved] == k]
                 if into.size:
                     plugin.enter(into)
@@ -312,8 +320,8 @@ class ChosenInteractions(Interaction):
 
     def events(self, ctx: FrameContext, reached: np.ndarray) -> ContactEvents:
         parts, self._pending = self._pending, []
-        for plugin, rows in self._groups:
-            parts.append(plugin.events(ctx, rows, reached))
+        for stage, rows in self._stages:
+            parts.append(stage.events(ctx, rows, reached))
         return ContactEvents.concat(parts)
 
     def finish(self, t: float, ids: tuple[str, ...]) -> ContactEvents:

@@ -13,6 +13,10 @@ ended, count = touches, or with ``sweep_min`` the strokes: movements of the hand
 copy's x from the target, while touching, of at least ``sweep_min`` metres in one direction (a
 reversal after such a movement starts the next stroke). Speed = closing speed at the first
 touch. One compiled pass over the rows per frame, the distances made in it.
+
+Several kinds (the reaching plug-ins side by side, each row of one kind at a time) may share
+one detector (:meth:`EpisodeDetector.together`): one state, one pass over all their rows, each
+row by its kind's thresholds.
 """
 
 from __future__ import annotations
@@ -41,7 +45,8 @@ _FIELDS: dict[str, tuple[type, float]] = {
 
 
 class EpisodeDetector:
-    """Row-aligned touch episodes of one kind (see the module docstring).
+    """Row-aligned touch episodes of one kind (see the module docstring), or of several
+    (:meth:`together`; kind codes 0, 1, ... in their order).
 
     Args:
         kind: the events' kind.
@@ -62,24 +67,41 @@ class EpisodeDetector:
     ) -> None:
         self.kind, self.on, self.off, self.gap_s, self.sweep_min = kind, on, off, gap_s, sweep_min
         self.disc_radius = disc_radius
+        self.kinds: tuple[str, ...] = (kind,)
         self._limits = np.array(
             [
-                on,
-                off,
-                gap_s,
-                np.nan if sweep_min is None else sweep_min,
-                np.nan if disc_radius is None else disc_radius,
+                [
+                    on,
+                    off,
+                    gap_s,
+                    np.nan if sweep_min is None else sweep_min,
+                    np.nan if disc_radius is None else disc_radius,
+                ]
             ]
         )
         self.reset()
+
+    @classmethod
+    def together(cls, detectors: list[EpisodeDetector]) -> EpisodeDetector:
+        """One detector for the kinds of ``detectors`` (each of one kind), kind code k being
+        ``detectors[k]``'s: the episodes of all their rows in one state and one pass."""
+        first = detectors[0]
+        shared = cls(first.kind, first.on, first.off, first.gap_s, first.sweep_min)
+        shared.kinds = tuple(k for d in detectors for k in d.kinds)
+        shared._limits = np.concatenate([d._limits for d in detectors])
+        return shared
 
     def reset(self) -> None:
         self.state: dict[str, np.ndarray] = {
             k: np.full(0, v, dtype=d) for k, (d, v) in _FIELDS.items()
         }
         self._t = np.nan
-        self._done = np.zeros(0, np.intp)  # room for the episodes ended in a frame (kept)
+        # Room for the episodes ended in a frame (kept): rows, kind codes, (start, end, speed,
+        # count).
+        self._done = np.zeros(0, np.intp)
+        self._done_kinds = np.zeros(0, np.int8)
         self._ended = np.zeros((0, 4))
+        self._away = np.zeros(len(self.kinds), dtype=bool)
 
     def apply(self, change: Membership) -> None:
         k = change.n_joined
@@ -92,24 +114,29 @@ class EpisodeDetector:
         for name, (_, value) in _FIELDS.items():
             self.state[name][rows] = value
 
-    def close(self, rows: np.ndarray, t: float, ids: tuple[str, ...]) -> ContactEvents:
-        """Close the open episodes of ``rows`` now (a touch still on ends at ``t``)."""
+    def close(
+        self, rows: np.ndarray, t: float, ids: tuple[str, ...], code: int = 0
+    ) -> ContactEvents:
+        """Close the open episodes of ``rows`` (of kind ``code``) now (a touch still on ends at
+        ``t``)."""
         st = self.state
         rows = np.asarray(rows, dtype=np.intp)
         r = rows[st["open"][rows]]
         end = np.where(st["touching"][r], t, st["released"][r])
-        events = self._events(r, end, ids)
+        events = self._events(r, end, ids, code)
         self.forget(rows)
         return events
 
-    def _events(self, r: np.ndarray, end: np.ndarray, ids: tuple[str, ...]) -> ContactEvents:
+    def _events(
+        self, r: np.ndarray, end: np.ndarray, ids: tuple[str, ...], code: int
+    ) -> ContactEvents:
         st = self.state
         if not r.size:
             return ContactEvents.none()
         return ContactEvents(
             st["start"][r].copy(),
             tuple(ids[i] for i in r.tolist()),
-            (self.kind,) * r.size,
+            (self.kinds[code],) * r.size,
             st["speed"][r].copy(),
             end,
             st["count"][r].copy(),
@@ -122,22 +149,36 @@ class EpisodeDetector:
         hands: np.ndarray,
         targets: np.ndarray,
         ids: tuple[str, ...],
-        away: bool = False,
+        away: bool | list[bool] = False,
+        kinds: np.ndarray | int = 0,
     ) -> ContactEvents:
         """Advance ``rows`` to ``t`` with their ``hands`` and ``targets`` (N, 3, every row;
-        copy frames, metres); ``away``: every hand counts as infinitely far (not touching).
-        Returns the episodes that ended. One compiled pass over the rows (:func:`_advance`)."""
+        copy frames, metres). ``kinds``: the rows' kind code, or each row's ((N,) int8);
+        ``away``: whether every hand of the kind (or of each kind, by code) counts as
+        infinitely far (not touching). Returns the episodes that ended, by kind code, then
+        row. One compiled pass over the rows (:func:`_advance`)."""
         st = self.state
         dt = t - self._t
         self._t = t
         k = len(hands) if isinstance(rows, slice) else len(rows)
         if len(self._done) < k:
-            self._done, self._ended = np.empty(k, np.intp), np.empty((k, 4))
+            self._done, self._done_kinds = np.empty(k, np.intp), np.empty(k, np.int8)
+            self._ended = np.empty((k, 4))
+        if isinstance(kinds, np.ndarray):
+            each, codes, code = True, kinds, 0
+        else:
+            each, codes, code = False, _ONE_KIND, kinds
+        if isinstance(away, list):
+            self._away[:] = away
+        else:
+            self._away[code] = away
         found = _advance(
             row_index(rows),
+            codes,
+            code,
             points3(hands),
             points3(targets),
-            away,
+            self._away,
             t,
             dt,
             self._limits,
@@ -151,21 +192,27 @@ class EpisodeDetector:
             st["sweep_from"],
             st["sweep_dir"],
             self._done,
+            self._done_kinds,
             self._ended,
         )
         if not found:
             return ContactEvents.none()
-        ended = self._ended[:found]
+        ended, done, of = self._ended[:found], self._done[:found], self._done_kinds[:found]
+        if each and found > 1:  # by kind (rows walked in row order interleave them)
+            order = np.argsort(of, kind="stable")
+            ended, done, of = ended[order], done[order], of[order]
         return ContactEvents(
             ended[:, 0].copy(),
-            tuple(ids[i] for i in self._done[:found].tolist()),
-            (self.kind,) * found,
+            tuple(ids[i] for i in done.tolist()),
+            tuple(self.kinds[c] for c in of.tolist()),
             ended[:, 2].copy(),
             ended[:, 1].copy(),
             ended[:, 3].copy(),
         )
 
 
+_ONE_KIND = np.zeros(0, dtype=np.int8)
+"""The kinds of rows all of one kind (:func:`_advance`)."""
 _F = types.float64[::1]
 _B = types.boolean[::1]
 
@@ -174,12 +221,14 @@ _B = types.boolean[::1]
     [
         types.intp(
             types.intp[::1],
+            types.int8[::1],
+            types.intp,
             hands,
             POINTS,
-            types.boolean,
+            _B,
             types.float64,
             types.float64,
-            _F,
+            types.float64[:, ::1],
             _F,  # distance
             _B,  # touching
             _B,  # open
@@ -190,6 +239,7 @@ _B = types.boolean[::1]
             _F,  # sweep_from
             types.int8[::1],  # sweep_dir
             types.intp[::1],
+            types.int8[::1],
             POINTS,
         )
         for hands in (POINTS, READ_ONLY_POINTS)
@@ -200,9 +250,11 @@ _B = types.boolean[::1]
 )
 def _advance(
     index: np.ndarray,
+    kinds: np.ndarray,
+    kind: int,
     hands: np.ndarray,
     targets: np.ndarray,
-    away: bool,
+    away: np.ndarray,
     t: float,
     dt: float,
     limits: np.ndarray,
@@ -216,25 +268,31 @@ def _advance(
     sweep_from: np.ndarray,
     sweep_dir: np.ndarray,
     done: np.ndarray,
+    done_kinds: np.ndarray,
     ended: np.ndarray,
 ) -> int:
-    """One frame of the rows ``index`` (:func:`~.rows.row_index`), in the order of the module
-    docstring (``dt`` <= 0: only the distances kept); the episodes that ended are written to
-    ``done`` (rows) and ``ended`` (start, end, speed, count) in row order; returns how many.
-    ``limits``: on, off, gap_s, sweep_min (NaN: count touches), disc radius (NaN: a point)."""
-    on, off, gap_s, sweep_min, radius = limits[0], limits[1], limits[2], limits[3], limits[4]
-    per_touch = math.isnan(sweep_min)
-    disc = not math.isnan(radius)
+    """One frame of the rows ``index`` (:func:`~.rows.row_index`), each of kind ``kinds[r]``
+    (empty: all of ``kind``), in the order of the module docstring (``dt`` <= 0: only the
+    distances kept); the episodes that ended are written to ``done`` (rows), ``done_kinds``
+    and ``ended`` (start, end, speed, count) in the order walked; returns how many.
+    ``limits`` (kinds, 5): on, off, gap_s, sweep_min (NaN: count touches), disc radius (NaN: a
+    point); ``away`` (kinds,): the kind's hands count as infinitely far."""
+    one = kinds.shape[0] == 0
     t0 = t - dt
     found = 0
     for j in range(rows_served(index, last.shape[0])):
         r = nth_row(index, j)
+        m = kind if one else kinds[r]
+        on, off, gap_s = limits[m, 0], limits[m, 1], limits[m, 2]
+        sweep_min, radius = limits[m, 3], limits[m, 4]
+        per_touch = math.isnan(sweep_min)
+        disc = not math.isnan(radius)
         dx, dy, dz = (
             hands[r, 0] - targets[r, 0],
             hands[r, 1] - targets[r, 1],
             hands[r, 2] - targets[r, 2],
         )
-        if away:
+        if away[m]:
             d = math.inf
         elif disc:
             d = abs(dy) if math.sqrt(dx * dx + dz * dz) <= radius else math.inf
@@ -286,7 +344,7 @@ def _advance(
                 released[r] = t0 + dt * (off - p) / max(d - p, 1e-12)
             touching[r] = False
         if open_[r] and not touching[r] and t - released[r] >= gap_s:
-            done[found] = r
+            done[found], done_kinds[found] = r, m
             ended[found, 0], ended[found, 1] = start[r], released[r]
             ended[found, 2], ended[found, 3] = speed[r], count[r]
             found += 1

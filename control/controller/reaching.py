@@ -52,6 +52,8 @@ class ReachingInteraction(HandInteraction):
 
     def __init__(self) -> None:
         self.episodes = self.detector()
+        self.episode_kind = 0  # its kind code in ``episodes``
+        self._shares_episodes = False
         self._world = np.zeros((0, 3))  # this frame's aims (N, 3), world ...
         self._target = np.zeros((0, 3))  # ... and copy frames
         self._alone = SideBySide([self])  # its rows' goals and targets when served alone
@@ -79,21 +81,29 @@ class ReachingInteraction(HandInteraction):
         lock of ``compose_mode``."""
         return (*self.offset(performer), 0.0, 0.0, 0.0)
 
+    def share_episodes(self, episodes: EpisodeDetector, kind: int) -> None:
+        """Keep this plug-in's episodes in ``episodes`` (shared with other plug-ins,
+        :meth:`SideBySide.share_episodes`, which resets it and applies joins and leaves), as
+        its kind ``kind``."""
+        self.episodes, self.episode_kind, self._shares_episodes = episodes, kind, True
+
     def reset(self) -> None:
-        self.episodes.reset()
+        if not self._shares_episodes:
+            self.episodes.reset()
         self.engaged = 0.0
 
     def observe(self, ctx: FrameContext, signals: PerformerSignals) -> None:
         self.engaged = signals.engaged
 
     def apply(self, change: Membership) -> None:
-        self.episodes.apply(change)
+        if not self._shares_episodes:
+            self.episodes.apply(change)
 
     def enter(self, rows: np.ndarray) -> None:
         self.episodes.forget(rows)
 
     def leave(self, rows: np.ndarray, t: float, ids: tuple[str, ...]) -> ContactEvents:
-        return self.episodes.close(rows, t, ids)
+        return self.episodes.close(rows, t, ids, self.episode_kind)
 
     def aimed(self, world: np.ndarray) -> None:
         self._world = world
@@ -106,7 +116,9 @@ class ReachingInteraction(HandInteraction):
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         away = self.engaged < self.touch_from
-        return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away)
+        return self.episodes.update(
+            ctx.t, rows, reached, self._target, ctx.ids, away, self.episode_kind
+        )
 
 
 _ONE = np.zeros(0, dtype=np.int8)
@@ -246,7 +258,7 @@ class SideBySide:
     :func:`_reach_targets`) rather than one per plug-in. Their rows are scattered over the
     table, so that each plug-in's pass alone touches nearly every cache line of the arrays it
     reads (at 100,000 rows, three such passes cost about three passes over every row). Their
-    events stay each plug-in's (they read the targets made here)."""
+    episodes, kept in one detector (:meth:`share_episodes`), are measured in one pass too."""
 
     def __init__(self, members: list[ReachingInteraction]) -> None:
         self.members = members
@@ -255,6 +267,22 @@ class SideBySide:
         self._modes = np.array([p.compose_mode for p in members], dtype=np.intp)
         self._target = np.zeros((0, 3))
         self._sources = np.zeros(0, dtype=np.intp)
+        self.episodes: EpisodeDetector | None = None
+
+    def share_episodes(self) -> None:
+        """The members' episodes kept in one detector of their kinds (kind code: the
+        member's index), which this resets and applies joins and leaves to."""
+        self.episodes = EpisodeDetector.together([p.episodes for p in self.members])
+        for k, plugin in enumerate(self.members):
+            plugin.share_episodes(self.episodes, k)
+
+    def reset(self) -> None:
+        if self.episodes is not None:
+            self.episodes.reset()
+
+    def apply(self, change: Membership) -> None:
+        if self.episodes is not None:
+            self.episodes.apply(change)
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
         """The goals of ``rows`` to ``out`` (N, 3); their targets (aims in the copies' frames)
@@ -314,3 +342,9 @@ class SideBySide:
             row_index(rows),
             out,
         )
+
+    def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
+        """The episodes of ``rows`` that ended this frame (after :meth:`share_episodes`)."""
+        assert self.episodes is not None
+        away = [p.engaged < p.touch_from for p in self.members]
+        return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away, self.member)
