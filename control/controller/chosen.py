@@ -40,6 +40,7 @@ from .shoulder_tap import ShoulderTap
 from .speed_limit import SpeedGuard
 
 _EVERY_ROW = slice(None)
+_NO_MEMBERS = np.zeros(0, dtype=np.int8)
 TRACKED_SHARE = 0.8
 """The tracker plans under this share of the speed limit, leaving the rest to what the
 performer drives on top (a lift, a stroke, the high-five's push), so that the guard, which
@@ -177,12 +178,18 @@ class ChosenInteractions(Interaction):
         if len(reaching) < 2:
             return list(self._groups)
         member = self._member[now]
-        self._side_by_side.member = member
+        side = self._side_by_side
+        side.kinds = member
         if len(now) <= MEMBER_ORDER_UP_TO:
-            rows = np.concatenate([r for _, r in reaching])  # index arrays, two or more groups
+            # Index arrays of two or more groups, member after member (even if every row).
+            together: Rows = np.concatenate([r for _, r in reaching])
+            counts = np.bincount(member[member >= 0], minlength=len(side.members))
+            spans = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+            side.member, side.spans = _NO_MEMBERS, spans
         else:
             rows = np.flatnonzero(member >= 0)
-        together: Rows = _EVERY_ROW if rows.size == len(now) else rows
+            side.member, side.spans = member, None
+            together = _EVERY_ROW if rows.size == len(now) else rows
         others = [(p, r) for p, r in self._groups if not isinstance(p, ReachingInteraction)]
         return [*others, (self._side_by_side, together)]
 

@@ -89,6 +89,7 @@ class EpisodeDetector:
         shared = cls(first.kind, first.on, first.off, first.gap_s, first.sweep_min)
         shared.kinds = tuple(k for d in detectors for k in d.kinds)
         shared._limits = np.concatenate([d._limits for d in detectors])
+        shared.reset()
         return shared
 
     def reset(self) -> None:

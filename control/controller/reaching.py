@@ -122,7 +122,7 @@ class ReachingInteraction(HandInteraction):
 
 
 _ONE = np.zeros(0, dtype=np.int8)
-"""The member codes of rows all of one plug-in (:class:`SideBySide`)."""
+"""No member code per row: the rows come in spans, each of one member (:class:`SideBySide`)."""
 
 
 @njit(
@@ -135,6 +135,7 @@ _ONE = np.zeros(0, dtype=np.int8)
         POINTS,
         types.intp[::1],
         types.int8[::1],
+        types.intp[::1],
         types.float64[::1],
         types.float64,
         types.intp[::1],
@@ -154,6 +155,7 @@ def _reach_goals(
     second: np.ndarray,
     sources: np.ndarray,
     member: np.ndarray,
+    spans: np.ndarray,
     own: np.ndarray,
     share: float,
     index: np.ndarray,
@@ -164,11 +166,18 @@ def _reach_goals(
     member's ``sources``: 0 ``hand`` (N, 3, copy frames already), 1 ``first``, 2 ``second``
     (N, 3 world: turned into the frames of origins ``roots``, yaws' ``cos`` and ``sin``,
     :func:`~.interaction.into_copy_frame`); and of ``out`` <- ``own`` (3,) moved the
-    ``share`` of the way to them."""
-    one = member.shape[0] == 0
+    ``share`` of the way to them. Row r is of member ``member[r]``; with ``member`` empty the
+    served rows j in ``spans[m]:spans[m + 1]`` are of member m (each member's settings then
+    stay put over its rows)."""
+    each, m = member.shape[0] > 0, 0
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        source = sources[0] if one else sources[member[r]]
+        if each:
+            m = member[r]
+        else:
+            while j >= spans[m + 1]:
+                m += 1
+        source = sources[m]
         if source == 0:
             target[r, 0], target[r, 1], target[r, 2] = hand[r, 0], hand[r, 1], hand[r, 2]
         else:
@@ -192,6 +201,7 @@ def _reach_goals(
             types.intp[::1],
             types.int8[::1],
             types.intp[::1],
+            types.intp[::1],
             POINTS,
         )
         for points in (POINTS, READ_ONLY_POINTS)
@@ -206,16 +216,22 @@ def _reach_targets(
     params: np.ndarray,
     modes: np.ndarray,
     member: np.ndarray,
+    spans: np.ndarray,
     index: np.ndarray,
     out: np.ndarray,
 ) -> None:
     """Rows ``index`` of ``out`` (N, 3) <- their hand targets from ``tracked`` and ``target``
     (N, 3) by their member's mode (:data:`SHIFT`, :data:`ARC`, :data:`GRIP`) and ``params``
-    (offset x, y, z, height, radius, lock), copy frames."""
-    one = member.shape[0] == 0
+    (offset x, y, z, height, radius, lock), copy frames; rows' members as in
+    :func:`_reach_goals`."""
+    each, m = member.shape[0] > 0, 0
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        m = 0 if one else member[r]
+        if each:
+            m = member[r]
+        else:
+            while j >= spans[m + 1]:
+                m += 1
         mode = modes[m]
         ox, oy, oz, height, radius, lock = (
             params[m, 0],
@@ -263,7 +279,13 @@ class SideBySide:
     def __init__(self, members: list[ReachingInteraction]) -> None:
         self.members = members
         self.member = _ONE
-        """(N,) int8: each row's member (rows of none: anything; empty: all of the first)."""
+        """(N,) int8: each row's member (rows of none: anything), or empty: the rows come
+        member after member, ``spans`` (or, ``None``, all of the first member)."""
+        self.spans: np.ndarray | None = None
+        """(members + 1,) intp: member m's rows are the served rows ``spans[m]:spans[m + 1]``."""
+        self.kinds = _ONE
+        """(N,) int8: each row's member, for the episodes (which walk the rows as given)."""
+        self._all_of_one = np.zeros(2, dtype=np.intp)
         self._modes = np.array([p.compose_mode for p in members], dtype=np.intp)
         self._target = np.zeros((0, 3))
         self._sources = np.zeros(0, dtype=np.intp)
@@ -321,6 +343,7 @@ class SideBySide:
             points3(second),
             self._sources,
             self.member,
+            self._spans(rows, len(out)),
             ctx.performer.points[RIGHT_HAND],
             share,
             row_index(rows),
@@ -339,12 +362,19 @@ class SideBySide:
             params,
             self._modes,
             self.member,
+            self._spans(rows, len(out)),
             row_index(rows),
             out,
         )
+
+    def _spans(self, rows: Rows, n: int) -> np.ndarray:
+        if self.spans is not None:
+            return self.spans
+        self._all_of_one[1] = n if isinstance(rows, slice) else len(rows)
+        return self._all_of_one
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         """The episodes of ``rows`` that ended this frame (after :meth:`share_episodes`)."""
         assert self.episodes is not None
         away = [p.engaged < p.touch_from for p in self.members]
-        return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away, self.member)
+        return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away, self.kinds)
