@@ -281,13 +281,17 @@ def _advance(
     one = kinds.shape[0] == 0
     t0 = t - dt
     found = 0
+    m, on, off, gap_s, sweep_min, radius = -1, 0.0, 0.0, 0.0, 0.0, 0.0
+    per_touch, disc = True, False
     for j in range(rows_served(index, last.shape[0])):
         r = nth_row(index, j)
-        m = kind if one else kinds[r]
-        on, off, gap_s = limits[m, 0], limits[m, 1], limits[m, 2]
-        sweep_min, radius = limits[m, 3], limits[m, 4]
-        per_touch = math.isnan(sweep_min)
-        disc = not math.isnan(radius)
+        k = kind if one else kinds[r]
+        if k != m:  # the kind's thresholds (rows come kind after kind, or all of one)
+            m = k
+            on, off, gap_s = limits[m, 0], limits[m, 1], limits[m, 2]
+            sweep_min, radius = limits[m, 3], limits[m, 4]
+            per_touch = math.isnan(sweep_min)
+            disc = not math.isnan(radius)
         dx, dy, dz = (
             hands[r, 0] - targets[r, 0],
             hands[r, 1] - targets[r, 1],
