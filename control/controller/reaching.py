@@ -224,7 +224,8 @@ def _reach_targets(
     (N, 3) by their member's mode (:data:`SHIFT`, :data:`ARC`, :data:`GRIP`) and ``params``
     (offset x, y, z, height, radius, lock), copy frames; rows' members as in
     :func:`_reach_goals`."""
-    each, m = member.shape[0] > 0, 0
+    each, m, k = member.shape[0] > 0, 0, -1
+    mode, ox, oy, oz, height, radius, lock = 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
         if each:
@@ -232,15 +233,17 @@ def _reach_targets(
         else:
             while j >= spans[m + 1]:
                 m += 1
-        mode = modes[m]
-        ox, oy, oz, height, radius, lock = (
-            params[m, 0],
-            params[m, 1],
-            params[m, 2],
-            params[m, 3],
-            params[m, 4],
-            params[m, 5],
-        )
+        if m != k:  # the member's settings, loaded when the member changes
+            k = m
+            mode = modes[m]
+            ox, oy, oz, height, radius, lock = (
+                params[m, 0],
+                params[m, 1],
+                params[m, 2],
+                params[m, 3],
+                params[m, 4],
+                params[m, 5],
+            )
         if mode == 2:  # GRIP
             gx, gy, gz = (
                 target[r, 0] - tracked[r, 0],
