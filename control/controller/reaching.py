@@ -170,6 +170,7 @@ def _reach_goals(
     served rows j in ``spans[m]:spans[m + 1]`` are of member m (each member's settings then
     stay put over its rows)."""
     each, m = member.shape[0] > 0, 0
+    ox, oy, oz = own[0], own[1], own[2]
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
         if each:
@@ -179,17 +180,20 @@ def _reach_goals(
                 m += 1
         source = sources[m]
         if source == 0:
-            target[r, 0], target[r, 1], target[r, 2] = hand[r, 0], hand[r, 1], hand[r, 2]
+            tx, ty, tz = hand[r, 0], hand[r, 1], hand[r, 2]
         else:
             if source == 1:
                 wx, wy, wz = first[r, 0], first[r, 1], first[r, 2]
             else:
                 wx, wy, wz = second[r, 0], second[r, 1], second[r, 2]
-            target[r, 0], target[r, 1], target[r, 2] = into_copy_frame(
+            tx, ty, tz = into_copy_frame(
                 wx, wy, wz, roots[r, 0], roots[r, 1], roots[r, 2], cos[r], sin[r]
             )
-        for x in range(3):
-            out[r, x] = own[x] + share * (target[r, x] - own[x])
+        # Written from registers (read back from target, each store would be reloaded).
+        target[r, 0], target[r, 1], target[r, 2] = tx, ty, tz
+        out[r, 0] = ox + share * (tx - ox)
+        out[r, 1] = oy + share * (ty - oy)
+        out[r, 2] = oz + share * (tz - oz)
 
 
 @njit(
@@ -244,31 +248,24 @@ def _reach_targets(
                 params[m, 4],
                 params[m, 5],
             )
+        px, py, pz = tracked[r, 0], tracked[r, 1], tracked[r, 2]
         if mode == 2:  # GRIP
-            gx, gy, gz = (
-                target[r, 0] - tracked[r, 0],
-                target[r, 1] - tracked[r, 1],
-                target[r, 2] - tracked[r, 2],
-            )
+            gx, gy, gz = target[r, 0] - px, target[r, 1] - py, target[r, 2] - pz
             closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / radius
             grip = min(max(closeness, 0.0), 1.0) * lock
-            out[r, 0] = tracked[r, 0] + grip * (gx + ox)
-            out[r, 1] = tracked[r, 1] + grip * (gy + oy)
-            out[r, 2] = tracked[r, 2] + grip * (gz + oz)
+            out[r, 0] = px + grip * (gx + ox)
+            out[r, 1] = py + grip * (gy + oy)
+            out[r, 2] = pz + grip * (gz + oz)
         elif mode == 1:  # ARC
-            gx, gy, gz = (
-                tracked[r, 0] - target[r, 0],
-                tracked[r, 1] - target[r, 1],
-                tracked[r, 2] - target[r, 2],
-            )
+            gx, gy, gz = px - target[r, 0], py - target[r, 1], pz - target[r, 2]
             far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / radius, 1.0)
-            out[r, 0] = tracked[r, 0] + ox
-            out[r, 1] = (tracked[r, 1] + oy) + height * far
-            out[r, 2] = tracked[r, 2] + oz
+            out[r, 0] = px + ox
+            out[r, 1] = (py + oy) + height * far
+            out[r, 2] = pz + oz
         else:  # SHIFT
-            out[r, 0] = tracked[r, 0] + ox
-            out[r, 1] = tracked[r, 1] + oy
-            out[r, 2] = tracked[r, 2] + oz
+            out[r, 0] = px + ox
+            out[r, 1] = py + oy
+            out[r, 2] = pz + oz
 
 
 class SideBySide:
