@@ -27,7 +27,7 @@ from fanfive.control.participants.table import Membership
 
 from .contact import ContactEvents
 from .episodes import EpisodeDetector
-from .interaction import FrameContext, HandInteraction, PerformerFrame
+from .interaction import FrameContext, HandInteraction, PerformerFrame, into_copy_frame
 from .performer_motion import PerformerSignals, engagement
 from .rows import POINTS, READ_ONLY_POINTS, Rows, nth_row, points3, row_index, rows_served
 
@@ -52,8 +52,11 @@ class ReachingInteraction(HandInteraction):
 
     def __init__(self) -> None:
         self.episodes = self.detector()
+        self.episode_kind = 0  # its kind code in ``episodes``
+        self._shares_episodes = False
         self._world = np.zeros((0, 3))  # this frame's aims (N, 3), world ...
         self._target = np.zeros((0, 3))  # ... and copy frames
+        self._alone = SideBySide([self])  # its rows' goals and targets when served alone
         self._engaged = 0.0
         self.engaged = 0.0
         """The engagement smoothed as the hand is (what scales the offset)."""
@@ -63,116 +66,63 @@ class ReachingInteraction(HandInteraction):
         """The episode detector of this kind."""
 
     @abstractmethod
-    def action(self, performer: PerformerFrame) -> np.ndarray:
-        """(3,) the performer-driven offset at full engagement, copy frame."""
+    def action(self, performer: PerformerFrame) -> tuple[float, float, float]:
+        """The performer-driven offset (x, y, z) at full engagement, copy frame (floats: one
+        frame's few numbers cost less as floats than as an array)."""
 
-    def offset(self, performer: PerformerFrame) -> np.ndarray:
-        """(3,) the offset added to the tracked point this frame, copy frame."""
-        return self.engaged * self.action(performer)
+    def offset(self, performer: PerformerFrame) -> tuple[float, float, float]:
+        """The offset (x, y, z) added to the tracked point this frame, copy frame."""
+        e = self.engaged
+        x, y, z = self.action(performer)
+        return e * x, e * y, e * z
 
     def compose_params(self, performer: PerformerFrame) -> tuple[float, ...]:
         """This frame's offset (3 floats, copy frame), then the height, radius (metres) and
         lock of ``compose_mode``."""
-        return (*self.offset(performer).tolist(), 0.0, 0.0, 0.0)
+        return (*self.offset(performer), 0.0, 0.0, 0.0)
+
+    def share_episodes(self, episodes: EpisodeDetector, kind: int) -> None:
+        """Keep this plug-in's episodes in ``episodes`` (shared with other plug-ins,
+        :meth:`SideBySide.share_episodes`, which resets it and applies joins and leaves), as
+        its kind ``kind``."""
+        self.episodes, self.episode_kind, self._shares_episodes = episodes, kind, True
 
     def reset(self) -> None:
-        self.episodes.reset()
+        if not self._shares_episodes:
+            self.episodes.reset()
         self.engaged = 0.0
 
     def observe(self, ctx: FrameContext, signals: PerformerSignals) -> None:
         self.engaged = signals.engaged
 
     def apply(self, change: Membership) -> None:
-        self.episodes.apply(change)
+        if not self._shares_episodes:
+            self.episodes.apply(change)
 
     def enter(self, rows: np.ndarray) -> None:
         self.episodes.forget(rows)
 
     def leave(self, rows: np.ndarray, t: float, ids: tuple[str, ...]) -> ContactEvents:
-        return self.episodes.close(rows, t, ids)
+        return self.episodes.close(rows, t, ids, self.episode_kind)
 
     def aimed(self, world: np.ndarray) -> None:
         self._world = world
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
-        if len(self._target) != len(out):
-            self._target = np.empty((len(out), 3))
-        reach_goals(ctx, [self], _ONE, rows, self._target, out)
-        return out
+        return self._alone.goal(ctx, rows, out)
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
-        reach_targets(ctx, [self], _ONE, rows, tracked, self._target, out)
+        self._alone.compose(ctx, rows, tracked, out)
 
     def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
         away = self.engaged < self.touch_from
-        return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away)
+        return self.episodes.update(
+            ctx.t, rows, reached, self._target, ctx.ids, away, self.episode_kind
+        )
 
 
 _ONE = np.zeros(0, dtype=np.int8)
-"""The member codes of rows all of one plug-in (:func:`reach_goals`)."""
-
-
-def reach_goals(
-    ctx: FrameContext,
-    members: list[ReachingInteraction],
-    member: np.ndarray,
-    rows: Rows,
-    target: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """The goals of the rows ``rows`` of several reaching plug-ins in one pass: row r is of
-    ``members[member[r]]`` (``member`` (N,) int8; empty: all of ``members[0]``). Their targets
-    (aims in the copies' frames) to ``target`` (N, 3), the goals to ``out`` (N, 3)."""
-    share = engagement(ctx.performer)
-    worlds: list[np.ndarray] = []  # the aims' arrays, world frame (at most two: the gaze's
-    sources = np.empty(len(members), dtype=np.intp)  # and another)
-    for m, plugin in enumerate(members):
-        plugin._engaged = share
-        plugin._target = target
-        if plugin.aim == "right_hand":  # in the copies' frames already (the high-five's goal)
-            sources[m] = 0
-            continue
-        known = [k for k, w in enumerate(worlds) if w is plugin._world]
-        if not known:
-            worlds.append(plugin._world)
-            known = [len(worlds) - 1]
-        sources[m] = 1 + known[0]
-    first, second = [*worlds, target, target][:2]
-    hand = ctx.participant_right_hand_local if (sources == 0).any() else target
-    copies = ctx.copies
-    _reach_goals(
-        points3(copies.roots),
-        np.ascontiguousarray(copies.cos, dtype=float),
-        np.ascontiguousarray(copies.sin, dtype=float),
-        points3(hand),
-        points3(first),
-        points3(second),
-        sources,
-        member,
-        ctx.performer.points[RIGHT_HAND],
-        share,
-        row_index(rows),
-        target,
-        out,
-    )
-
-
-def reach_targets(
-    ctx: FrameContext,
-    members: list[ReachingInteraction],
-    member: np.ndarray,
-    rows: Rows,
-    tracked: np.ndarray,
-    target: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """The hand targets of the rows ``rows`` (as :func:`reach_goals`) from their tracked points
-    (``tracked`` (N, 3)) and targets, to ``out`` (N, 3), in one pass."""
-    params = np.array([p.compose_params(ctx.performer) for p in members])
-    modes = np.array([p.compose_mode for p in members], dtype=np.intp)
-    _reach_targets(
-        np.ascontiguousarray(tracked), target, params, modes, member, row_index(rows), out
-    )
+"""No member code per row: the rows come in spans, each of one member (:class:`SideBySide`)."""
 
 
 @njit(
@@ -185,6 +135,7 @@ def reach_targets(
         POINTS,
         types.intp[::1],
         types.int8[::1],
+        types.intp[::1],
         types.float64[::1],
         types.float64,
         types.intp[::1],
@@ -204,6 +155,7 @@ def _reach_goals(
     second: np.ndarray,
     sources: np.ndarray,
     member: np.ndarray,
+    spans: np.ndarray,
     own: np.ndarray,
     share: float,
     index: np.ndarray,
@@ -212,27 +164,36 @@ def _reach_goals(
 ) -> None:
     """Rows ``index`` of ``target`` (N, 3) <- their aims in their copies' frames: by their
     member's ``sources``: 0 ``hand`` (N, 3, copy frames already), 1 ``first``, 2 ``second``
-    (N, 3 world: turned into the frames of origins ``roots``, yaws' ``cos`` and ``sin``, as
-    :meth:`~.interaction.CopyFrames.to_local`); and of ``out`` <- ``own`` (3,) moved the
-    ``share`` of the way to them."""
-    one = member.shape[0] == 0
+    (N, 3 world: turned into the frames of origins ``roots``, yaws' ``cos`` and ``sin``,
+    :func:`~.interaction.into_copy_frame`); and of ``out`` <- ``own`` (3,) moved the
+    ``share`` of the way to them. Row r is of member ``member[r]``; with ``member`` empty the
+    served rows j in ``spans[m]:spans[m + 1]`` are of member m (each member's settings then
+    stay put over its rows)."""
+    each, m = member.shape[0] > 0, 0
+    ox, oy, oz = own[0], own[1], own[2]
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        source = sources[0] if one else sources[member[r]]
+        if each:
+            m = member[r]
+        else:
+            while j >= spans[m + 1]:
+                m += 1
+        source = sources[m]
         if source == 0:
-            target[r, 0], target[r, 1], target[r, 2] = hand[r, 0], hand[r, 1], hand[r, 2]
+            tx, ty, tz = hand[r, 0], hand[r, 1], hand[r, 2]
         else:
             if source == 1:
                 wx, wy, wz = first[r, 0], first[r, 1], first[r, 2]
             else:
                 wx, wy, wz = second[r, 0], second[r, 1], second[r, 2]
-            c, s = cos[r], sin[r]
-            dx, dz = wx - roots[r, 0], wz - roots[r, 2]
-            target[r, 0] = c * dx - s * dz
-            target[r, 1] = wy - roots[r, 1]
-            target[r, 2] = s * dx + c * dz
-        for x in range(3):
-            out[r, x] = own[x] + share * (target[r, x] - own[x])
+            tx, ty, tz = into_copy_frame(
+                wx, wy, wz, roots[r, 0], roots[r, 1], roots[r, 2], cos[r], sin[r]
+            )
+        # Written from registers (read back from target, each store would be reloaded).
+        target[r, 0], target[r, 1], target[r, 2] = tx, ty, tz
+        out[r, 0] = ox + share * (tx - ox)
+        out[r, 1] = oy + share * (ty - oy)
+        out[r, 2] = oz + share * (tz - oz)
 
 
 @njit(
@@ -243,6 +204,7 @@ def _reach_goals(
             POINTS,
             types.intp[::1],
             types.int8[::1],
+            types.intp[::1],
             types.intp[::1],
             POINTS,
         )
@@ -258,71 +220,161 @@ def _reach_targets(
     params: np.ndarray,
     modes: np.ndarray,
     member: np.ndarray,
+    spans: np.ndarray,
     index: np.ndarray,
     out: np.ndarray,
 ) -> None:
     """Rows ``index`` of ``out`` (N, 3) <- their hand targets from ``tracked`` and ``target``
     (N, 3) by their member's mode (:data:`SHIFT`, :data:`ARC`, :data:`GRIP`) and ``params``
-    (offset x, y, z, height, radius, lock), copy frames."""
-    one = member.shape[0] == 0
+    (offset x, y, z, height, radius, lock), copy frames; rows' members as in
+    :func:`_reach_goals`."""
+    each, m, k = member.shape[0] > 0, 0, -1
+    mode, ox, oy, oz, height, radius, lock = 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        m = 0 if one else member[r]
-        mode = modes[m]
-        ox, oy, oz, height, radius, lock = (
-            params[m, 0],
-            params[m, 1],
-            params[m, 2],
-            params[m, 3],
-            params[m, 4],
-            params[m, 5],
-        )
-        if mode == 2:  # GRIP
-            gx, gy, gz = (
-                target[r, 0] - tracked[r, 0],
-                target[r, 1] - tracked[r, 1],
-                target[r, 2] - tracked[r, 2],
+        if each:
+            m = member[r]
+        else:
+            while j >= spans[m + 1]:
+                m += 1
+        if m != k:  # the member's settings, loaded when the member changes
+            k = m
+            mode = modes[m]
+            ox, oy, oz, height, radius, lock = (
+                params[m, 0],
+                params[m, 1],
+                params[m, 2],
+                params[m, 3],
+                params[m, 4],
+                params[m, 5],
             )
+        px, py, pz = tracked[r, 0], tracked[r, 1], tracked[r, 2]
+        if mode == 2:  # GRIP
+            gx, gy, gz = target[r, 0] - px, target[r, 1] - py, target[r, 2] - pz
             closeness = 1.0 - math.sqrt(gx * gx + gy * gy + gz * gz) / radius
             grip = min(max(closeness, 0.0), 1.0) * lock
-            out[r, 0] = tracked[r, 0] + grip * (gx + ox)
-            out[r, 1] = tracked[r, 1] + grip * (gy + oy)
-            out[r, 2] = tracked[r, 2] + grip * (gz + oz)
+            out[r, 0] = px + grip * (gx + ox)
+            out[r, 1] = py + grip * (gy + oy)
+            out[r, 2] = pz + grip * (gz + oz)
         elif mode == 1:  # ARC
-            gx, gy, gz = (
-                tracked[r, 0] - target[r, 0],
-                tracked[r, 1] - target[r, 1],
-                tracked[r, 2] - target[r, 2],
-            )
+            gx, gy, gz = px - target[r, 0], py - target[r, 1], pz - target[r, 2]
             far = min(math.sqrt(gx * gx + gy * gy + gz * gz) / radius, 1.0)
-            out[r, 0] = tracked[r, 0] + ox
-            out[r, 1] = (tracked[r, 1] + oy) + height * far
-            out[r, 2] = tracked[r, 2] + oz
+            out[r, 0] = px + ox
+            out[r, 1] = (py + oy) + height * far
+            out[r, 2] = pz + oz
         else:  # SHIFT
-            out[r, 0] = tracked[r, 0] + ox
-            out[r, 1] = tracked[r, 1] + oy
-            out[r, 2] = tracked[r, 2] + oz
+            out[r, 0] = px + ox
+            out[r, 1] = py + oy
+            out[r, 2] = pz + oz
 
 
 class SideBySide:
-    """Several reaching plug-ins ``members`` serving their rows together: the goals and hand
-    targets of all their rows in one pass each (:func:`reach_goals`, :func:`reach_targets`)
-    rather than one per plug-in. Their rows are scattered over the table, so that each
-    plug-in's pass alone touches nearly every cache line of the arrays it reads (at 100,000
-    rows, three such passes cost about three passes over every row). Their events stay each
-    plug-in's (they read the targets made here)."""
+    """Several reaching plug-ins ``members`` (or one) serving their rows together: the goals
+    and hand targets of all their rows in one pass each (:func:`_reach_goals`,
+    :func:`_reach_targets`) rather than one per plug-in. Their rows are scattered over the
+    table, so that each plug-in's pass alone touches nearly every cache line of the arrays it
+    reads (at 100,000 rows, three such passes cost about three passes over every row). Their
+    episodes, kept in one detector (:meth:`share_episodes`), are measured in one pass too."""
 
     def __init__(self, members: list[ReachingInteraction]) -> None:
         self.members = members
         self.member = _ONE
-        """(N,) int8: each row's member (rows of none: anything)."""
+        """(N,) int8: each row's member (rows of none: anything), or empty: the rows come
+        member after member, ``spans`` (or, ``None``, all of the first member)."""
+        self.spans: np.ndarray | None = None
+        """(members + 1,) intp: member m's rows are the served rows ``spans[m]:spans[m + 1]``."""
+        self.kinds = _ONE
+        """(N,) int8: each row's member, for the episodes (which walk the rows as given)."""
+        self._all_of_one = np.zeros(2, dtype=np.intp)
+        self._modes = np.array([p.compose_mode for p in members], dtype=np.intp)
         self._target = np.zeros((0, 3))
+        self._sources = np.zeros(0, dtype=np.intp)
+        self.episodes: EpisodeDetector | None = None
+
+    def share_episodes(self) -> None:
+        """The members' episodes kept in one detector of their kinds (kind code: the
+        member's index), which this resets and applies joins and leaves to."""
+        self.episodes = EpisodeDetector.together([p.episodes for p in self.members])
+        for k, plugin in enumerate(self.members):
+            plugin.share_episodes(self.episodes, k)
+
+    def reset(self) -> None:
+        if self.episodes is not None:
+            self.episodes.reset()
+
+    def apply(self, change: Membership) -> None:
+        if self.episodes is not None:
+            self.episodes.apply(change)
 
     def goal(self, ctx: FrameContext, rows: Rows, out: np.ndarray) -> np.ndarray:
+        """The goals of ``rows`` to ``out`` (N, 3); their targets (aims in the copies' frames)
+        to this frame's target buffer, which every member reads (its ``_target``)."""
         if len(self._target) != len(out):
             self._target = np.empty((len(out), 3))
-        reach_goals(ctx, self.members, self.member, rows, self._target, out)
+        target = self._target
+        share = engagement(ctx.performer)
+        # Each member's aims: 0 the participant's hand (in the copies' frames already, as the
+        # high-five's goal), else 1 + which of the aims' arrays (world frame; at most two: the
+        # gaze's and another).
+        worlds: list[np.ndarray] = []
+        sources: list[int] = []
+        for plugin in self.members:
+            plugin._engaged = share
+            plugin._target = target
+            if plugin.aim == "right_hand":
+                sources.append(0)
+                continue
+            known = [k for k, w in enumerate(worlds) if w is plugin._world]
+            if not known:
+                worlds.append(plugin._world)
+                known = [len(worlds) - 1]
+            sources.append(1 + known[0])
+        if sources != self._sources.tolist():
+            self._sources = np.array(sources, dtype=np.intp)
+        first, second = [*worlds, target, target][:2]
+        hand = ctx.participant_right_hand_local if 0 in sources else target
+        copies = ctx.copies
+        _reach_goals(
+            points3(copies.roots),
+            np.ascontiguousarray(copies.cos, dtype=float),
+            np.ascontiguousarray(copies.sin, dtype=float),
+            points3(hand),
+            points3(first),
+            points3(second),
+            self._sources,
+            self.member,
+            self._spans(rows, len(out)),
+            ctx.performer.points[RIGHT_HAND],
+            share,
+            row_index(rows),
+            target,
+            out,
+        )
         return out
 
     def compose(self, ctx: FrameContext, rows: Rows, tracked: np.ndarray, out: np.ndarray) -> None:
-        reach_targets(ctx, self.members, self.member, rows, tracked, self._target, out)
+        """The hand targets of ``rows`` from their tracked points (``tracked`` (N, 3)) and
+        targets, to ``out`` (N, 3)."""
+        params = np.array([p.compose_params(ctx.performer) for p in self.members])
+        _reach_targets(
+            np.ascontiguousarray(tracked),
+            self._target,
+            params,
+            self._modes,
+            self.member,
+            self._spans(rows, len(out)),
+            row_index(rows),
+            out,
+        )
+
+    def _spans(self, rows: Rows, n: int) -> np.ndarray:
+        if self.spans is not None:
+            return self.spans
+        self._all_of_one[1] = n if isinstance(rows, slice) else len(rows)
+        return self._all_of_one
+
+    def events(self, ctx: FrameContext, rows: Rows, reached: np.ndarray) -> ContactEvents:
+        """The episodes of ``rows`` that ended this frame (after :meth:`share_episodes`)."""
+        assert self.episodes is not None
+        away = [p.engaged < p.touch_from for p in self.members]
+        return self.episodes.update(ctx.t, rows, reached, self._target, ctx.ids, away, self.kinds)
