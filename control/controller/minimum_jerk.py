@@ -296,7 +296,7 @@ def _limited_durations(
         for k in range(steps):
             over = 0
             for j in range(samples):
-                over += _squared_speed(weights, k, j, g) > margin
+                over += not _squared_speed(weights, k, j, g) <= margin  # NaN counts as over
             if over == 0:
                 pick = k
                 break
