@@ -125,6 +125,18 @@ _ONE = np.zeros(0, dtype=np.int8)
 """No member code per row: the rows come in spans, each of one member (:class:`SideBySide`)."""
 
 
+@njit(inline="always")
+def _member_of(each: bool, member: np.ndarray, spans: np.ndarray, r: int, j: int, m: int) -> int:
+    """The member of row ``r``, the ``j``-th served: ``member[r]`` when ``each``, else the
+    member whose span of the served rows holds ``j`` (``m``: the previous served row's; the
+    rows come member after member)."""
+    if each:
+        return member[r]
+    while j >= spans[m + 1]:
+        m += 1
+    return m
+
+
 @njit(
     types.void(
         POINTS,
@@ -173,11 +185,7 @@ def _reach_goals(
     ox, oy, oz = own[0], own[1], own[2]
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        if each:
-            m = member[r]
-        else:
-            while j >= spans[m + 1]:
-                m += 1
+        m = _member_of(each, member, spans, r, j, m)
         source = sources[m]
         if source == 0:
             tx, ty, tz = hand[r, 0], hand[r, 1], hand[r, 2]
@@ -232,11 +240,7 @@ def _reach_targets(
     mode, ox, oy, oz, height, radius, lock = 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for j in range(rows_served(index, out.shape[0])):
         r = nth_row(index, j)
-        if each:
-            m = member[r]
-        else:
-            while j >= spans[m + 1]:
-                m += 1
+        m = _member_of(each, member, spans, r, j, m)
         if m != k:  # the member's settings, loaded when the member changes
             k = m
             mode = modes[m]
