@@ -100,7 +100,8 @@ def _show_rows(r: DeploymentRun, control_alone: BenchRow, cpu_alone: BenchRow) -
     name = f"{r.edges} edges x {r.crowd}, {r.seconds:g} s"
     got = "yes" if r.all_received else "NO"
     worst = max(r.summaries, key=lambda s: s["control_p50_ms"])
-    cpu_ms = max(_cpu_per_frame_ms(s) for s in r.summaries)
+    costliest = max(r.summaries, key=_cpu_per_frame_ms)
+    cpu_ms = _cpu_per_frame_ms(costliest)
     return [
         BenchRow("scale", f"{name}: hop, worst edge (every frame received in order: {got}; run "
                  f"{r.wall_s:.0f} s incl. seating {r.seat_s:.0f} s, load {r.load:.1f})",
@@ -111,7 +112,7 @@ def _show_rows(r: DeploymentRun, control_alone: BenchRow, cpu_alone: BenchRow) -
                             worst["control_p95_ms"], worst["processed"]),
                    control_alone, "~1 (as alone)"),
         with_ratio(BenchRow("scale", f"{name}: CPU per frame, worst edge", cpu_ms, cpu_ms,
-                            worst["processed"]), cpu_alone, "~1 (as alone)"),
+                            costliest["processed"]), cpu_alone, "~1 (as alone)"),
         BenchRow("scale", f"{name}: whole frame, worst edge", r.worst("frame_p50_ms"),
                  r.worst("frame_p95_ms"), worst["processed"]),
     ]  # fmt: skip
