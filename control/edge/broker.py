@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from fanfive.capture.errors import InputError
+from fanfive.control.live.thread_priority import shorten_time_slice
 
 from .credentials import Credentials, credentials_for, read_credentials, write_private
 from .nats_thread import NatsThread
@@ -239,6 +240,7 @@ def start_broker(deployment: Deployment, log_file: str | Path | None = None) -> 
                     f"broker: nats-server did not start: {_last_line(log_path)}"
                 ) from None
             time.sleep(0.05)
+    _short_slices(process.pid)
     try:
         with NatsThread(deployment.url, deployment.credentials(ADMIN_USER), "fanfive-broker") as n:
             n.call(_make_buckets(n.client))
@@ -254,6 +256,17 @@ async def _make_buckets(client: Any) -> None:
     js = client.jetstream()
     for bucket in (STAGE_BUCKET, BOOTHS_BUCKET):
         await js.create_key_value(KeyValueConfig(bucket=bucket, history=1, direct=True))
+
+
+def _short_slices(pid: int) -> None:
+    """The server's threads ask for short time slices (as the clients' NATS threads do: it
+    forwards each message as it comes); threads it starts later inherit them."""
+    try:
+        tasks = [int(t.name) for t in Path(f"/proc/{pid}/task").iterdir()]
+    except OSError:  # no /proc (not Linux)
+        return
+    for tid in tasks:
+        shorten_time_slice(tid=tid)
 
 
 def _last_line(path: Path) -> str:

@@ -71,10 +71,10 @@ FRAME_LOOP_NICE = 5
 """How much lower the frame loop thread's CPU priority is than the edge's NATS thread (Linux
 nice levels, :func:`~fanfive.control.live.thread_priority.lower_thread_priority`): with edges
 sharing the cores, a frame's arrival is stamped and queued when it comes, not when the busy
-loops of other edges give up a core. 4 edges x 25,000 on 2 quiet cores, 20 s, one run each
-(worst edge's hop p95, frames run): 12.7 ms, 67 % at 0; 6.3 ms, 99 % at 5 (7.0 ms, 93 % run
-again); 7.2 ms, 89 % at 10; 7.3 ms, 80 % at 19 (the frame loop then waits longer for its own
-GIL)."""
+loops of other edges give up a core. With it, the NATS threads (and the broker's) ask for short
+time slices (:func:`~fanfive.control.live.thread_priority.shorten_time_slice`). 4 edges x 25,000
+on 2 quiet cores, 20 s, one run each (the four edges' hop p95): 2.4-4.1 ms at 5, 3.5-4.7 ms at
+0; before the slices, 4.7-5.9 ms at 5 (the worst edge: 12.7 ms at 0, 7.2 at 10, 7.3 at 19)."""
 SEAT_CROWD_TIMEOUT_S = 600.0
 
 

@@ -2,6 +2,10 @@
 runs coroutines on it (:meth:`NatsThread.call`) or hands it messages to publish
 (:meth:`NatsThread.publish`, never waits).
 
+The loop's thread asks for a short time slice
+(:func:`~fanfive.control.live.thread_priority.shorten_time_slice`): it wakes for each message,
+and on a busy machine the message is taken when it comes, not when another thread's slice ends.
+
 The client reconnects by itself for ever (every :data:`RECONNECT_WAIT_S`); ``on_disconnect``
 and ``on_reconnect`` hear of it. No broker at the start (or credentials it refuses) is one
 :class:`BrokerUnavailable` naming the URL.
@@ -16,6 +20,7 @@ from collections.abc import Callable, Coroutine
 from typing import Any, TypeVar
 
 from fanfive.capture.errors import InputError
+from fanfive.control.live.thread_priority import shorten_time_slice
 
 from .credentials import Credentials
 
@@ -60,7 +65,7 @@ class NatsThread:
         self._connected_once = False
         self._closing = False
         self.loop = asyncio.new_event_loop()
-        self._thread = threading.Thread(target=self.loop.run_forever, name=name, daemon=True)
+        self._thread = threading.Thread(target=self._run_loop, name=name, daemon=True)
         self._thread.start()
 
         async def quiet(*_: object) -> None:
@@ -115,6 +120,10 @@ class NatsThread:
                 f"{url}: no broker answers as {credentials.user!r} ({why}); start one with "
                 "'fanfive broker'"
             ) from None
+
+    def _run_loop(self) -> None:
+        shorten_time_slice()
+        self.loop.run_forever()
 
     def call(self, coro: Coroutine[Any, Any, T], timeout: float = CALL_TIMEOUT_S) -> T:
         """Run ``coro`` on the client's loop and wait for its result (or its exception)."""

@@ -21,6 +21,7 @@ from fanfive.control.edge.edge import FRAME_LOOP_NICE
 from fanfive.control.edge.nats_thread import NatsThread
 from fanfive.control.edge.replay import PointsReplay
 from fanfive.control.edge.subjects import PERFORMER_FRAMES
+from fanfive.control.live.thread_priority import LATENCY_SLICE_S, shorten_time_slice, time_slice
 from fanfive.fixtures import DEMO_RECORDING
 
 from edge_processes import StatusWatch, finish, start_edge, summary_of
@@ -30,9 +31,27 @@ pytestmark = pytest.mark.slow
 SHOW_S = 6.0
 
 
+def _kernel_grants_slices() -> bool:
+    """This kernel grants a thread its own time slice (Linux 6.12 on): a thread of the test's
+    asks (not the main one, whose slice the processes it starts would inherit)."""
+    granted: list[bool] = []
+    asker = threading.Thread(target=lambda: granted.append(shorten_time_slice()))
+    asker.start()
+    asker.join()
+    return granted == [True]
+
+
+CUSTOM_SLICES = _kernel_grants_slices()
+
+
 @pytest.fixture(scope="module")
 def replay() -> PointsReplay:
     return PointsReplay(DEMO_RECORDING / "truth.csv", rate_hz=60.0)
+
+
+def _thread_slices(pid: int) -> dict[int, float | None]:
+    """Each thread's time slice (seconds) of process ``pid``."""
+    return {int(t.name): time_slice(int(t.name)) for t in Path(f"/proc/{pid}/task").iterdir()}
 
 
 def _thread_nice_levels(pid: int) -> dict[int, int]:
@@ -60,6 +79,12 @@ def test_every_edge_gets_every_frame_in_order(
             nice = _thread_nice_levels(e.pid)
             assert nice[e.pid] == min(19, os.nice(0) + FRAME_LOOP_NICE)
             assert os.nice(0) in nice.values()
+            if CUSTOM_SLICES:  # the NATS thread takes a frame when it comes, the broker too
+                slices = _thread_slices(e.pid)
+                assert slices[e.pid] != LATENCY_SLICE_S
+                assert LATENCY_SLICE_S in slices.values()
+        if CUSTOM_SLICES:
+            assert set(_thread_slices(broker.process.pid).values()) == {LATENCY_SLICE_S}
         junk = NatsThread(deployment.url, deployment.credentials("capture"), "test-junk")
         stop = threading.Event()
 
