@@ -235,6 +235,44 @@ def _camera_box(stage) -> dict[str, float] | None:
     return widest if widest is not None and widest["width"] > 200 else None
 
 
+SCREENSHOT_ATTEMPTS = 3
+"""Screenshots taken until one shows a sent image: on a loaded machine the page may be caught
+between two images, or the image's place read just before a layout change."""
+
+
+def _screen_vs_sent(stage, frames, tmp_path, attempt: int):
+    """A screenshot's camera image (as on screen, and resized to the images' size; RGB), every
+    image the stage was sent, and the screenshot's mean difference from each (grey levels).
+    The image's place is read before and after the screenshot; a move between them is a
+    difference of 255."""
+    import cv2
+
+    shot_path = screenshot_dir(tmp_path) / f"stage-live-{attempt}.png"
+    box = until(stage, lambda: _camera_box(stage), "the camera image", 60)
+    stage.screenshot(path=str(shot_path), timeout=120_000)
+    after = _camera_box(stage)
+    stage.wait_for_timeout(1000)  # the frames that came meanwhile are handed over
+    shot = cv2.imread(str(shot_path))[:, :, ::-1]
+    x0, y0 = round(box["x"]), round(box["y"])
+    crop = shot[y0 : y0 + round(box["height"]), x0 : x0 + round(box["width"])]
+    images = _camera_images(frames)
+    assert len(images) >= 5, len(images)
+    # The one on screen is among them: usually the last or one just after (10 a second), but on
+    # a loaded machine the page can draw seconds behind what it was sent, so all are compared.
+    w, h = cv2.imdecode(np.frombuffer(images[0][2], np.uint8), cv2.IMREAD_COLOR).shape[1::-1]
+    assert (w, h) == (480, 270)
+    shown = cv2.resize(crop, (w, h), interpolation=cv2.INTER_AREA).astype(int)
+    if after != box:
+        return crop, shown, images, [255.0] * len(images)
+    differences = [
+        np.abs(
+            shown - cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+        ).mean()
+        for _, _, j in images
+    ]
+    return crop, shown, images, differences
+
+
 def _camera_images(frames: list[bytes]) -> list[tuple[float, int, bytes]]:
     """Every camera image a stage tab was sent: its frame time, points drawn and JPEG."""
     from fanfive.control.web.wire import decode
@@ -289,30 +327,14 @@ def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_sta
     until(stage, lambda: _camera_box(stage), "the camera image", 180)
     dismiss_notices(stage)
     stage.wait_for_timeout(1000)  # the notice slides away
-    shot_path = screenshot_dir(tmp_path) / "stage-live.png"
-    box = until(stage, lambda: _camera_box(stage), "the camera image", 60)
-    stage.screenshot(path=str(shot_path), timeout=120_000)
-    stage.wait_for_timeout(1000)  # the frames that came meanwhile are handed over
-    shot = cv2.imread(str(shot_path))[:, :, ::-1]
-    x0, y0 = round(box["x"]), round(box["y"])
-    crop = shot[y0 : y0 + round(box["height"]), x0 : x0 + round(box["width"])]
-    images = _camera_images(frames)
-    assert len(images) >= 5, len(images)
-    # The one on screen is among them: usually the last or one just after (10 a second), but on
-    # a loaded machine the page can draw seconds behind what it was sent, so all are compared.
-    # the pixels at the image's place are one of the images the stage was sent
-    w, h = cv2.imdecode(np.frombuffer(images[0][2], np.uint8), cv2.IMREAD_COLOR).shape[1::-1]
-    assert (w, h) == (480, 270)
-    shown = cv2.resize(crop, (w, h), interpolation=cv2.INTER_AREA).astype(int)
-    differences = [
-        np.abs(
-            shown - cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
-        ).mean()
-        for _, _, j in images
-    ]
-    best = int(np.argmin(differences))
+    for attempt in range(1, SCREENSHOT_ATTEMPTS + 1):
+        crop, shown, images, differences = _screen_vs_sent(stage, frames, tmp_path, attempt)
+        best = int(np.argmin(differences))
+        if differences[best] < 10:
+            break
     figure(
-        f"stage camera image vs the one sent: mean |difference| {differences[best]:.1f} grey levels"
+        f"stage camera image vs the one sent: mean |difference| {differences[best]:.1f} grey "
+        f"levels (screenshot {attempt} of at most {SCREENSHOT_ATTEMPTS})"
     )
     assert differences[best] < 10 and shown.std() > 20, (differences[best], shown.std())
     # each drawn point's colour is where the synthetic performer's truth point is: in the image
