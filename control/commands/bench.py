@@ -707,6 +707,66 @@ copy's hand where the performer's is, and the speed-limited reaches out of that 
 about 1.5 s (rows with longer plans); the "first second" row times that start."""
 
 
+CONTROLLER_FPS = 60.0
+"""The controller bench's frame rate."""
+
+
+def controller_frames(
+    n: int,
+    calls: int,
+    *,
+    outputs: bool = False,
+    mix: str | None = None,
+    settle_s: float = SETTLE_S,
+) -> Callable[[], object]:
+    """One controller update a call for ``calls`` calls (+ 2 warm-ups) of a crowd of ``n``
+    (:func:`bench_controller`'s frames): the crowd's samples and the performer's made
+    beforehand, the show run ``settle_s`` first; ``outputs``: every output materialised."""
+    import numpy as np
+
+    from fanfive.capture.points import SixPoints
+    from fanfive.control.controller.copies_controller import CopiesController
+    from fanfive.control.controller.placement import InFrontPlacement
+    from fanfive.control.crowd.simulated import SimulatedCrowd, parse_mix
+    from fanfive.pose.body.skeleton import Skeleton
+
+    fps = CONTROLLER_FPS
+    # Standing 2.5 m from the camera facing it, right hand 0.3 m forward.
+    positions = np.array(
+        [
+            [0.0, 1.5, 2.5],
+            [0.3, 0.9, 2.5],
+            [-0.25, 1.35, 2.2],
+            [0.0, 0.95, 2.5],
+            [0.1, 0.08, 2.5],
+            [-0.1, 0.08, 2.5],
+        ]
+    )
+    rotations = np.full((6, 4), np.nan)
+    confidence = np.ones(6)
+    crowd = SimulatedCrowd(n, mix=parse_mix(mix) if mix else None)
+    poses = [crowd.sample(k / fps) for k in range(8)]  # the crowd's motion, cycled
+    start = round(settle_s * fps)
+    count = start + calls + 2  # + the warm-up calls
+    samples = [poses[k % len(poses)].at(k / fps) for k in range(count + 1)]
+    # The performer's sample of each frame, stamped with the frame's time as a live show's.
+    performer = [SixPoints(s.t, positions, rotations, confidence) for s in samples]
+    controller = CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
+    for k in range(start + 1):
+        controller.update(samples[k].t, performer[k], samples[k])
+    clock = iter(range(start + 1, count + 1))
+
+    def step() -> object:
+        k = next(clock)
+        out = controller.update(samples[k].t, performer[k], samples[k]).copies
+        if outputs:
+            arm = out.limbs["right_arm"]
+            return out.head_rotation, arm.hand, arm.target, arm.positions, arm.rotations
+        return out
+
+    return step
+
+
 def bench_controller(quick: bool) -> list[BenchRow]:
     """The whole per-frame controller update (placement, orientation, each participant's chosen
     interaction with the speed-limited minimum-jerk hands, arm reach, events) at 60 fps for 1 to
@@ -721,57 +781,10 @@ def bench_controller(quick: bool) -> list[BenchRow]:
     sample is made beforehand."""
     import numpy as np
 
-    from fanfive.capture.points import SixPoints
-    from fanfive.control.controller.copies_controller import CopiesController
     from fanfive.control.controller.minimum_jerk import MinimumJerkTracker
-    from fanfive.control.controller.placement import InFrontPlacement
-    from fanfive.control.crowd.simulated import SimulatedCrowd, parse_mix
-    from fanfive.pose.body.skeleton import Skeleton
 
     repeat = 20 if quick else 100
-    fps = 60.0
-    # Standing 2.5 m from the camera facing it, right hand 0.3 m forward.
-    positions = np.array(
-        [
-            [0.0, 1.5, 2.5],
-            [0.3, 0.9, 2.5],
-            [-0.25, 1.35, 2.2],
-            [0.0, 0.95, 2.5],
-            [0.1, 0.08, 2.5],
-            [-0.1, 0.08, 2.5],
-        ]
-    )
-    rotations = np.full((6, 4), np.nan)
-    confidence = np.ones(6)
-
-    def frames(
-        n: int,
-        outputs: bool = False,
-        mix: str | None = None,
-        settle_s: float = SETTLE_S,
-        calls: int = repeat,
-    ) -> Callable[[], object]:
-        crowd = SimulatedCrowd(n, mix=parse_mix(mix) if mix else None)
-        poses = [crowd.sample(k / fps) for k in range(8)]  # the crowd's motion, cycled
-        start = round(settle_s * fps)
-        count = start + calls + 2  # + the warm-up calls
-        samples = [poses[k % len(poses)].at(k / fps) for k in range(count + 1)]
-        # The performer's sample of each frame, stamped with the frame's time as a live show's.
-        performer = [SixPoints(s.t, positions, rotations, confidence) for s in samples]
-        controller = CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
-        for k in range(start + 1):
-            controller.update(samples[k].t, performer[k], samples[k])
-        clock = iter(range(start + 1, count + 1))
-
-        def step() -> object:
-            k = next(clock)
-            out = controller.update(samples[k].t, performer[k], samples[k]).copies
-            if outputs:
-                arm = out.limbs["right_arm"]
-                return out.head_rotation, arm.hand, arm.target, arm.positions, arm.rotations
-            return out
-
-        return step
+    fps = CONTROLLER_FPS
 
     def tracker(n: int) -> Callable[[], object]:
         rng = np.random.default_rng(0)
@@ -784,16 +797,16 @@ def bench_controller(quick: bool) -> list[BenchRow]:
     core_1, one = paired_rows(
         name,
         ("tracker alone N=1", "update N=1"),
-        (tracker(1), frames(1, calls=10 * repeat)),
+        (tracker(1), controller_frames(1, 10 * repeat)),
         10 * repeat,
         "",
     )
     one = replace(one, goal="<= 0.25 ms (ratio: to the tracker alone)")
-    hundred = row(name, "update N=100", frames(100), repeat)
+    hundred = row(name, "update N=100", controller_frames(100, repeat), repeat)
     ten_k, mixed_10k = paired_rows(
         name,
         ("update N=10000", "update N=10000 mixed"),
-        (frames(10_000), frames(10_000, mix=MIXED_CROWD)),
+        (controller_frames(10_000, repeat), controller_frames(10_000, repeat, mix=MIXED_CROWD)),
         repeat,
         "<= 1.3 (high-five only)",
     )
@@ -801,15 +814,17 @@ def bench_controller(quick: bool) -> list[BenchRow]:
     core, hundred_k = paired_rows(
         name,
         ("tracker alone N=100000", "update N=100000"),
-        (tracker(100_000), frames(100_000)),
+        (tracker(100_000), controller_frames(100_000, repeat)),
         repeat,
         "<= 3 (the tracker alone); <= 20 ms",
     )
-    mixed_100k = row(name, "update N=100000 mixed", frames(100_000, mix=MIXED_CROWD), repeat)
+    mixed_100k = row(
+        name, "update N=100000 mixed", controller_frames(100_000, repeat, mix=MIXED_CROWD), repeat
+    )
     joining = row(
         name,
         "update N=100000, the first second after all joined",
-        frames(100_000, settle_s=0.0, calls=round(fps) - 2),
+        controller_frames(100_000, round(fps) - 2, settle_s=0.0),
         round(fps) - 2,
     )
     return [
@@ -827,7 +842,12 @@ def bench_controller(quick: bool) -> list[BenchRow]:
         ),
         with_ratio(mixed_100k, mixed_10k, "~10 (linear)"),
         joining,
-        row(name, "update+outputs N=100000", frames(100_000, outputs=True), repeat),
+        row(
+            name,
+            "update+outputs N=100000",
+            controller_frames(100_000, repeat, outputs=True),
+            repeat,
+        ),
     ]
 
 

@@ -4,8 +4,9 @@ scale`), as rows of the bench table.
 Runs, each a broker, edges with simulated crowds and a replayed points file at 60 Hz:
 
 1. idle: one edge, one participant: the broker hop with nothing else to do;
-2. one edge of 25,000 alone: its whole frame, the controller's update, its CPU per frame and
-   so the participants one core serves at 60 Hz;
+2. one edge of 25,000 alone: its whole frame, the controller's update (against the same
+   update in this process, as ``fanfive bench controller`` times it: back to back, the crowd
+   sampled beforehand), its CPU per frame and so the participants one core serves at 60 Hz;
 3. the full show: 4 edges x 25,000 for 60 s: every frame received in order, the hop under
    that load (goal p95 <= 5 ms), the controller's update (wall time) and each edge's CPU per
    frame against (2), the fraction of frames each edge ran (it skips to the newest when it
@@ -25,7 +26,7 @@ from typing import TYPE_CHECKING
 from fanfive.capture.errors import InputError
 from fanfive.fixtures import DEMO_RECORDING
 
-from .bench import BenchRow, with_ratio
+from .bench import BenchRow, controller_frames, row, with_ratio
 
 if TYPE_CHECKING:
     from fanfive.control.edge.scale import DeploymentRun
@@ -36,6 +37,8 @@ FULL = (4, 25_000, 60.0)
 QUICK = (2, 200, 4.0)
 KEEPS_UP = 0.95
 HOP_GOAL_MS = 5.0
+IN_PROCESS_CALLS = 100
+"""Updates timed in this process (``fanfive bench controller``'s count)."""
 SEARCH = (10_000, 5_000, 2_500, 1_000, 500, 250, 100)
 RATE_HZ = 60.0
 
@@ -64,6 +67,9 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
     rows += [BenchRow("scale", "hop idle: 1 edge, 1 participant", s["hop_p50_ms"],
                      s["hop_p95_ms"], idle.published, goal="< 1 ms")]  # fmt: skip
     edges, crowd, seconds = QUICK if quick else FULL
+    calls = IN_PROCESS_CALLS // 5 if quick else IN_PROCESS_CALLS
+    in_process = row("scale", f"controller update N={crowd} in this process (as bench "
+                     "controller)", controller_frames(crowd, calls), calls)  # fmt: skip
     alone = run(1, crowd, seconds / 3)
     a = alone.summaries[0]
     cpu_ms = _cpu_per_frame_ms(a)
@@ -72,13 +78,14 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
         "scale", f"edge alone N={crowd}: controller update", a["control_p50_ms"],
         a["control_p95_ms"], a["processed"],
     )  # fmt: skip
+    rows.append(in_process)
     cpu_alone = BenchRow("scale", f"edge alone N={crowd}: CPU per frame = {per_core:,.0f} "
                          f"participants per core at {RATE_HZ:g} Hz", cpu_ms, cpu_ms,
                          a["processed"])  # fmt: skip
     rows += [
         BenchRow("scale", f"edge alone N={crowd}: whole frame ({alone.kept_up:.0%} of frames run)",
                  a["frame_p50_ms"], a["frame_p95_ms"], a["processed"]),
-        control_alone,
+        with_ratio(control_alone, in_process, "~1 (as in one process)"),
         cpu_alone,
     ]  # fmt: skip
     full = run(edges, crowd, seconds)
