@@ -13,12 +13,16 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.sources.base import FrameSource
+
+if TYPE_CHECKING:
+    from fanfive.capture.points import SixPoints
+    from fanfive.control.controller.copies_controller import CopiesController
 
 
 @dataclass(frozen=True)
@@ -711,6 +715,60 @@ CONTROLLER_FPS = 60.0
 """The controller bench's frame rate."""
 
 
+def bench_performer(t: float) -> SixPoints:
+    """The controller benches' performer at ``t``: standing 2.5 m from the camera facing it,
+    right hand 0.3 m forward, every point seen, no rotations."""
+    import numpy as np
+
+    from fanfive.capture.points import SixPoints
+
+    positions = np.array(
+        [
+            [0.0, 1.5, 2.5],
+            [0.3, 0.9, 2.5],
+            [-0.25, 1.35, 2.2],
+            [0.0, 0.95, 2.5],
+            [0.1, 0.08, 2.5],
+            [-0.1, 0.08, 2.5],
+        ]
+    )
+    return SixPoints(t, positions, np.full((6, 4), np.nan), np.ones(6))
+
+
+def bench_copies_controller() -> CopiesController:
+    """The controller benches' controller: copies in front of their participants, the avatar
+    1.7 m tall."""
+    from fanfive.control.controller.copies_controller import CopiesController
+    from fanfive.control.controller.placement import InFrontPlacement
+    from fanfive.pose.body.skeleton import Skeleton
+
+    return CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
+
+
+def paced_controller_ms(n: int, calls: int, rate_hz: float = CONTROLLER_FPS) -> list[float]:
+    """Wall times (ms) of ``calls`` controller updates of a crowd of ``n`` run as a live show
+    runs them (an edge's frame loop): one every ``1 / rate_hz`` s of the wall clock, the crowd
+    sampled before each (not timed), after :data:`SETTLE_S` of show run back to back."""
+    from fanfive.control.crowd.simulated import SimulatedCrowd
+
+    crowd, controller = SimulatedCrowd(n), bench_copies_controller()
+    settle = round(SETTLE_S * rate_hz)
+    times: list[float] = []
+    for k in range(settle + calls):
+        if k == settle:
+            start = time.monotonic()
+        t = k / rate_hz
+        sample = crowd.sample(t)
+        t0 = time.perf_counter()
+        controller.update(t, bench_performer(t), sample)
+        if k >= settle:
+            times.append(1e3 * (time.perf_counter() - t0))
+            delay = start + (k - settle + 1) / rate_hz - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+    return times
+
+
 def controller_frames(
     n: int,
     calls: int,
@@ -722,36 +780,17 @@ def controller_frames(
     """One controller update a call for ``calls`` calls (+ 2 warm-ups) of a crowd of ``n``
     (:func:`bench_controller`'s frames): the crowd's samples and the performer's made
     beforehand, the show run ``settle_s`` first; ``outputs``: every output materialised."""
-    import numpy as np
-
-    from fanfive.capture.points import SixPoints
-    from fanfive.control.controller.copies_controller import CopiesController
-    from fanfive.control.controller.placement import InFrontPlacement
     from fanfive.control.crowd.simulated import SimulatedCrowd, parse_mix
-    from fanfive.pose.body.skeleton import Skeleton
 
     fps = CONTROLLER_FPS
-    # Standing 2.5 m from the camera facing it, right hand 0.3 m forward.
-    positions = np.array(
-        [
-            [0.0, 1.5, 2.5],
-            [0.3, 0.9, 2.5],
-            [-0.25, 1.35, 2.2],
-            [0.0, 0.95, 2.5],
-            [0.1, 0.08, 2.5],
-            [-0.1, 0.08, 2.5],
-        ]
-    )
-    rotations = np.full((6, 4), np.nan)
-    confidence = np.ones(6)
     crowd = SimulatedCrowd(n, mix=parse_mix(mix) if mix else None)
     poses = [crowd.sample(k / fps) for k in range(8)]  # the crowd's motion, cycled
     start = round(settle_s * fps)
     count = start + calls + 2  # + the warm-up calls
     samples = [poses[k % len(poses)].at(k / fps) for k in range(count + 1)]
     # The performer's sample of each frame, stamped with the frame's time as a live show's.
-    performer = [SixPoints(s.t, positions, rotations, confidence) for s in samples]
-    controller = CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
+    performer = [bench_performer(s.t) for s in samples]
+    controller = bench_copies_controller()
     for k in range(start + 1):
         controller.update(samples[k].t, performer[k], samples[k])
     clock = iter(range(start + 1, count + 1))

@@ -4,9 +4,11 @@ scale`), as rows of the bench table.
 Runs, each a broker, edges with simulated crowds and a replayed points file at 60 Hz:
 
 1. idle: one edge, one participant: the broker hop with nothing else to do;
-2. one edge of 25,000 alone: its whole frame, the controller's update (against the same
-   update in this process, as ``fanfive bench controller`` times it: back to back, the crowd
-   sampled beforehand), its CPU per frame and so the participants one core serves at 60 Hz;
+2. one edge of 25,000 alone: its whole frame, the controller's update, its CPU per frame and
+   so the participants one core serves at 60 Hz; beside it the same update in this process,
+   as ``fanfive bench controller`` times it (back to back, the crowd sampled beforehand) and
+   paced as an edge runs it (a frame every 1/60 s, the crowd sampled between: the caches
+   hold other work's data when a frame starts), the edge's update a ratio of the paced one;
 3. the full show: 4 edges x 25,000 for 60 s: every frame received in order, the hop under
    that load (goal p95 <= 5 ms), the controller's update (wall time) and each edge's CPU per
    frame against (2), the fraction of frames each edge ran (it skips to the newest when it
@@ -23,10 +25,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from fanfive.capture.errors import InputError
 from fanfive.fixtures import DEMO_RECORDING
 
-from .bench import BenchRow, controller_frames, row, with_ratio
+from .bench import BenchRow, controller_frames, paced_controller_ms, row, with_ratio
 
 if TYPE_CHECKING:
     from fanfive.control.edge.scale import DeploymentRun
@@ -70,6 +74,12 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
     calls = IN_PROCESS_CALLS // 5 if quick else IN_PROCESS_CALLS
     in_process = row("scale", f"controller update N={crowd} in this process (as bench "
                      "controller)", controller_frames(crowd, calls), calls)  # fmt: skip
+    paced = paced_controller_ms(crowd, calls, RATE_HZ)
+    in_process_paced = with_ratio(
+        BenchRow("scale", f"the same paced at {RATE_HZ:g} Hz, the crowd sampled between frames",
+                 float(np.median(paced)), float(np.percentile(paced, 95)), calls),
+        in_process,
+    )  # fmt: skip
     alone = run(1, crowd, seconds / 3)
     a = alone.summaries[0]
     cpu_ms = _cpu_per_frame_ms(a)
@@ -78,14 +88,14 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
         "scale", f"edge alone N={crowd}: controller update", a["control_p50_ms"],
         a["control_p95_ms"], a["processed"],
     )  # fmt: skip
-    rows.append(in_process)
+    rows += [in_process, in_process_paced]
     cpu_alone = BenchRow("scale", f"edge alone N={crowd}: CPU per frame = {per_core:,.0f} "
                          f"participants per core at {RATE_HZ:g} Hz", cpu_ms, cpu_ms,
                          a["processed"])  # fmt: skip
     rows += [
         BenchRow("scale", f"edge alone N={crowd}: whole frame ({alone.kept_up:.0%} of frames run)",
                  a["frame_p50_ms"], a["frame_p95_ms"], a["processed"]),
-        with_ratio(control_alone, in_process, "~1 (as in one process)"),
+        with_ratio(control_alone, in_process_paced, "~1 (as in one process, paced)"),
         cpu_alone,
     ]  # fmt: skip
     full = run(edges, crowd, seconds)
