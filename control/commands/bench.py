@@ -23,6 +23,8 @@ from fanfive.capture.sources.base import FrameSource
 if TYPE_CHECKING:
     from fanfive.capture.points import SixPoints
     from fanfive.control.controller.copies_controller import CopiesController
+    from fanfive.control.crowd.simulated import SimulatedCrowd
+    from fanfive.pose.body.skeleton import SkeletonPose
 
 
 @dataclass(frozen=True)
@@ -745,13 +747,17 @@ def bench_copies_controller() -> CopiesController:
     return CopiesController(InFrontPlacement(), Skeleton.from_height(1.7))
 
 
-def paced_controller_ms(n: int, calls: int, rate_hz: float = CONTROLLER_FPS) -> list[float]:
-    """Wall times (ms) of ``calls`` controller updates of a crowd of ``n`` run as a live show
-    runs them (an edge's frame loop): one every ``1 / rate_hz`` s of the wall clock, the crowd
-    sampled before each (not timed), after :data:`SETTLE_S` of show run back to back."""
-    from fanfive.control.crowd.simulated import SimulatedCrowd
-
-    crowd, controller = SimulatedCrowd(n), bench_copies_controller()
+def paced_controller_ms(
+    controller: CopiesController,
+    crowd: SimulatedCrowd,
+    performer_at: Callable[[float], tuple[SixPoints, SkeletonPose | None]],
+    calls: int,
+    rate_hz: float = CONTROLLER_FPS,
+) -> list[float]:
+    """Wall times (ms) of ``calls`` updates of ``controller`` run as a live show runs them (an
+    edge's frame loop): one every ``1 / rate_hz`` s of the wall clock, ``crowd`` sampled and
+    the performer's points and pose taken (``performer_at(t)``) before each, not timed; after
+    :data:`SETTLE_S` of show run back to back."""
     settle = round(SETTLE_S * rate_hz)
     times: list[float] = []
     for k in range(settle + calls):
@@ -759,8 +765,9 @@ def paced_controller_ms(n: int, calls: int, rate_hz: float = CONTROLLER_FPS) -> 
             start = time.monotonic()
         t = k / rate_hz
         sample = crowd.sample(t)
+        points, pose = performer_at(t)
         t0 = time.perf_counter()
-        controller.update(t, bench_performer(t), sample)
+        controller.update(t, points, sample, pose)
         if k >= settle:
             times.append(1e3 * (time.perf_counter() - t0))
             delay = start + (k - settle + 1) / rate_hz - time.monotonic()

@@ -6,9 +6,10 @@ Runs, each a broker, edges with simulated crowds and a replayed points file at 6
 1. idle: one edge, one participant: the broker hop with nothing else to do;
 2. one edge of 25,000 alone: its whole frame, the controller's update, its CPU per frame and
    so the participants one core serves at 60 Hz; beside it the same update in this process,
-   as ``fanfive bench controller`` times it (back to back, the crowd sampled beforehand) and
-   paced as an edge runs it (a frame every 1/60 s, the crowd sampled between: the caches
-   hold other work's data when a frame starts), the edge's update a ratio of the paced one;
+   as ``fanfive bench controller`` times it (back to back, the crowd sampled beforehand, the
+   performer standing still) and as the edge alone runs it (the same show replayed, the crowd
+   behind booths, a frame every 1/60 s with the crowd sampled between: the caches hold other
+   work's data when a frame starts), the edge's update a ratio of the latter;
 3. the full show: 4 edges x 25,000 for 60 s: every frame received in order, the hop under
    that load (goal p95 <= 5 ms), the controller's update (wall time) and each edge's CPU per
    frame against (2), the fraction of frames each edge ran (it skips to the newest when it
@@ -23,6 +24,7 @@ Runs, each a broker, edges with simulated crowds and a replayed points file at 6
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -33,7 +35,9 @@ from fanfive.fixtures import DEMO_RECORDING
 from .bench import BenchRow, controller_frames, paced_controller_ms, row, with_ratio
 
 if TYPE_CHECKING:
+    from fanfive.capture.points import SixPoints
     from fanfive.control.edge.scale import DeploymentRun
+    from fanfive.pose.body.skeleton import SkeletonPose
 
 Run = Callable[[int, int, float], "DeploymentRun"]
 
@@ -57,13 +61,13 @@ def scale_rows(quick: bool) -> list[BenchRow]:
 
     rows: list[BenchRow] = []
     try:
-        _measure(run, quick, rows)
+        _measure(run, points, quick, rows)
     except InputError as exc:  # a run that could not finish (edges not seated in time ...)
         rows.append(BenchRow("scale", f"NOT COMPLETED: {exc}", float("nan"), float("nan"), 0))
     return rows
 
 
-def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
+def _measure(run: Run, points: Path, quick: bool, rows: list[BenchRow]) -> None:
     """The runs of the module docstring, appending each one's rows as it ends."""
 
     idle = run(1, 1, 2.0 if quick else 10.0)
@@ -74,10 +78,11 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
     calls = IN_PROCESS_CALLS // 5 if quick else IN_PROCESS_CALLS
     in_process = row("scale", f"controller update N={crowd} in this process (as bench "
                      "controller)", controller_frames(crowd, calls), calls)  # fmt: skip
-    paced = paced_controller_ms(crowd, calls, RATE_HZ)
+    paced = _as_the_edge_runs_it(points, crowd, round(seconds / 3 * RATE_HZ))
     in_process_paced = with_ratio(
-        BenchRow("scale", f"the same paced at {RATE_HZ:g} Hz, the crowd sampled between frames",
-                 float(np.median(paced)), float(np.percentile(paced, 95)), calls),
+        BenchRow("scale", f"the same as the edge alone runs it: the show replayed, booths, "
+                 f"paced at {RATE_HZ:g} Hz, the crowd sampled between frames",
+                 float(np.median(paced)), float(np.percentile(paced, 95)), len(paced)),
         in_process,
     )  # fmt: skip
     alone = run(1, crowd, seconds / 3)
@@ -102,6 +107,29 @@ def _measure(run: Run, quick: bool, rows: list[BenchRow]) -> None:
     rows += _show_rows(full, control_alone, cpu_alone)
     if not quick:
         rows.append(_largest(run, edges))
+
+
+def _as_the_edge_runs_it(points: Path, crowd: int, calls: int) -> list[float]:
+    """The controller's update (wall ms) in this process on what an edge alone gets: ``points``
+    replayed as the publisher sends it (its calibration's skeleton, its pose), a crowd of
+    ``crowd`` standing behind the stage's first booths, a frame every 1 / :data:`RATE_HZ` s."""
+    from fanfive.control.controller.copies_controller import CopiesController
+    from fanfive.control.controller.placement import BoothPlacement
+    from fanfive.control.crowd.simulated import SimulatedCrowd
+    from fanfive.control.edge.booths import DEFAULT_BOOTH_SPACING_M, DEFAULT_BOOTHS, BoothLayout
+    from fanfive.control.edge.replay import PointsReplay
+
+    replay = PointsReplay(points, RATE_HZ)
+    slots = BoothLayout(DEFAULT_BOOTHS, DEFAULT_BOOTH_SPACING_M).slots()[:crowd]
+    controller = CopiesController(BoothPlacement(slots), replay.solved.calibration.skeleton)
+
+    def performer_at(t: float) -> tuple[SixPoints, SkeletonPose | None]:
+        frame = replay.frame(t)
+        return frame.points, frame.pose
+
+    return paced_controller_ms(
+        controller, SimulatedCrowd(crowd, booths=slots), performer_at, calls, RATE_HZ
+    )
 
 
 def _cpu_per_frame_ms(summary: dict[str, float]) -> float:
