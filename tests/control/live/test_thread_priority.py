@@ -7,6 +7,7 @@ import os
 import platform
 import sys
 import threading
+from collections.abc import Callable
 
 import pytest
 
@@ -25,25 +26,34 @@ def _nice(tid: int) -> int:
     return os.getpriority(os.PRIO_PROCESS, tid)
 
 
-def test_only_the_calling_thread_is_lowered_and_threads_it_starts_inherit_it() -> None:
-    main = threading.get_native_id()
-    before = _nice(main)
-    seen: dict[str, int] = {}
+def _changed_in_a_thread(
+    change: Callable[[], object], read: Callable[[int], object]
+) -> dict[str, object]:
+    """In a new thread: ``read`` of it before, what ``change()`` returns, ``read`` after, and
+    ``read`` of a thread it then starts ("child")."""
+    seen: dict[str, object] = {}
 
-    def lowered() -> None:
+    def run() -> None:
         me = threading.get_native_id()
-        seen["before"] = _nice(me)
-        seen["ok"] = lower_thread_priority(3)
-        seen["after"] = _nice(me)
-        child = threading.Thread(target=lambda: seen.update(child=_nice(threading.get_native_id())))
+        seen["before"] = read(me)
+        seen["ok"] = change()
+        seen["after"] = read(me)
+        child = threading.Thread(target=lambda: seen.update(child=read(threading.get_native_id())))
         child.start()
         child.join()
 
-    thread = threading.Thread(target=lowered)
+    thread = threading.Thread(target=run)
     thread.start()
     thread.join()
+    return seen
+
+
+def test_only_the_calling_thread_is_lowered_and_threads_it_starts_inherit_it() -> None:
+    main = threading.get_native_id()
+    before = _nice(main)
+    seen = _changed_in_a_thread(lambda: lower_thread_priority(3), _nice)
     assert seen["ok"] is True
-    assert seen["after"] == min(19, seen["before"] + 3)
+    assert seen["after"] == min(19, int(seen["before"]) + 3)
     assert seen["child"] == seen["after"]
     assert _nice(main) == before
 
@@ -58,26 +68,14 @@ def _kernel_has_custom_slices() -> bool:
 def test_a_shortened_slice_is_the_threads_own_keeps_its_nice_level_and_is_inherited() -> None:
     main = threading.get_native_id()
     before = time_slice(main)
-    seen: dict[str, object] = {}
 
-    def latency_bound() -> None:
-        me = threading.get_native_id()
-        lower_thread_priority(2)
-        seen["nice"] = _nice(me)
-        seen["ok"] = shorten_time_slice(2.5e-4)
-        seen["slice"], seen["nice_after"] = time_slice(me), _nice(me)
-        child = threading.Thread(
-            target=lambda: seen.update(child=time_slice(threading.get_native_id()))
-        )
-        child.start()
-        child.join()
+    def lowered_and_shortened() -> bool:
+        return lower_thread_priority(2) and shorten_time_slice(2.5e-4)
 
-    thread = threading.Thread(target=latency_bound)
-    thread.start()
-    thread.join()
-    assert seen["ok"] is True
-    assert seen["slice"] == pytest.approx(2.5e-4) and seen["child"] == pytest.approx(2.5e-4)
-    assert seen["nice_after"] == seen["nice"]
+    seen = _changed_in_a_thread(lowered_and_shortened, lambda tid: (time_slice(tid), _nice(tid)))
+    (slice_before, nice_before), after, child = seen["before"], seen["after"], seen["child"]
+    assert seen["ok"] is True and slice_before != pytest.approx(2.5e-4)
+    assert after == child == (pytest.approx(2.5e-4), min(19, nice_before + 2))
     assert time_slice(main) == before != pytest.approx(2.5e-4)
 
 
