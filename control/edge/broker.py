@@ -216,7 +216,8 @@ class Broker:
 
 def start_broker(deployment: Deployment, log_file: str | Path | None = None) -> Broker:
     """Start nats-server on ``deployment``'s configuration, wait until it accepts clients
-    and make sure its key-value buckets exist. An :class:`InputError` if it cannot start
+    (then its threads ask for short time slices, :func:`_short_slices`) and make sure its
+    key-value buckets exist. An :class:`InputError` if it cannot start
     (its own last log line says why: a port in use ...)."""
     log_path = Path(log_file) if log_file else deployment.dir / "nats-server.log"
     with open(log_path, "ab") as out:
