@@ -363,8 +363,9 @@ def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_sta
     assert on_screen >= 4, on_screen
 
     # the status line against the recording's own times and the show's log
-    figures = STATUS.search(stage.inner_text("body"))
-    assert figures, stage.inner_text("body")
+    # Read until whole: the page re-renders the line each second, and a read in between
+    # finds it part-drawn.
+    figures = until(stage, lambda: STATUS.search(stage.inner_text("body")), "the status line", 30)
     logged = [tuple(map(float, m)) for m in LOGGED.findall("".join(LOG[-40:]))][-5:]
     stage.get_by_role("checkbox").first.check()  # the plain background (OBS) hides the camera
     until(stage, lambda: _camera_box(stage) is None, "the camera to hide", 60)
