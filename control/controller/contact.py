@@ -116,6 +116,7 @@ class ContactDetector:
 
     def reset(self) -> None:
         self.relative = np.zeros((0, 3))
+        self._spare = np.zeros((0, 3))  # the next relative positions when every row is served
         self.armed = np.zeros(0, dtype=bool)
         self._candidates = np.zeros(0, dtype=bool)
         self._hit_rows = np.zeros(0, np.intp)
@@ -153,7 +154,10 @@ class ContactDetector:
             self.relative[rows] = a[rows] - b[rows]
             return ContactEvents.none()
         index = row_index(rows)
-        candidate, hit, when, speed = self._hits(len(a) if isinstance(rows, slice) else len(rows))
+        every = isinstance(rows, slice)
+        candidate, hit, when, speed = self._hits(len(a) if every else len(index))
+        if every and self._spare.shape != self.relative.shape:
+            self._spare = np.empty_like(self.relative)
         k = _contacts(
             np.ascontiguousarray(a, dtype=float),
             np.ascontiguousarray(b, dtype=float),
@@ -162,6 +166,7 @@ class ContactDetector:
             dt,
             self._limits,
             self.relative,
+            self._spare,
             self.armed,
             self.last_t,
             candidate,
@@ -169,6 +174,8 @@ class ContactDetector:
             when,
             speed,
         )
+        if every:  # the kernel kept this frame's relative positions in the spare buffer
+            self.relative, self._spare = self._spare, self.relative
         if not k:
             return ContactEvents.none()
         return ContactEvents(
@@ -223,16 +230,18 @@ def _armed(
     armed: np.ndarray,
     last_t: np.ndarray,
     candidate: np.ndarray,
-) -> None:
+) -> tuple[float, float, float]:
     """Row ``r`` (the ``j``-th served; ``a``, ``b``, ``relative`` flat, indexed 3 r + axis):
     re-armed if far apart and past the refractory time; ``candidate[j]``: armed and near (its
-    contact is then checked). Bitwise ``|`` and ``&``, not ``or`` and ``and``: no branches."""
+    contact is then checked); returns its relative position now. Bitwise ``|`` and ``&``, not
+    ``or`` and ``and``: no branches."""
     px, py, pz = relative[3 * r], relative[3 * r + 1], relative[3 * r + 2]
     ex, ey, ez = a[3 * r] - b[3 * r], a[3 * r + 1] - b[3 * r + 1], a[3 * r + 2] - b[3 * r + 2]
     end2 = ex * ex + ey * ey + ez * ez
     arm = armed[r] | ((end2 > limits[2] * limits[2]) & (t - last_t[r] >= limits[3]))
     armed[r] = arm
     candidate[j] = arm & _near(px, py, pz, ex - px, ey - py, ez - pz, limits[0] * limits[0])
+    return ex, ey, ez
 
 
 @njit(
@@ -243,6 +252,7 @@ def _armed(
         types.float64,
         types.float64,
         _ROWS,
+        POINTS,
         POINTS,
         types.boolean[::1],
         _ROWS,
@@ -263,6 +273,7 @@ def _contacts(
     dt: float,
     limits: np.ndarray,
     relative: np.ndarray,
+    fresh: np.ndarray,
     armed: np.ndarray,
     last_t: np.ndarray,
     candidate: np.ndarray,
@@ -273,15 +284,19 @@ def _contacts(
     """One frame of the rows ``index`` (:func:`~.rows.row_index`) of ``a``, ``b`` (N, 3): the state
     updated, hits written to ``hit`` (rows), ``when`` and ``speed``; returns how many.
     ``limits``: distance, closing speed, rearm distance, refractory; ``candidate``: room for a
-    flag per served row. Three loops: every row re-armed and flagged when near (branch-free,
-    so it vectorises), the flagged few checked for a contact, every row's relative position
-    kept."""
+    flag per served row. Every row re-armed and flagged when near (branch-free, so it
+    vectorises), then the flagged few checked for a contact; each served row's relative
+    position now is kept: with every row served, written to ``fresh`` in the first loop
+    (``relative`` is then last frame's, which the caller swaps for it), else to ``relative``
+    in a last loop."""
     distance2, closing_speed = limits[0] ** 2, limits[1]
     n = rows_served(index, a.shape[0])
-    af, bf, rf = a.ravel(), b.ravel(), relative.ravel()
+    af, bf, rf, ff = a.ravel(), b.ravel(), relative.ravel(), fresh.ravel()
     if index.shape[0] == 0:  # every row: r = j, a loop numba vectorises
         for j in range(n):
-            _armed(j, j, af, bf, t, limits, rf, armed, last_t, candidate)
+            ff[3 * j], ff[3 * j + 1], ff[3 * j + 2] = _armed(
+                j, j, af, bf, t, limits, rf, armed, last_t, candidate
+            )
     else:
         for j in range(n):
             _armed(index[j], j, af, bf, t, limits, rf, armed, last_t, candidate)
@@ -308,10 +323,7 @@ def _contacts(
             last_t[r] = at
             hit[k], when[k], speed[k] = r, at, math.sqrt(step2) / dt
             k += 1
-    if index.shape[0] == 0:
-        for i in range(3 * n):
-            rf[i] = af[i] - bf[i]
-    else:
+    if index.shape[0] > 0:
         for j in range(n):
             r = index[j]
             for axis in range(3):
