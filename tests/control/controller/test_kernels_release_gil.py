@@ -46,13 +46,18 @@ def counter() -> Iterator[list[int]]:
         sys.setswitchinterval(old)
 
 
-def _counted_during(count: list[int], call: Callable[[], object], calls: int = 10) -> int:
+def _counted_during(count: list[int], call: Callable[[], object], calls: int = 300) -> int:
+    """How far the helper counted inside ``call()``, called until it has counted or ``calls``
+    times: on a loaded machine its thread may get no core during a few calls (in CI beside other
+    work it counted 0 in 10), while a pass holding the GIL keeps it at 0 however often."""
     call()  # a first frame may differ (a detector's first one only records positions)
     during = 0
     for _ in range(calls):
         before = count[0]
         call()
         during += count[0] - before
+        if during:
+            break
     return during
 
 

@@ -173,12 +173,22 @@ def test_the_stage_at_5_s_shows_the_demos_40_copies(tab, demo):
     assert abs(_orange_blobs(shot) - 40) <= 3
 
 
+def _pick_view(page, pid: str) -> None:
+    """Choose ``pid`` in the page's View picker. The option gets its click as a DOM event, not
+    from the mouse: under CI's load the picker's list was twice placed outside the viewport
+    (Playwright: "element is outside of the viewport" for 120 s), where no mouse reaches it;
+    what these tests check is the view the choice gives."""
+    page.get_by_role("combobox", name="View").click()
+    option = page.get_by_role("option", name=pid, exact=True)
+    option.wait_for(state="visible")
+    option.dispatch_event("click")
+
+
 def test_the_picker_shows_one_participants_own_view(tab, demo):
     page, frames = tab
     pid = "p000003"
     root = _copies_at(demo / "highfive" / "avatars.csv", SEEK_S)[pid]
-    page.get_by_role("combobox", name="View").click()
-    page.get_by_role("option", name=pid, exact=True).click()
+    _pick_view(page, pid)
     page.get_by_text(f"{pid}'s own view").wait_for(timeout=WAIT_MS)
     drawn = _drawn_copies(frames)
     assert len(drawn) == 1
@@ -204,8 +214,7 @@ def test_with_an_avatar_a_participants_own_view_shows_their_copy_as_it(tab, demo
         frames = recorded_frames(page)
         page.goto(url)
         page.get_by_role("button", name="Play").wait_for(timeout=WAIT_MS)
-        page.get_by_role("combobox", name="View").click()
-        page.get_by_role("option", name=pid, exact=True).click()
+        _pick_view(page, pid)
         page.get_by_text(f"{pid}'s own view").wait_for(timeout=WAIT_MS)
         page.wait_for_timeout(2000)
         page.close()
