@@ -73,8 +73,9 @@ nice levels, :func:`~fanfive.control.live.thread_priority.lower_thread_priority`
 sharing the cores, a frame's arrival is stamped and queued when it comes, not when the busy
 loops of other edges give up a core. With it, the NATS threads (and the broker's) ask for short
 time slices (:func:`~fanfive.control.live.thread_priority.shorten_time_slice`). 4 edges x 25,000
-on 2 quiet cores, 20 s, one run each (the four edges' hop p95): 2.4-4.1 ms at 5, 3.5-4.7 ms at
-0; before the slices, 4.7-5.9 ms at 5 (the worst edge: 12.7 ms at 0, 7.2 at 10, 7.3 at 19)."""
+on 2 quiet cores of an EPYC host, 20 s, one run each (the four edges' hop p95): 2.4-4.1 ms at 5,
+3.5-4.7 ms at 0; before the slices, 4.7-5.9 ms at 5 (the worst edge: 12.7 ms at 0, 7.2 at 10,
+7.3 at 19). On a Xeon VM (the four): 5.6-6.4 ms at 5, 5.7-6.1 at 10, 7.3-7.9 at 2."""
 SEAT_CROWD_TIMEOUT_S = 600.0
 
 
