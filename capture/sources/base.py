@@ -21,6 +21,7 @@ import abc
 import logging
 import os
 import re
+import time
 from collections.abc import Iterator
 from types import TracebackType
 from typing import Any
@@ -53,6 +54,25 @@ def quiet_native_logging() -> None:
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET
     if "OPENCV_LOG_LEVEL" not in os.environ:
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+
+
+class WallClockPacing:
+    """Paces a replayed source to the wall clock (``time.monotonic``) at the frames' own times
+    (s), anchored when the first frame is ready: no frame goes out before its time after the
+    first, and a frame that is late (the machine fell behind) goes at once. Anchoring at the
+    first frame, not when the source started, keeps a slow first frame (a cold start) from
+    sending the frames after it in a burst ahead of the clock."""
+
+    def __init__(self) -> None:
+        self._wall0: float | None = None
+
+    def wait_until_due(self, t: float) -> None:
+        """Sleep until the frame at media time ``t`` (s) is due."""
+        now = time.monotonic()
+        if self._wall0 is None:
+            self._wall0 = now - t
+        elif (delay := self._wall0 + t - now) > 0:
+            time.sleep(delay)
 
 
 def size_mismatch(camera: CameraModel, width: int, height: int) -> str | None:

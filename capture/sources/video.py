@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -30,7 +29,7 @@ from fanfive.capture.csv_columns import rows_by_column
 from fanfive.capture.errors import InputError, SourceUnavailable
 from fanfive.capture.frame import Frame
 
-from .base import FrameSource, quiet_native_logging, size_mismatch
+from .base import FrameSource, WallClockPacing, quiet_native_logging, size_mismatch
 
 log = logging.getLogger(__name__)
 
@@ -242,7 +241,7 @@ class VideoFileSource(FrameSource):
 
     def __iter__(self) -> Iterator[Frame]:
         offset = 0.0
-        wall0: float | None = None
+        pacing = WallClockPacing()
         index = 0
         while True:
             first_t = last_t = None
@@ -250,12 +249,7 @@ class VideoFileSource(FrameSource):
             for number, t, image in self._one_pass():
                 media_t = t + offset
                 if self.realtime:
-                    now = time.monotonic()
-                    if wall0 is None:
-                        wall0 = now - media_t
-                    delay = wall0 + media_t - now
-                    if delay > 0:
-                        time.sleep(delay)
+                    pacing.wait_until_due(media_t)
                 yield Frame(image, media_t, index if self.loop else number, self.camera)
                 index += 1
                 frames_this_pass += 1

@@ -39,7 +39,6 @@ points for any time and ``last`` the :class:`Rendering` of the newest frame (its
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass, fields
 from typing import Any
@@ -52,7 +51,7 @@ from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
 from fanfive.capture.jpeg import decode_jpeg
 from fanfive.capture.points import N_POINTS, PointsTrack, SixPoints
-from fanfive.capture.sources.base import FrameSource
+from fanfive.capture.sources.base import FrameSource, WallClockPacing
 
 from .performer import SCRIPTS, Performer
 from .renderer import Degradations, MarkerSet, Renderer, Rendering
@@ -276,16 +275,16 @@ class SyntheticSource(FrameSource):
         return self.renderer.performer.truth(self.times)
 
     def __iter__(self) -> Iterator[Frame]:
-        start = time.monotonic()
+        pacing = WallClockPacing()
         for index, t in enumerate(self.times):
             if self._closed:
                 return
+            rendering = self.renderer.render(float(t))
+            frame = self._frame(rendering.image, float(t), index)
             if self.realtime:
-                wait = start + t - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
-            self.last = self.renderer.render(float(t))
-            yield self._frame(self.last.image, float(t), index)
+                pacing.wait_until_due(float(t))
+            self.last = rendering
+            yield frame
 
     def _frame(self, image: np.ndarray, t: float, index: int) -> Frame:
         if not self.options.mjpeg:

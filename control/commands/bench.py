@@ -8,6 +8,7 @@ a ``reference`` row of the same run and states the goal for its ratio.
 from __future__ import annotations
 
 import json
+import math
 import statistics
 import time
 from collections.abc import Callable, Iterator
@@ -1079,9 +1080,11 @@ STAGES["live"] = bench_live
 
 class _PacedMjpegCamera:
     """A stand-in for an MJPEG webcam (the ``cv2.VideoCapture`` API as OpenCV's V4L2 backend
-    gives it): frame ``i`` is ready at ``i / fps`` seconds after opening; read raw (convert RGB
-    off) it is the JPEG as a flat uint8 buffer, otherwise OpenCV's decoding of it. The frames
-    repeat for as long as it is read."""
+    gives it): frame ``i`` is ready at ``i / fps`` seconds after opening, and a read waits for
+    the next frame; read late, it gets the newest frame ready, those before it gone as a
+    camera's are (never a backlog in a burst). Read raw (convert RGB off) a frame is the JPEG as
+    a flat uint8 buffer, otherwise OpenCV's decoding of it. The frames repeat for as long as it
+    is read."""
 
     def __init__(self, jpegs: list[bytes], fps: float) -> None:
         self.jpegs, self.fps, self.raw = jpegs, fps, False
@@ -1101,9 +1104,11 @@ class _PacedMjpegCamera:
         import cv2
         import numpy as np
 
-        delay = self.start + self.count / self.fps - time.monotonic()
-        if delay > 0:
+        elapsed = time.monotonic() - self.start
+        if (delay := self.count / self.fps - elapsed) > 0:
             time.sleep(delay)
+        else:
+            self.count = max(self.count, math.floor(elapsed * self.fps))
         data = np.frombuffer(self.jpegs[self.count % len(self.jpegs)], np.uint8)[None, :]
         self.count += 1
         return True, data if self.raw else cv2.imdecode(data, cv2.IMREAD_COLOR)

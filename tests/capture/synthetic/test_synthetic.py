@@ -372,3 +372,27 @@ def test_mjpeg_frames_carry_the_jpeg_a_webcam_would_send_and_its_decoding() -> N
         assert 0 < error < 8  # a lossy copy of the rendering, close to it
     with pytest.raises(InputError, match="'mjpeg' must be 0"):
         open_source("synthetic:mjpeg=101")
+
+
+def test_a_paced_source_whose_first_frame_is_slow_keeps_the_clock_from_that_frame(monkeypatch):
+    """A realtime source keeps the wall clock from its first frame on: after a slow first frame
+    (a cold start), the frames after it still go out no sooner than their times say, not in a
+    burst (which would put the frames' time base ahead of the session clock)."""
+    import time
+
+    source = SyntheticSource(SynthOptions(seconds=0.5, fps=20, size="160x120"), realtime=True)
+    render = source.renderer.render
+    calls = []
+
+    def slow_first(t: float):
+        calls.append(t)
+        if len(calls) == 1:
+            time.sleep(0.5)
+        return render(t)
+
+    monkeypatch.setattr(source.renderer, "render", slow_first)
+    sent = [(time.monotonic(), frame.t) for frame in source]
+    (wall0, t0), *rest = sent
+    assert len(rest) == len(source.times) - 1 >= 9
+    for wall, t in rest:
+        assert wall - wall0 >= (t - t0) - 1e-3, (wall - wall0, t - t0)
