@@ -222,7 +222,8 @@ def test_contacts_equal_the_rule_row_by_row_for_every_row_and_a_subset() -> None
         for tk in t
     ]
     th = ContactThresholds()
-    for rows in (slice(None), np.flatnonzero(RNG.random(n) < 0.4)):
+    # Every row; 40 % of them (served as flags on a pass over every row); 10 % (an index).
+    for rows in (slice(None), *(np.flatnonzero(RNG.random(n) < share) for share in (0.4, 0.1))):
         served = list(range(n)) if isinstance(rows, slice) else rows.tolist()
         detector = ContactDetector("highfive", th)
         detector.relative = np.full((n, 3), np.nan)
@@ -231,7 +232,12 @@ def test_contacts_equal_the_rule_row_by_row_for_every_row_and_a_subset() -> None
         got = []
         ids = tuple(str(i) for i in range(n))
         for tk, (a, bb) in zip(t, swing, strict=True):
+            before = detector.relative.copy(), detector.armed.copy(), detector.last_t.copy()
             ev = detector.update(float(tk), a, bb, ids, rows)
+            unserved = np.setdiff1d(np.arange(n), served)
+            after = detector.relative, detector.armed, detector.last_t
+            for old, new in zip(before, after, strict=True):  # the rows not served as they were
+                assert np.array_equal(old[unserved], new[unserved], equal_nan=True)
             got += [(w, int(p), v) for w, p, v in zip(ev.t, ev.participant, ev.speed, strict=True)]
         want = _contacts_reference(swing, t, th, served)
         assert len(want) > 50
