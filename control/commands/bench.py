@@ -1391,7 +1391,10 @@ def bench_web(quick: bool) -> list[BenchRow]:
                         )
                     )
             first = records[0]
-            # a loaded machine may drop the client after the others have finished: keep looking
+            # The table once more now that every client has finished: the last look may have
+            # come before the closing client stamped its close. A loaded machine may drop the
+            # client after the others have finished: keep looking.
+            polls.append(_table_poll(table, web._process.pid))
             deadline = time.monotonic() + 10
             while first.pid in polls[-1][3] and time.monotonic() < deadline:
                 time.sleep(0.05)
