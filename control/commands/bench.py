@@ -1390,7 +1390,8 @@ def bench_web(quick: bool) -> list[BenchRow]:
                             *(ratio if goal else ()),
                         )
                     )
-            first = records[0]
+            # The client that closed early (the first given its id).
+            first = next((r for r in records if math.isfinite(r.closed_at)), records[0])
             # The table once more now that every client has finished: the last look may have
             # come before the closing client stamped its close. A loaded machine may drop the
             # client after the others have finished: keep looking.

@@ -54,8 +54,8 @@ class ClientRecord:
 @dataclass(frozen=True)
 class ClientsPlan:
     """A run of ``n`` clients: all connect; once all have been given an id (or ``join_s``
-    passed), they receive ``settle_s`` and then the measured ``window_s``; then client 0
-    closes and the rest receive ``linger_s`` more."""
+    passed), they receive ``settle_s`` and then the measured ``window_s``; then the client
+    given its id first closes and the rest receive ``linger_s`` more."""
 
     port: int
     n: int
@@ -82,13 +82,19 @@ CONNECT_RETRY_S = 0.5
 class _Timeline:
     """When the measured window starts and ends, once every client (of every process) has
     joined: the count and the start are shared between the clients' processes, start
-    ``inf`` until then (monotonic seconds)."""
+    ``inf`` until then (monotonic seconds); and which client closes early, the first to join
+    (``closer``: its number, -1 until then; on a loaded machine client 0 may join late or
+    never)."""
 
     plan: ClientsPlan
     joined: Any
     start: Any
+    closer: Any
 
-    def join(self) -> None:
+    def join(self, client: int) -> None:
+        with self.closer.get_lock():
+            if self.closer.value < 0:
+                self.closer.value = client
         with self.joined.get_lock():
             self.joined.value += 1
             if self.joined.value == self.plan.n:
@@ -104,23 +110,24 @@ class _Timeline:
         a = float(self.start.value)
         return a, a + self.plan.window_s
 
-    def until(self, closing: bool) -> float:
+    def until(self, client: int) -> float:
+        closing = self.closer.value == client
         return self.window[1] + (0.0 if closing else self.plan.linger_s)
 
 
-async def _client(port: int, record: ClientRecord, timeline: _Timeline, closing: bool) -> None:
+async def _client(port: int, record: ClientRecord, timeline: _Timeline, client: int) -> None:
     async with await _connected(port, time.monotonic() + timeline.plan.join_s) as ws:
         await ws.send(camera_message())
-        helpers = [asyncio.ensure_future(_close_when_done(ws, timeline, closing))]
+        helpers = [asyncio.ensure_future(_close_when_done(ws, timeline, client))]
         if timeline.plan.camera_hz > 0:
             helpers.append(asyncio.ensure_future(_look_around(ws, timeline.plan.camera_hz)))
         try:
             async for raw in ws:
-                _received(raw, time.monotonic(), record, timeline)
+                _received(raw, time.monotonic(), record, timeline, client)
         finally:
             for helper in helpers:
                 helper.cancel()
-    if closing:
+    if timeline.closer.value == client:
         record.closed_at = time.monotonic()
 
 
@@ -143,7 +150,9 @@ async def _connected(port: int, give_up_at: float) -> Any:
             await asyncio.sleep(CONNECT_RETRY_S)
 
 
-def _received(raw: str | bytes, now: float, record: ClientRecord, timeline: _Timeline) -> None:
+def _received(
+    raw: str | bytes, now: float, record: ClientRecord, timeline: _Timeline, client: int
+) -> None:
     """Note one websocket message: the id the page gave (its first mention), and each copy
     update's arrival time and digest."""
     if not isinstance(raw, bytes):
@@ -154,15 +163,15 @@ def _received(raw: str | bytes, now: float, record: ClientRecord, timeline: _Tim
             text = str((m.get("props") or {}).get("_markdown", ""))
             if found := re.search(r"You are (web-\d+)", text):
                 record.pid = found[1]
-                timeline.join()
+                timeline.join(client)
         update = (m.get("updates") or {}).get("batched_positions")
         if m.get("name") == "/copy" and update is not None:
             record.arrived.append(now)
             record.digests.append(copy_digest(window.buffers[update["__binary_index"]]))
 
 
-async def _close_when_done(ws: Any, timeline: _Timeline, closing: bool) -> None:
-    while time.monotonic() < timeline.until(closing):
+async def _close_when_done(ws: Any, timeline: _Timeline, client: int) -> None:
+    while time.monotonic() < timeline.until(client):
         await asyncio.sleep(WATCH_S)
     await ws.close()
 
@@ -180,18 +189,24 @@ async def _look_around(ws: Any, hz: float) -> None:
 
 
 def _run_clients(
-    plan: ClientsPlan, first: int, count: int, joined: Any, start: Any, report: Connection
+    plan: ClientsPlan,
+    first: int,
+    count: int,
+    joined: Any,
+    start: Any,
+    closer: Any,
+    report: Connection,
 ) -> None:
-    """Clients ``first`` ... ``first + count - 1`` of ``plan`` (client 0 is the one that
-    closes early); their records go to ``report`` once all are done."""
+    """Clients ``first`` ... ``first + count - 1`` of ``plan``; their records go to ``report``
+    once all are done."""
     records = [ClientRecord() for _ in range(count)]
-    timeline = _Timeline(plan, joined, start)
+    timeline = _Timeline(plan, joined, start, closer)
 
     async def everyone() -> None:
         loop = asyncio.get_running_loop()
         loop.call_later(plan.join_s, timeline.open)  # whoever joined by then
         ended = await asyncio.gather(
-            *(_client(plan.port, r, timeline, first + k == 0) for k, r in enumerate(records)),
+            *(_client(plan.port, r, timeline, first + k) for k, r in enumerate(records)),
             return_exceptions=True,
         )
         for record, end in zip(records, ended, strict=True):
@@ -225,11 +240,12 @@ def run_clients(plan: ClientsPlan) -> tuple[Clients, Connection]:
     connection."""
     context = multiprocessing.get_context("spawn")
     joined, start = context.Value("i", 0), context.Value("d", float("inf"))
+    closer = context.Value("i", -1)
     processes, reports = [], []
     for first in range(0, plan.n, CLIENTS_PER_PROCESS):
         count = min(CLIENTS_PER_PROCESS, plan.n - first)
         receive, send = context.Pipe(duplex=False)
-        args = (plan, first, count, joined, start, send)
+        args = (plan, first, count, joined, start, closer, send)
         process = context.Process(target=_run_clients, args=args, name="fanfive-clients")
         process.start()
         send.close()
@@ -247,7 +263,7 @@ def run_clients(plan: ClientsPlan) -> tuple[Clients, Connection]:
         send.send(((a, a + plan.window_s), records))
 
     threading.Thread(target=gather, name="clients-report", daemon=True).start()
-    return Clients(processes, joined, start), receive
+    return Clients(processes, joined, start, closer), receive
 
 
 def cpu_seconds(pid: int) -> float:
