@@ -90,11 +90,39 @@ def recorded_frames(page) -> list[bytes]:
     return frames
 
 
+PORT_TRIES = 3
+"""Shows started on a fresh free port when the last one was taken meanwhile (another test's
+server bound it between :func:`free_port` and the show's bind)."""
+
+
 @contextmanager
 def live_show(source: str, rec: Path, *options: str) -> Iterator[tuple[subprocess.Popen, str]]:
     """``fanfive live SOURCE --record REC --web`` on a free port with ``options``: the process
-    and all it wrote to stderr so far (one string, growing), once the page is up."""
-    port = free_port()
+    and all it wrote to stderr so far (one string, growing), once the page is up. A show that
+    ends before its page is up fails the test at once with what it said."""
+    for attempt in range(1, PORT_TRIES + 1):
+        proc, lines = _show_with_page(source, rec, free_port(), options)
+        try:
+            if proc.poll() is not None:
+                said = "".join(lines)
+                if "Address already in use" in said and attempt < PORT_TRIES:
+                    shutil.rmtree(rec, ignore_errors=True)
+                    continue
+                raise AssertionError(f"the show ended (exit {proc.returncode}): {said[-2000:]}")
+            yield proc, lines
+            return
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def _show_with_page(
+    source: str, rec: Path, port: int, options: tuple[str, ...]
+) -> tuple[subprocess.Popen, list[str]]:
+    """The show started, once its page is up or it has ended (then with all it said)."""
     command = [sys.executable, "-m", "fanfive.control", "live", source, "--record", str(rec),
                "--web", f"127.0.0.1:{port}", *options]  # fmt: skip
     proc = subprocess.Popen(
@@ -102,16 +130,19 @@ def live_show(source: str, rec: Path, *options: str) -> Iterator[tuple[subproces
         env=dict(os.environ, PYTHONUNBUFFERED="1"),
     )  # fmt: skip
     lines: list[str] = []
-    threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()  # type: ignore[arg-type]
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)  # type: ignore[arg-type]
+    reader.start()
     try:
-        wait(lambda: any("the page is at" in line for line in lines), "the page")
-        yield proc, lines
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        wait(
+            lambda: any("the page is at" in line for line in lines) or proc.poll() is not None,
+            "the page",
+        )
+    except AssertionError:
+        proc.kill()
+        raise
+    if proc.poll() is not None:
+        reader.join(timeout=10)  # the rest of what it said
+    return proc, lines
 
 
 def page_url(lines: list[str]) -> str:

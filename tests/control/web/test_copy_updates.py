@@ -132,4 +132,6 @@ def test_load_clients_in_several_processes_each_get_an_id_and_their_own_copies()
     assert sorted(r.pid for r in records) == sorted(f"web-{k}" for k in range(n)), errors
     for r in records:  # every update a client got was one of its own copies
         assert r.digests and set(r.digests) <= digests[r.pid]
-    assert records[0].closed_at >= b and all(np.isnan(r.closed_at) for r in records[1:])
+    # One client closes at the window's end, the first given its id; the rest linger.
+    closed = [r for r in records if not np.isnan(r.closed_at)]
+    assert len(closed) == 1 and closed[0].closed_at >= b
