@@ -102,12 +102,20 @@ def test_a_tab_whose_edge_is_killed_is_back_at_its_booth_on_another_edge(
                 killed_at, killed_epoch = time.monotonic(), time.time()
                 edges[0].send_signal(signal.SIGKILL)  # kill -9, mid-show
                 edges[0].wait()
-                until(
-                    tab,
-                    lambda: len(roots.of(pid)[roots.of(pid)[:, 0] > killed_at]) > 60,
-                    "the tab's copy from the other edge",
-                    120,
-                )
+                try:
+                    until(
+                        tab,
+                        lambda: len(roots.of(pid)[roots.of(pid)[:, 0] > killed_at]) > 60,
+                        "the tab's copy from the other edge",
+                        120,
+                    )
+                except AssertionError as missing:  # what the page and the other edge knew
+                    state = tab.evaluate("JSON.stringify(window.fanfiveFailover)")
+                    rows = len(roots.of(pid)[roots.of(pid)[:, 0] > killed_at])
+                    raise AssertionError(
+                        f"{missing}: {rows} rows since the kill; the page's failover state "
+                        f"{state}; edge-2's last status {watch.status['edge-2'][-1]}"
+                    ) from None
 
                 def said() -> bool:
                     frame = frame_of(tab, pages[1])
