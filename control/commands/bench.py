@@ -1197,11 +1197,20 @@ def bench_record(quick: bool) -> list[BenchRow]:
     return rows
 
 
+LATENESS_KNOWN_S = 1.0
+"""How recent the pipeline's last take must be for its lateness to stand for the source's at a
+kill (:func:`_killed_recording`)."""
+
+
 def _killed_recording(mjpeg: str, seconds: float) -> BenchRow:
     """``fanfive live synthetic:... --record`` at 720p30 with a crowd of 6, killed (SIGKILL)
     ``seconds`` after its first recorded frame: how long before the kill the video ends. The
     newest frame at the kill is the kill's time on the frames' time base, less how late the
-    source delivered then (the last frame the pipeline took), never before that frame."""
+    source delivered then, known from the last frame the pipeline took when it took it within
+    :data:`LATENESS_KNOWN_S` of the kill (a pipeline stalled longer, as by its kernels'
+    first compilation in a cold checkout, took its last frame while a source since caught up
+    was far behind: CI read -11.8 s with that lateness; or took none yet), and never before
+    that frame."""
     import os
     import signal
     import subprocess
@@ -1241,8 +1250,12 @@ def _killed_recording(mjpeg: str, seconds: float) -> BenchRow:
         recording = read_recording(rec)
         video = RecordedVideo(recording, Camera.load(rec / "camera.yaml"))
         last = [f.t for f in video.frames()][-1]
-        late = recording.processed_taken[-1] - recording.processed_t[-1]
-        newest = max(killed - (clock - t0) - late, recording.processed_t[-1])
+        kill = killed - (clock - t0)  # on the frames' time base
+        late, processed = 0.0, -math.inf  # none processed yet: a cold start's compilation
+        if len(recording.processed_t):
+            taken, processed = recording.processed_taken[-1], recording.processed_t[-1]
+            late = taken - processed if kill - taken <= LATENESS_KNOWN_S else 0.0
+        newest = max(kill - late, processed)
         lost_s = newest - last
     coding = f"camera JPEGs, quality {mjpeg}" if mjpeg else "HuffYUV"
     return BenchRow(
