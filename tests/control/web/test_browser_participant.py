@@ -235,9 +235,12 @@ def _camera_box(stage) -> dict[str, float] | None:
     return widest if widest is not None and widest["width"] > 200 else None
 
 
-SCREENSHOT_ATTEMPTS = 3
-"""Screenshots taken until one shows a sent image: on a loaded machine the page may be caught
-between two images, or the image's place read just before a layout change."""
+SCREENSHOT_ATTEMPTS = 5
+"""Screenshots taken until one shows a sent image with at least :data:`POINTS_DRAWN` points
+drawn: on a loaded machine the page may be caught between two images, or the image's place
+read just before a layout change; and the image shown may be one in which the tracker saw
+only a few markers (3 of 6 in one CI run: a frame of the performer turning)."""
+POINTS_DRAWN = 4
 
 
 def _screen_vs_sent(stage, frames, tmp_path, attempt: int):
@@ -330,7 +333,7 @@ def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_sta
     for attempt in range(1, SCREENSHOT_ATTEMPTS + 1):
         crop, shown, images, differences = _screen_vs_sent(stage, frames, tmp_path, attempt)
         best = int(np.argmin(differences))
-        if differences[best] < 10:
+        if differences[best] < 10 and images[best][1] >= POINTS_DRAWN:
             break
     figure(
         f"stage camera image vs the one sent: mean |difference| {differences[best]:.1f} grey "
@@ -359,7 +362,7 @@ def test_the_stage_shows_the_camera_with_the_tracked_points_and_the_measured_sta
     in_image, on_screen = at_truth(sent, 2), at_truth(crop, 3)
     figure(f"stage camera: of {drawn} points drawn, {in_image} at their truth in the image sent, "
            f"{on_screen} on screen")  # fmt: skip
-    assert drawn >= 4 and in_image == drawn, (in_image, drawn)
+    assert drawn >= POINTS_DRAWN and in_image == drawn, (in_image, drawn)
     assert on_screen >= 4, on_screen
 
     # the status line against the recording's own times and the show's log
