@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from fanfive.capture.camera_model import CameraModel
 from fanfive.capture.errors import InputError
 from fanfive.capture.frame import Frame
-from fanfive.capture.sources.base import FrameSource
+from fanfive.capture.sources.base import FrameSource, WallClockPacing
 
 if TYPE_CHECKING:
     from fanfive.capture.points import SixPoints
@@ -915,13 +915,11 @@ class _PacedFrames(FrameSource):
         from dataclasses import replace as shifted
 
         period = self.frames[-1].t - self.frames[0].t + (self.frames[1].t - self.frames[0].t)
-        start = time.monotonic() - self.frames[0].t
+        pacing = WallClockPacing()
         for k in range(self.loops):
             for frame in self.frames:
                 frame = shifted(frame, t=frame.t + k * period) if k else frame
-                delay = start + frame.t - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
+                pacing.wait_until_due(frame.t)
                 self.captured[frame.t] = time.monotonic()
                 yield frame
 
