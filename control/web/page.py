@@ -288,6 +288,10 @@ class ParticipantsPage:
         """Asks to join (:meth:`want`) whose client has not connected yet: when asked."""
         self._banned: set[int] = set()
         self._lock = threading.Lock()
+        self._outbox = threading.Lock()
+        """Held from reading who is present to sending it, and from a leave to its message: a
+        batch of inputs read before a tab left never reaches the show after its leave (which
+        would join it again)."""
         self._next = 0
         self.paused = False
         self._cylinder = unit_cylinder()
@@ -406,15 +410,17 @@ class ParticipantsPage:
         log.info("%s joined", pid)
 
     def _leave(self, client: Any) -> None:
-        with self._lock:
-            p = self._participants.pop(client.client_id, None)
-            for pid, waiting in list(self._standing_by.items()):
-                if client in waiting:
-                    waiting.remove(client)
-                    if not waiting:
-                        del self._standing_by[pid]
+        with self._outbox:
+            with self._lock:
+                p = self._participants.pop(client.client_id, None)
+                for pid, waiting in list(self._standing_by.items()):
+                    if client in waiting:
+                        waiting.remove(client)
+                        if not waiting:
+                            del self._standing_by[pid]
+            if p is not None:
+                self._send(("leave", p.pid))
         if p is not None:
-            self._send(("leave", p.pid))
             log.info("%s left", p.pid)
 
     @property
@@ -427,14 +433,15 @@ class ParticipantsPage:
         """The operator removes ``pid``: it leaves the show at once and its tab says so; a
         kicked tab may join again (as a new participant), a banned one never on this
         connection. False if no such participant."""
-        with self._lock:
-            key = next((k for k, p in self._participants.items() if p.pid == pid), None)
-            p = self._participants.pop(key) if key is not None else None
-            if p is not None and ban:
-                self._banned.add(key)  # type: ignore[arg-type]
-        if p is None:
-            return False
-        self._send(("leave", pid))
+        with self._outbox:
+            with self._lock:
+                key = next((k for k, p in self._participants.items() if p.pid == pid), None)
+                p = self._participants.pop(key) if key is not None else None
+                if p is not None and ban:
+                    self._banned.add(key)  # type: ignore[arg-type]
+            if p is None:
+                return False
+            self._send(("leave", pid))
         log.info("%s %s by the operator", pid, "banned" if ban else "kicked")
         client = p.client
         client.scene.reset()
@@ -452,15 +459,20 @@ class ParticipantsPage:
 
         return True
 
-    def inputs(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
-        """Every participant's id, and their heads and hands (N, 3), world frame."""
-        with self._lock:
-            participants = list(self._participants.values())
-        heads, hands = np.empty((len(participants), 3)), np.empty((len(participants), 3))
-        for k, p in enumerate(participants):
-            with p.lock:
-                heads[k], hands[k] = p.head, p.hand
-        return tuple(p.pid for p in participants), heads, hands
+    def send_inputs(self) -> None:
+        """Send the show every participant's id, and their heads and hands (N, 3), world frame,
+        as one ``("inputs", ...)`` message (none while nobody is present)."""
+        with self._outbox:
+            with self._lock:
+                participants = list(self._participants.values())
+            if not participants:
+                return
+            heads, hands = np.empty((len(participants), 3)), np.empty((len(participants), 3))
+            for k, p in enumerate(participants):
+                with p.lock:
+                    heads[k], hands[k] = p.head, p.hand
+            # three objects to pickle, not three a participant
+            self._send(("inputs", tuple(p.pid for p in participants), heads, hands))
 
     def show(self, ids: tuple[str, ...], joints: np.ndarray, contacts: np.ndarray) -> None:
         """Draw each participant's own copy (rows of ``joints`` follow ``ids``); nothing moves
@@ -544,12 +556,10 @@ def serve(
 
     def send_inputs() -> None:
         while not stop.wait(1.0 / INPUT_RATE_HZ):
-            ids, heads, hands = page.inputs()
-            if ids:
-                try:  # three objects to pickle, not three a participant
-                    outbox.send(("inputs", ids, heads, hands))
-                except OSError:
-                    return
+            try:
+                page.send_inputs()
+            except OSError:
+                return
 
     copies = NewestFrame(page.server.get_event_loop(), lambda frame: page.show(*frame))
     staged = NewestFrame(stage.server.get_event_loop(), stage.show)

@@ -100,3 +100,65 @@ def test_garbage_on_the_websocket_is_dropped_and_the_page_serves_on():
             assert response.status == 200
     finally:
         web.close()
+
+
+def test_inputs_read_before_a_tab_left_never_reach_the_show_after_its_leave():
+    """The page's input batches and a tab's leave go out in the order they happened: a batch
+    being sent when the tab closes (here sending is slowed to 0.3 s so the close lands in it)
+    goes before the leave, and no later batch holds the tab (one after it would join it again
+    in the show's table, where it would stay until timed out)."""
+    import re
+    import threading
+
+    from websockets.sync.client import connect
+
+    from fanfive.control.web.page import ParticipantsPage
+    from fanfive.control.web.wire import camera_message, decode, subprotocol
+
+    sent: list[tuple] = []
+    in_send = threading.Event()
+
+    def slow_send(message: tuple) -> None:
+        if message[0] == "inputs":
+            in_send.set()
+            time.sleep(0.3)
+        sent.append(message)
+
+    page = ParticipantsPage("127.0.0.1", 0, slow_send, max_participants=4)
+    stop = threading.Event()
+
+    def send_batches() -> None:  # as the page's process does, at 50 Hz
+        while not stop.wait(0.02):
+            page.send_inputs()
+
+    sender = threading.Thread(target=send_batches)
+    try:
+        with connect(f"ws://127.0.0.1:{page.port}", subprotocols=[subprotocol()]) as ws:
+            ws.send(camera_message())
+            pid, end = "", time.monotonic() + 30
+            while not pid and time.monotonic() < end:
+                try:
+                    raw = ws.recv(timeout=0.2)
+                except TimeoutError:
+                    continue
+                for m in decode(raw).messages if isinstance(raw, bytes) else ():
+                    if found := re.search(r"You are (web-\d+)", str(m.get("props"))):
+                        pid = found[1]
+            assert pid
+            sender.start()
+            assert in_send.wait(10)
+            in_send.clear()
+            assert in_send.wait(10)  # closed while a batch holding the tab is being sent
+        end = time.monotonic() + 10
+        while ("leave", pid) not in sent and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.7)  # batches after the leave would have come by now
+    finally:
+        stop.set()
+        if sender.is_alive():
+            sender.join()
+        page.stop()
+    assert ("leave", pid) in sent
+    left = sent.index(("leave", pid))
+    assert any(m[0] == "inputs" and pid in m[1] for m in sent[:left])
+    assert not any(m[0] == "inputs" and pid in m[1] for m in sent[left + 1 :])
