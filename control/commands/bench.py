@@ -1196,19 +1196,19 @@ def bench_record(quick: bool) -> list[BenchRow]:
 
 
 LATENESS_KNOWN_S = 1.0
-"""How recent the pipeline's last take must be for its lateness to stand for the source's at a
-kill (:func:`_killed_recording`)."""
+"""How recent the pipeline's last take must be for its lateness to be told beside a kill's
+loss (:func:`_killed_recording`)."""
 
 
 def _killed_recording(mjpeg: str, seconds: float) -> BenchRow:
     """``fanfive live synthetic:... --record`` at 720p30 with a crowd of 6, killed (SIGKILL)
-    ``seconds`` after its first recorded frame: how long before the kill the video ends. The
-    newest frame at the kill is the kill's time on the frames' time base, less how late the
-    source delivered then, known from the last frame the pipeline took when it took it within
-    :data:`LATENESS_KNOWN_S` of the kill (a pipeline stalled longer, as by its kernels'
-    first compilation in a cold checkout, took its last frame while a source since caught up
-    was far behind: CI read -11.8 s with that lateness; or took none yet), and never before
-    that frame."""
+    ``seconds`` after its first recorded frame: at most how much video before the kill is lost,
+    the kill's time on the frames' time base less the last recorded frame's. A bound: the paced
+    source never delivers a frame before its time, and the newest frame it delivered may be
+    older than the kill by how late it ran, which it does not record. The row also tells that
+    lateness at the pipeline's last take when the take came within :data:`LATENESS_KNOWN_S` of
+    the kill (an estimate only: a source behind catches up, by 4.7 s within a second on a
+    loaded CI host, where subtracting it read -4.7 s lost)."""
     import os
     import signal
     import subprocess
@@ -1249,16 +1249,18 @@ def _killed_recording(mjpeg: str, seconds: float) -> BenchRow:
         video = RecordedVideo(recording, Camera.load(rec / "camera.yaml"))
         last = [f.t for f in video.frames()][-1]
         kill = killed - (clock - t0)  # on the frames' time base
-        late, processed = 0.0, -math.inf  # none processed yet: a cold start's compilation
+        lost_s = kill - last
+        lateness = "no frame processed in the last second"
         if len(recording.processed_t):
-            taken, processed = recording.processed_taken[-1], recording.processed_t[-1]
-            late = taken - processed if kill - taken <= LATENESS_KNOWN_S else 0.0
-        newest = max(kill - late, processed)
-        lost_s = newest - last
+            taken = recording.processed_taken[-1]
+            if kill - taken <= LATENESS_KNOWN_S:
+                late = taken - recording.processed_t[-1]
+                lateness = f"the source {late:.3f} s late at the pipeline's last take"
     coding = f"camera JPEGs, quality {mjpeg}" if mjpeg else "HuffYUV"
     return BenchRow(
         "record",
-        f"SIGKILL of live --record 720p30 ({coding}): seconds of video lost before the kill",
+        f"SIGKILL of live --record 720p30 ({coding}): seconds of video lost before the kill, "
+        f"at most ({lateness})",
         1e3 * lost_s,
         1e3 * lost_s,
         1,
