@@ -88,8 +88,11 @@ MAX_COORDINATE_M = 1000.0
 COPY_COLOUR = (235, 130, 70)
 FLASH_COLOUR = (255, 240, 90)
 FLASH_S = 0.3
-IDENTITY_TIMEOUT_S = 5.0
-"""How long a joining tab may take to tell its identity (one round trip)."""
+IDENTITY_TIMEOUT_S = 60.0
+"""How long a joining tab may take to tell its identity: one round trip, but answered on the
+tab's main thread, which loading the scene in software WebGL on a loaded machine stalls for tens
+of seconds (CI's edge failover test, at 5 s: a standby client timed out, joined at once as a new
+participant and its page's ask to join found nobody standing by)."""
 JOIN_KEPT_S = 30.0
 """How long a failover page's ask to join waits for its client to connect (the page asks as
 it loads the client; a client that never comes leaves no ask behind to join a later one)."""
@@ -311,8 +314,8 @@ class ParticipantsPage:
         if named is not None:
             with self._lock:
                 asked = time.monotonic() - self._asked.pop(named, -np.inf) < JOIN_KEPT_S
-                if not asked:
-                    self._standing_by.setdefault(named, []).append(client)
+                if not asked and self._connected(client):
+                    self._standing_by.setdefault(named, []).append(client)  # (else gone)
             if not asked:
                 return
         self._admit(client, named)
@@ -354,9 +357,15 @@ class ParticipantsPage:
             return None
         return participant_id(token)
 
+    def _connected(self, client: Any) -> bool:
+        """Whether ``client`` is still connected. Asked under ``_lock``: viser drops a client
+        before its disconnect callback (:meth:`_leave`, which takes ``_lock``) runs, so a
+        client seen connected here is removed by its leave afterwards."""
+        return client.client_id in self.server.get_clients()
+
     def _join(self, client: Any, named: str | None = None) -> None:
         with self._lock:
-            if client.client_id in self._banned:
+            if client.client_id in self._banned or not self._connected(client):
                 return
             full = len(self._participants) >= self.max_participants
             taken = any(p.pid == named for p in self._participants.values())
@@ -406,6 +415,8 @@ class ParticipantsPage:
         p.hand_handle.on_update(lambda handle: p.moved("hand", handle.position))
 
         with self._lock:
+            if not self._connected(client):
+                return  # gone meanwhile, its leave maybe done: it must not stay as a ghost
             self._participants[client.client_id] = p
         log.info("%s joined", pid)
 

@@ -162,3 +162,67 @@ def test_inputs_read_before_a_tab_left_never_reach_the_show_after_its_leave():
     left = sent.index(("leave", pid))
     assert any(m[0] == "inputs" and pid in m[1] for m in sent[:left])
     assert not any(m[0] == "inputs" and pid in m[1] for m in sent[left + 1 :])
+
+
+def _connect_until_asked(page):
+    """A protocol client on ``page`` that has connected and been asked for its identity: the
+    socket and the request's id."""
+    from websockets.sync.client import connect
+
+    from fanfive.control.web.wire import camera_message, decode, subprotocol
+
+    ws = connect(f"ws://127.0.0.1:{page.port}", subprotocols=[subprotocol()])
+    ws.send(camera_message())
+    end = time.monotonic() + 30
+    while time.monotonic() < end:
+        try:
+            raw = ws.recv(timeout=0.2)
+        except TimeoutError:
+            continue
+        for m in decode(raw).of_type("LocalStorageGetItemRequestMessage"):
+            return ws, m["request_uuid"]
+    raise AssertionError("the page never asked the client for its identity")
+
+
+def test_a_tab_that_closes_while_telling_its_identity_is_not_left_as_a_participant():
+    from fanfive.control.web.page import ParticipantsPage
+
+    sent: list[tuple] = []
+    page = ParticipantsPage("127.0.0.1", 0, sent.append, max_participants=4, identities=True)
+    try:
+        ws, _ = _connect_until_asked(page)
+        ws.close()  # before answering: its identity is never read
+        time.sleep(1.0)  # the read gives up within 0.1 s of the close
+        page.send_inputs()
+        assert page.ids == [] and sent == []
+    finally:
+        page.stop()
+
+
+def test_a_tab_slow_to_tell_its_identity_stands_by_and_joins_under_it_when_asked():
+    """A standby client whose tab answers 8 s late (a main thread loading software WebGL)
+    still stands by under its page's identity, and joins under it when the page asks."""
+    import msgspec
+
+    from fanfive.control.web.failover_page import participant_id
+    from fanfive.control.web.page import ParticipantsPage
+
+    token = "0123456789abcdef" * 2
+    pid = participant_id(token)
+    page = ParticipantsPage("127.0.0.1", 0, lambda m: None, max_participants=4, identities=True)
+    try:
+        ws, request = _connect_until_asked(page)
+        with ws:
+            time.sleep(8.0)
+            answer = {"type": "LocalStorageGetItemResponseMessage", "value": token,
+                      "error": None, "request_uuid": request}  # fmt: skip
+            ws.send(msgspec.msgpack.encode(answer))
+            time.sleep(1.0)
+            assert page.ids == []  # standing by: not joined until its page asks
+            page.want(pid)
+            end = time.monotonic() + 10
+            while page.ids != [pid] and time.monotonic() < end:
+                time.sleep(0.05)
+            assert page.ids == [pid]
+    finally:
+        page.stop()
