@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .body import bone_instances
-from .wire import camera_message, decode, subprotocol
+from .wire import camera_message, decode, markdown_text, subprotocol
 
 
 def copy_digests(joints: np.ndarray) -> list[bytes]:
@@ -160,8 +160,7 @@ def _received(
     window = decode(raw)
     for m in window.messages:
         if not record.pid:
-            text = str((m.get("props") or {}).get("_markdown", ""))
-            if found := re.search(r"You are (web-\d+)", text):
+            if found := re.search(r"You are (web-\d+)", markdown_text(m)):
                 record.pid = found[1]
                 timeline.join(client)
         update = (m.get("updates") or {}).get("batched_positions")

@@ -81,6 +81,16 @@ def encode(
     return b"".join(parts)
 
 
+def markdown_text(message: dict[str, Any]) -> str:
+    """The text a viser message gives a markdown element: in its creation's props, or (viser
+    sends some as an empty element, then the text) in an update; empty for any other message."""
+    for part in ("props", "updates"):
+        text = (message.get(part) or {}).get("_markdown")
+        if text:
+            return str(text)
+    return ""
+
+
 def camera_message(position: tuple[float, float, float] = (0.0, 1.6, 3.0)) -> bytes:
     """A client's camera report (three.js frame, looking at the origin), which also joins it."""
     return msgspec.msgpack.encode(

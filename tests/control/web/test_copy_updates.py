@@ -16,7 +16,7 @@ from websockets.sync.client import connect
 
 from fanfive.control.web.body import bone_instances
 from fanfive.control.web.page import NewestFrame, ParticipantsPage
-from fanfive.control.web.wire import camera_message, decode, subprotocol
+from fanfive.control.web.wire import camera_message, decode, markdown_text, subprotocol
 from fanfive.pose.body.skeleton import BONE_NAMES
 
 
@@ -78,7 +78,7 @@ def test_each_frame_is_one_update_with_the_bones_of_the_joints_it_was_given():
                 except TimeoutError:
                     continue
                 for m in decode(raw).messages if isinstance(raw, bytes) else ():
-                    if found := re.search(r"You are (web-\d+)", str(m.get("props"))):
+                    if found := re.search(r"You are (web-\d+)", markdown_text(m)):
                         pid = found[1]
             assert pid == "web-0"
             rng = np.random.default_rng(3)

@@ -113,7 +113,7 @@ def test_inputs_read_before_a_tab_left_never_reach_the_show_after_its_leave():
     from websockets.sync.client import connect
 
     from fanfive.control.web.page import ParticipantsPage
-    from fanfive.control.web.wire import camera_message, decode, subprotocol
+    from fanfive.control.web.wire import camera_message, decode, markdown_text, subprotocol
 
     sent: list[tuple] = []
     in_send = threading.Event()
@@ -142,7 +142,7 @@ def test_inputs_read_before_a_tab_left_never_reach_the_show_after_its_leave():
                 except TimeoutError:
                     continue
                 for m in decode(raw).messages if isinstance(raw, bytes) else ():
-                    if found := re.search(r"You are (web-\d+)", str(m.get("props"))):
+                    if found := re.search(r"You are (web-\d+)", markdown_text(m)):
                         pid = found[1]
             assert pid
             sender.start()
