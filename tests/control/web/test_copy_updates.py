@@ -6,17 +6,16 @@ the newest frame, never a queue of stale ones."""
 from __future__ import annotations
 
 import asyncio
-import re
 import threading
 import time
 
 import numpy as np
 import pytest
-from websockets.sync.client import connect
+from protocol_client import first, given_id, joining
 
 from fanfive.control.web.body import bone_instances
 from fanfive.control.web.page import NewestFrame, ParticipantsPage
-from fanfive.control.web.wire import camera_message, decode, markdown_text, subprotocol
+from fanfive.control.web.wire import decode
 from fanfive.pose.body.skeleton import BONE_NAMES
 
 
@@ -69,17 +68,8 @@ def test_each_frame_is_one_update_with_the_bones_of_the_joints_it_was_given():
     page = ParticipantsPage("127.0.0.1", 0, sent.append, max_participants=4)
     frames = NewestFrame(page.server.get_event_loop(), lambda frame: page.show(*frame))
     try:
-        with connect(f"ws://127.0.0.1:{page.port}", subprotocols=[subprotocol()]) as ws:
-            ws.send(camera_message())
-            pid, end = "", time.monotonic() + 30
-            while not pid and time.monotonic() < end:
-                try:
-                    raw = ws.recv(timeout=0.2)
-                except TimeoutError:
-                    continue
-                for m in decode(raw).messages if isinstance(raw, bytes) else ():
-                    if found := re.search(r"You are (web-\d+)", markdown_text(m)):
-                        pid = found[1]
+        with joining(page.port) as ws:
+            pid = first(ws, given_id, "the tab's id")
             assert pid == "web-0"
             rng = np.random.default_rng(3)
             stand = rng.normal(size=(len(BONE_NAMES), 3)).astype(np.float32)

@@ -10,6 +10,7 @@ import time
 
 import pytest
 from browser import launch, require_browser
+from protocol_client import first, given_id, joining
 
 from fanfive.control.participants.live_table import LiveParticipants
 from fanfive.control.web.bridge import WebParticipants
@@ -107,13 +108,9 @@ def test_inputs_read_before_a_tab_left_never_reach_the_show_after_its_leave():
     being sent when the tab closes (here sending is slowed to 0.3 s so the close lands in it)
     goes before the leave, and no later batch holds the tab (one after it would join it again
     in the show's table, where it would stay until timed out)."""
-    import re
     import threading
 
-    from websockets.sync.client import connect
-
     from fanfive.control.web.page import ParticipantsPage
-    from fanfive.control.web.wire import camera_message, decode, markdown_text, subprotocol
 
     sent: list[tuple] = []
     in_send = threading.Event()
@@ -133,18 +130,8 @@ def test_inputs_read_before_a_tab_left_never_reach_the_show_after_its_leave():
 
     sender = threading.Thread(target=send_batches)
     try:
-        with connect(f"ws://127.0.0.1:{page.port}", subprotocols=[subprotocol()]) as ws:
-            ws.send(camera_message())
-            pid, end = "", time.monotonic() + 30
-            while not pid and time.monotonic() < end:
-                try:
-                    raw = ws.recv(timeout=0.2)
-                except TimeoutError:
-                    continue
-                for m in decode(raw).messages if isinstance(raw, bytes) else ():
-                    if found := re.search(r"You are (web-\d+)", markdown_text(m)):
-                        pid = found[1]
-            assert pid
+        with joining(page.port) as ws:
+            pid = first(ws, given_id, "the tab's id")
             sender.start()
             assert in_send.wait(10)
             in_send.clear()
@@ -167,21 +154,12 @@ def test_inputs_read_before_a_tab_left_never_reach_the_show_after_its_leave():
 def _connect_until_asked(page):
     """A protocol client on ``page`` that has connected and been asked for its identity: the
     socket and the request's id."""
-    from websockets.sync.client import connect
+    ws = joining(page.port)
 
-    from fanfive.control.web.wire import camera_message, decode, subprotocol
+    def asked(m: dict) -> str | None:
+        return m["request_uuid"] if m.get("type") == "LocalStorageGetItemRequestMessage" else None
 
-    ws = connect(f"ws://127.0.0.1:{page.port}", subprotocols=[subprotocol()])
-    ws.send(camera_message())
-    end = time.monotonic() + 30
-    while time.monotonic() < end:
-        try:
-            raw = ws.recv(timeout=0.2)
-        except TimeoutError:
-            continue
-        for m in decode(raw).of_type("LocalStorageGetItemRequestMessage"):
-            return ws, m["request_uuid"]
-    raise AssertionError("the page never asked the client for its identity")
+    return ws, first(ws, asked, "an ask for the tab's identity")
 
 
 def test_a_tab_that_closes_while_telling_its_identity_is_not_left_as_a_participant():
