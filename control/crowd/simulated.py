@@ -171,15 +171,19 @@ class SimulatedCrowd:
             pick = np.minimum(np.searchsorted(edges, u(12), side="right"), len(codes) - 1)
             self.interaction = codes[pick].astype(np.int8)
         self.ids = crowd_ids(self.n)
-        self._members = np.column_stack([self.height, self.period, self.phase, self.reach_s,
-                                         self.hold_s, self.return_s, self.sway])  # fmt: skip
-        self._kinds = np.full(self.n, _NO_KIND, dtype=np.int8)
+        kinds = np.full(self.n, _NO_KIND, dtype=float)
         if self.interaction is not None:
-            self._kinds[:] = self.interaction
-        self._facing = np.column_stack([np.cos(self.yaw), np.sin(self.yaw)])
+            kinds[:] = self.interaction
+        # One row a field, one column a member (the kernel reads each field contiguously).
+        fields = [self.height, self.period, self.phase, self.reach_s, self.hold_s,
+                  self.return_s, self.sway.T, self.stand.T, np.cos(self.yaw), np.sin(self.yaw),
+                  kinds]  # fmt: skip
+        self._columns = np.ascontiguousarray(np.vstack(fields))
+        # The largest sway angle at t is below this plus the fastest rate times |t|.
+        self._sway_from = float(self.phase.max())
+        self._sway_rate = float(self.sway.max())
         none = np.zeros((0, 3))  # the kernel loaded (or compiled) now, not in a show's frame
-        _sample_rows(0.0, self.seed, np.zeros(0, np.int64), self._members, self._kinds,
-                     self.stand, self._facing, none, none)  # fmt: skip
+        _sample_rows(0.0, self.seed, _EVERY_MEMBER, self._columns, False, none, none)
         self._present: np.ndarray | None = None
         self._present_ids: tuple[str, ...] = ()
 
@@ -197,13 +201,14 @@ class SimulatedCrowd:
 
     def sample(self, t: float) -> ParticipantsSample:
         """Heads and right hands of the participants present at ``t`` (seconds): one compiled
-        kernel over them (:func:`_sample_rows`; 25,000: 1.7 ms of CPU, against 16 ms as numpy
-        array passes and 3.2-4.5 ms with libm's sines)."""
+        pass over them (:func:`_sample_rows`; 25,000: 0.43 ms, against 0.9 ms with a branch
+        per member, 16 ms as numpy array passes)."""
         present = (self.join_t <= t) & (t < self.leave_t)
         k = np.flatnonzero(present)
         head, hand = np.empty((len(k), 3)), np.empty((len(k), 3))
-        _sample_rows(float(t), self.seed, k, self._members, self._kinds, self.stand,
-                     self._facing, head, hand)  # fmt: skip
+        libm = self._sway_from + self._sway_rate * abs(t) >= LIBM_SINE_FROM_RAD
+        rows = _EVERY_MEMBER if len(k) == self.n else k
+        _sample_rows(float(t), self.seed, rows, self._columns, libm, head, hand)
         return ParticipantsSample(
             t,
             self._ids_of(present),
@@ -245,75 +250,104 @@ def _min_jerk(x0: float, xf: float, tau: float) -> float:
     return x0 + (xf - x0) * (u**3 * (10.0 + u * (-15.0 + 6.0 * u)))
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
-def _sines(angle: np.ndarray, out: np.ndarray) -> None:
-    """``out = sin(angle)`` (flat arrays, radians) in one pass LLVM vectorises (the controller's
-    branch-free :func:`~fanfive.control.controller.angles.sin_cos`: libm's sine, one call per
-    angle, was two thirds of a 25,000-member sample), then libm's for angles from
-    :data:`LIBM_SINE_FROM_RAD` on."""
-    for i in range(angle.shape[0]):
-        out[i] = sin_cos(angle[i])[0]
-    for i in range(angle.shape[0]):
-        if abs(angle[i]) >= LIBM_SINE_FROM_RAD:
-            out[i] = math.sin(angle[i])
+_EVERY_MEMBER = np.zeros(0, dtype=np.intp)
+"""The members a pass serves when every member is present (:func:`_sample_rows`)."""
+
+
+@njit(inline="always", error_model="numpy")
+def _sway_sine(angle: float, libm: bool) -> float:
+    """sin(``angle``): the controller's branch-free
+    :func:`~fanfive.control.controller.angles.sin_cos` (a pass of them vectorises), libm's
+    from :data:`LIBM_SINE_FROM_RAD` on when ``libm``."""
+    if libm and abs(angle) >= LIBM_SINE_FROM_RAD:
+        return math.sin(angle)
+    return sin_cos(angle)[0]
+
+
+@njit(inline="always", error_model="numpy")
+def _member(
+    t: float, seed: int, i: int, m: np.ndarray, libm: bool
+) -> tuple[float, float, float, float, float, float]:
+    """Member ``i``'s head and hand (x, y, z each) at ``t``, from its column of ``m``
+    (:func:`_sample_rows`): every field loaded first, then the motion (:func:`_motion`)."""
+    phase = m[2, i]
+    return _motion(
+        t, seed, i, m[0, i], m[1, i], phase, m[3, i], m[4, i], m[5, i], m[14, i],
+        _sway_sine(m[6, i] * t + phase, libm), _sway_sine(m[7, i] * t + phase, libm),
+        _sway_sine(m[8, i] * t + phase, libm), m[9, i], m[10, i], m[11, i], m[12, i], m[13, i],
+    )  # fmt: skip
+
+
+@njit(inline="always", error_model="numpy")
+def _motion(
+    t: float, seed: int, i: int, h: float, period: float, phase: float, reach: float,
+    hold: float, back: float, kind: float, sway_x: float, sway_y: float, sway_z: float,
+    sx: float, sy: float, sz: float, cos: float, sin: float,
+) -> tuple[float, float, float, float, float, float]:  # fmt: skip
+    """Member ``i``'s head and hand (x, y, z each), world frame, at ``t``: height ``h``, cycle
+    ``period`` and ``phase``, ``reach``, ``hold`` and ``back`` (s), interaction ``kind``, the
+    sines of its head's sway, floor point ``sx, sy, sz``, yaw's ``cos`` and ``sin``.
+    Selects, not branches: a pass over every member vectorises (0.43 against 0.9 ms at
+    25,000 with the branches)."""
+    since = t - phase
+    c = math.floor(since / period)
+    u = since - c * period
+    # Body frame: x right, y up, z forward.
+    rx, ry, rz = 0.2, 0.48 * h, 0.06
+    high = _unit_hash(seed, i, c, 21)
+    aim_x = 0.02 + 0.16 * _unit_hash(seed, i, c, 20)
+    aim_y = 0.78 * h + 0.1 + 0.15 * high
+    aim_z = REACH_FORWARD_M - 0.05 + 0.1 * _unit_hash(seed, i, c, 22)
+    shake = kind == _SHAKE
+    still = (kind != _NO_KIND) & (kind != _SHAKE) & (kind != _HIGH_FIVE)
+    aim_y = (0.55 + 0.1 * high) * h if shake else aim_y
+    aim_z = HANDSHAKE_FORWARD_M if shake else aim_z
+    aim_x = rx if still else aim_x
+    aim_y = ry if still else aim_y
+    aim_z = rz if still else aim_z
+    out = u < reach + hold  # reaching out (and holding), else coming back
+    tau = u / reach if out else (u - reach - hold) / back
+    x = _min_jerk(rx if out else aim_x, aim_x if out else rx, tau)
+    y = _min_jerk(ry if out else aim_y, aim_y if out else ry, tau)
+    z = _min_jerk(rz if out else aim_z, aim_z if out else rz, tau)
+    lean = min(max(min(u / reach, (reach + hold + back - u) / back), 0.0), 1.0)
+    hx = 0.03 * sway_x
+    hy = h - 0.1 + 0.015 * sway_y
+    hz = 0.02 * sway_z + 0.06 * lean
+    step = STEP_IN_M * lean if still else 0.0
+    hz = hz + step if still else hz
+    z = z + step if still else z
+    return (
+        sx + (cos * hx + sin * hz),
+        sy + hy,
+        sz + (cos * hz - sin * hx),
+        sx + (cos * x + sin * z),
+        sy + y,
+        sz + (cos * z - sin * x),
+    )
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def _sample_rows(t, seed, rows, members, kinds, stand, facing, head, hand):
+def _sample_rows(t, seed, rows, members, libm, head, hand):
     """Each present member's head and hand at ``t`` (see :class:`SimulatedCrowd`), world frame,
-    into ``head`` and ``hand`` (R, 3) for the members ``rows`` (R,). Without the GIL: an
-    edge's NATS thread stamps a performer frame's arrival while its crowd is sampled.
+    into ``head`` and ``hand`` (R, 3) for the members ``rows`` (R,), or every member
+    (``rows`` :data:`_EVERY_MEMBER`). Without the GIL: an edge's NATS thread stamps a
+    performer frame's arrival while its crowd is sampled.
 
-    ``members`` (n, 9): height (m), period, phase, reach, hold and return (s), three sway
-    rates (rad/s); ``kinds`` (n,) interaction codes or :data:`_NO_KIND`; ``stand`` (n, 3)
-    floor points; ``facing`` (n, 2) cosine and sine of the yaw.
-
-    Three passes: the head's sway angles into ``hand``, their sines into ``head``
-    (:func:`_sines`), then each member's motion from them, overwriting both."""
-    for j in range(rows.shape[0]):
-        i = rows[j]
-        for a in range(3):
-            hand[j, a] = members[i, 6 + a] * t + members[i, 2]
-    _sines(hand.reshape(-1), head.reshape(-1))
-    for j in range(rows.shape[0]):
-        i = rows[j]
-        h, period, phase = members[i, 0], members[i, 1], members[i, 2]
-        reach, hold, back = members[i, 3], members[i, 4], members[i, 5]
-        since = t - phase
-        c = math.floor(since / period)
-        u = since - c * period
-        # Body frame: x right, y up, z forward.
-        rest = (0.2, 0.48 * h, 0.06)
-        aim_x = 0.02 + 0.16 * _unit_hash(seed, i, c, 20)
-        aim_y = 0.78 * h + 0.1 + 0.15 * _unit_hash(seed, i, c, 21)
-        aim_z = REACH_FORWARD_M - 0.05 + 0.1 * _unit_hash(seed, i, c, 22)
-        kind = kinds[i]
-        still = kind != _NO_KIND and kind != _SHAKE and kind != _HIGH_FIVE
-        if kind == _SHAKE:
-            aim_y = (0.55 + 0.1 * _unit_hash(seed, i, c, 21)) * h
-            aim_z = HANDSHAKE_FORWARD_M
-        elif still:
-            aim_x, aim_y, aim_z = rest
-        if u < reach + hold:
-            tau = u / reach
-            x, y, z = (_min_jerk(rest[0], aim_x, tau), _min_jerk(rest[1], aim_y, tau),
-                       _min_jerk(rest[2], aim_z, tau))  # fmt: skip
-        else:
-            tau = (u - reach - hold) / back
-            x, y, z = (_min_jerk(aim_x, rest[0], tau), _min_jerk(aim_y, rest[1], tau),
-                       _min_jerk(aim_z, rest[2], tau))  # fmt: skip
-        lean = min(max(min(u / reach, (reach + hold + back - u) / back), 0.0), 1.0)
-        hx = 0.03 * head[j, 0]
-        hy = h - 0.1 + 0.015 * head[j, 1]
-        hz = 0.02 * head[j, 2] + 0.06 * lean
-        if still:
-            step = STEP_IN_M * lean
-            hz += step
-            z += step
-        cos, sin = facing[i, 0], facing[i, 1]
-        head[j, 0] = stand[i, 0] + (cos * hx + sin * hz)
-        head[j, 1] = stand[i, 1] + hy
-        head[j, 2] = stand[i, 2] + (cos * hz - sin * hx)
-        hand[j, 0] = stand[i, 0] + (cos * x + sin * z)
-        hand[j, 1] = stand[i, 1] + y
-        hand[j, 2] = stand[i, 2] + (cos * z - sin * x)
+    ``members`` (15, n), a column a member: height (m), period, phase, reach, hold and return
+    (s), three sway rates (rad/s), floor point (3, m), cosine and sine of the yaw, interaction
+    code (or :data:`_NO_KIND`). ``libm``: some sway angle may be past
+    :data:`LIBM_SINE_FROM_RAD` (a scalar pass, libm's sine there)."""
+    h, r = head.reshape(-1), hand.reshape(-1)
+    every = rows.shape[0] == 0
+    if every and not libm:  # the usual case: a pass that vectorises
+        for i in range(head.shape[0]):
+            h[3 * i], h[3 * i + 1], h[3 * i + 2], r[3 * i], r[3 * i + 1], r[3 * i + 2] = _member(
+                t, seed, i, members, False
+            )
+        return
+    for j in range(head.shape[0]):
+        i = j if every else rows[j]
+        h[3 * j], h[3 * j + 1], h[3 * j + 2], r[3 * j], r[3 * j + 1], r[3 * j + 2] = _member(
+            t, seed, i, members, libm
+        )
