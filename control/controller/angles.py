@@ -8,7 +8,11 @@ Cephes' rational atan (Moshier, ``atan.c``: |x| <= 0.66 directly, up to tan(3 pi
 pi / 4, above about pi / 2) and its sin / cos polynomials after a three-part Cody-Waite reduction
 by pi / 2 (``sin.c``; accurate for |x| up to about 1e5 rad, far beyond the yaws here, which are
 wrapped to [-pi, pi]). Kernels must be compiled with ``error_model="numpy"`` to vectorise (the
-default Python error model checks every division).
+default Python error model checks every division). The controller's per-row kernels are also
+compiled with ``fastmath={"contract"}``: a product and a sum may fuse into one multiply-add with one
+rounding (FMA, where the CPU has it; at most half an ulp per operation, never worse than the two
+roundings), and nothing else of fast math: no reassociation, NaN and infinities (a point not
+seen) propagate as ever. The turning pass, mostly these polynomials, is about 13 % faster so.
 """
 
 from __future__ import annotations

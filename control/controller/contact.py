@@ -291,6 +291,7 @@ def _armed(
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _contacts(
     a: np.ndarray,

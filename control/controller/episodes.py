@@ -248,6 +248,7 @@ _B = types.boolean[::1]
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _advance(
     index: np.ndarray,

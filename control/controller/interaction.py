@@ -249,7 +249,13 @@ def into_copy_frame(
     return cos * dx - sin * dz, wy - ry, sin * dx + cos * dz
 
 
-@njit(types.void(POINTS, _ROWS, _ROWS, POINTS, POINTS), cache=True, nogil=True, error_model="numpy")
+@njit(
+    types.void(POINTS, _ROWS, _ROWS, POINTS, POINTS),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    fastmath={"contract"},
+)
 def _to_local(
     roots: np.ndarray, cos: np.ndarray, sin: np.ndarray, world: np.ndarray, out: np.ndarray
 ) -> None:
@@ -273,6 +279,7 @@ def _to_local(
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _to_world(
     roots: np.ndarray,

@@ -169,6 +169,7 @@ def within_reach(root: np.ndarray, target: np.ndarray, reach: float) -> np.ndarr
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _within_reach(
     root: np.ndarray, stride: int, target: np.ndarray, reach: float, out: np.ndarray

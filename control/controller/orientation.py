@@ -158,6 +158,7 @@ _LIMITS = types.float64[::1]  # body gain, body step, head gain, head step, yaw 
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _turn(
     roots: np.ndarray,

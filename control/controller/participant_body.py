@@ -90,6 +90,7 @@ def _taken(participants: ParticipantRows, rows: Rows, aim: str) -> np.ndarray:
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _aim_rows(
     head: np.ndarray,

@@ -157,6 +157,7 @@ def _member_of(each: bool, member: np.ndarray, spans: np.ndarray, r: int, j: int
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _reach_goals(
     roots: np.ndarray,
@@ -221,6 +222,7 @@ def _reach_goals(
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _reach_targets(
     tracked: np.ndarray,

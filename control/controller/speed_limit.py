@@ -86,6 +86,7 @@ class SpeedGuard:
     cache=True,
     nogil=True,
     error_model="numpy",
+    fastmath={"contract"},
 )
 def _limit_rows(
     hands: np.ndarray, yaw: np.ndarray, reach: float, last: np.ndarray, last_yaw: np.ndarray
