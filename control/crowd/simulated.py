@@ -174,7 +174,8 @@ class SimulatedCrowd:
         kinds = np.full(self.n, _NO_KIND, dtype=float)
         if self.interaction is not None:
             kinds[:] = self.interaction
-        # One row a field, one column a member (the kernel reads each field contiguously).
+        # One row a field, one column a member (the kernel reads each field contiguously), in
+        # the order :func:`_sample_rows` documents for its ``members``.
         fields = [self.height, self.period, self.phase, self.reach_s, self.hold_s,
                   self.return_s, self.sway.T, self.stand.T, np.cos(self.yaw), np.sin(self.yaw),
                   kinds]  # fmt: skip
@@ -287,8 +288,7 @@ def _motion(
     """Member ``i``'s head and hand (x, y, z each), world frame, at ``t``: height ``h``, cycle
     ``period`` and ``phase``, ``reach``, ``hold`` and ``back`` (s), interaction ``kind``, the
     sines of its head's sway, floor point ``sx, sy, sz``, yaw's ``cos`` and ``sin``.
-    Selects, not branches: a pass over every member vectorises (0.43 against 0.9 ms at
-    25,000 with the branches)."""
+    Selects, not branches: a pass over every member vectorises."""
     since = t - phase
     c = math.floor(since / period)
     u = since - c * period
