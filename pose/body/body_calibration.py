@@ -53,6 +53,7 @@ from fanfive.capture.points import (
     PointsTrack,
 )
 
+from . import limb_swivel
 from . import quaternion as quat
 from .arm_fit import MIN_SAMPLES, fit_arms
 from .calibration import T_POSE_SPAN_RATIO, mean_rotation, measure_mounting
@@ -140,8 +141,11 @@ class BodyCalibration:
         return "medium" if worst < 0.025 else "low"
 
     def solver(self) -> PoseSolver:
-        """The pose solver of this calibration."""
-        return PoseSolver(self.skeleton, self.mounting, self.marker_offsets)
+        """The pose solver of this calibration (the arms' swivel model fitted to calibrated
+        markers, :data:`~fanfive.pose.body.limb_swivel.MARKER_ARM_WEIGHTS`)."""
+        return PoseSolver(
+            self.skeleton, self.mounting, self.marker_offsets, limb_swivel.MARKER_ARM_WEIGHTS
+        )
 
     def line(self) -> str:
         """One line for the user: which calibration, its main lengths and how sure it is."""

@@ -461,6 +461,11 @@ class PoseSolver:
 
     Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given to a solve, point the elbows
     and knees at the hinted ones where those are seen with enough confidence.
+
+    ``arm_weights``: the arms' swivel model (default
+    :data:`~fanfive.pose.body.limb_swivel.ARM_WEIGHTS`, fitted to the bones' own rotations; a
+    body calibration's solver passes
+    :data:`~fanfive.pose.body.limb_swivel.MARKER_ARM_WEIGHTS`, fitted to what it measures).
     """
 
     def __init__(
@@ -468,9 +473,10 @@ class PoseSolver:
         skeleton: Skeleton,
         mounting: np.ndarray | None = None,
         marker_offsets: np.ndarray | None = None,
+        arm_weights: np.ndarray | None = None,
     ) -> None:
         self.skeleton = skeleton
-        self._rig = Rig(skeleton)
+        self._rig = Rig(skeleton, arm_weights)
         self._frame: FrameSolver | None = None
         if mounting is not None:
             mounting = np.asarray(mounting, dtype=float)

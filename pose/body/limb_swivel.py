@@ -31,7 +31,16 @@ differs from one performer to the next; the forearm axis does not.
 from every fit (crouching and turning:
 :func:`fanfive.pose.evaluation.body_motion.swivel_fit_frames`, 1679 frames), with the roots and
 the limbs' frames as fanfive's IK places them; tests/pose/body/test_ik.py refits them and
-checks the held-out second half, and ``fanfive body-accuracy`` the held-out kinds.
+checks the held-out second half, and ``fanfive body-accuracy`` the held-out kinds. They serve
+points whose rotations are their bones' own (a ground truth).
+
+Markers are not their bones: a hand's rotation comes through the mounting a body calibration
+measured, on a skeleton it measured, and differs from the true bone's (the wrist is held
+otherwise in the calibration's first seconds than later, 13-21 degrees on LaFAN1's actor). A
+solve with a mounting uses :data:`MARKER_ARM_WEIGHTS`, fitted to exactly those inputs: the
+features the IK computes through the user's path (``fanfive solve``'s), the true elbows as
+the target, on tuning bodies only
+(:func:`fanfive.pose.evaluation.swivel_fit.fit_arm_weights`; its module gives the split).
 """
 
 from __future__ import annotations
@@ -67,6 +76,28 @@ ARM_WEIGHTS = np.array(
     ]
 )
 """(N_FEATURES, 3) fitted on LaFAN1's test.bvh (see the module docstring)."""
+MARKER_ARM_RIDGE = 100.0
+"""Ridge weight of :data:`MARKER_ARM_WEIGHTS`, chosen by four-fold cross-validation over the
+tuning bodies (two bodies a fold): held-out swivel error median / p95 9.5 / 28.9 degrees at 100
+(9.7 / 29.4 at 10, 9.5 / 31.1 at 1000); :data:`ARM_WEIGHTS` on the same rows 14.0 / 47.2."""
+MARKER_ARM_WEIGHTS = np.array(
+    [
+        [0.0710, -0.2613, -0.2036],
+        [0.8265, -0.0333, 1.2956],
+        [-0.1922, -0.5615, -0.3086],
+        [-0.3649, -0.4243, -0.1555],
+        [-0.5773, -0.0067, -0.0975],
+        [0.2526, 0.1747, -0.4752],
+        [-0.1243, 0.1655, 0.0480],
+        [0.1707, -0.3685, 0.1277],
+        [-0.2122, -0.0319, 0.0236],
+        [0.0000, 0.0000, 0.0000],
+        [0.0000, 0.0000, 0.0000],
+        [0.0000, 0.0000, 0.0000],
+    ]
+)
+"""(N_FEATURES, 3) the arms' weights for hands seen through markers and a measured mounting
+(see the module docstring)."""
 LEG_WEIGHTS = np.array(
     [
         [0.8659, 0.2176, -0.1272],

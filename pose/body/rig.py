@@ -38,7 +38,9 @@ LEG_CHAIN = ("UpperLeg", "LowerLeg", "Foot", "Toes")
 class Rig:
     """Rest-pose quantities of one skeleton that every solve needs, computed once."""
 
-    def __init__(self, skeleton: Skeleton) -> None:
+    def __init__(self, skeleton: Skeleton, arm_weights: np.ndarray | None = None) -> None:
+        """``arm_weights``: the arms' swivel model (default
+        :data:`~fanfive.pose.body.limb_swivel.ARM_WEIGHTS`, for the bones' own rotations)."""
         o = skeleton.offsets
         rest = skeleton.rest_positions()
         self.skeleton = skeleton
@@ -83,7 +85,8 @@ class Rig:
             np.broadcast_to(FORWARD, (4, 3)),
         )
         self.rest_swivel = rest_side * self.mirror
-        arm_w, leg_w = limb_swivel.ARM_WEIGHTS, limb_swivel.LEG_WEIGHTS
+        arm_w = limb_swivel.ARM_WEIGHTS if arm_weights is None else arm_weights
+        leg_w = limb_swivel.LEG_WEIGHTS
         self.swivel_weights = np.stack((arm_w, arm_w, leg_w, leg_w))
         base = rest[self.arm[:, 0]]
         self.rest_reach = rest[self.arm[:, 3]] - base

@@ -125,10 +125,11 @@ def test_a_held_out_body_through_the_users_path() -> None:
     s = score(p, body)
     assert "A-pose" in s.calibration
     assert abs(s.height_error) < 0.02
-    # Measured 6.5 cm elbows (the issue asks <= 4: not met without hints; see the README),
-    # 5.1 shoulders (fitted from the hands' motion; 9-10 at the template's place), 3.1 knees
-    # (4.5 with the template's thigh share), 2.8 hips; a regression past these fails.
-    assert s.median("elbows") < 0.08 and s.median("shoulders") < 0.065
+    # Measured 4.3 cm elbows (6.5 with the arms' swivel model of true bones; the issue asks
+    # <= 4: not met without hints; see the README), 5.1 shoulders (fitted from the hands'
+    # motion; 9-10 at the template's place), 3.1 knees (4.5 with the template's thigh share),
+    # 2.8 hips; a regression past these fails.
+    assert s.median("elbows") < 0.055 and s.median("shoulders") < 0.065
     assert s.median("knees") < 0.04 and s.p95("knees") < 0.08 and s.median("hips") < 0.035
     hinted = score(p, body, hints=simulated_hints(p, 1))
     assert hinted.median("elbows") <= 0.04 and hinted.median("knees") <= 0.04

@@ -1,0 +1,100 @@
+"""The arms' swivel model fitted where it is used: on the IK's own inputs through the user's path.
+
+:data:`fanfive.pose.body.limb_swivel.ARM_WEIGHTS` is the ridge fit (:func:`fit_arm_weights`)
+of the elbows' swivel to the features the IK computes when it solves a performance through
+:func:`fanfive.pose.body.solve.solve_points` — the skeleton, the hands' mountings and the
+markers' places as the body calibration measured them, the markers on the skin — rather than
+to features made from a true skeleton and true rotations, which no user has (the hand
+rotations a calibrated mounting gives differ from the true bones' by the wrist's posture in the
+calibration window against later, 13-21 degrees on LaFAN1's actor, and the calibrated skeleton
+is not the true one). The target is each true elbow's direction across the IK's own
+shoulder-to-wrist line.
+
+The split: :data:`FIT_BODIES` tuning bodies (:func:`~.body_motion.make_bodies`, seeds apart
+from every held-out body), each starting with every calibration kind, on the frames
+:func:`~.body_motion.swivel_fit_frames` keeps (the clip's first half without the kinds of
+motion held out from every fit). ``fanfive body-accuracy`` reports held-out bodies and motions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fanfive.capture.points import LEFT_HAND, RIGHT_HAND
+from fanfive.pose.body import limb_swivel
+from fanfive.pose.body import quaternion as quat
+from fanfive.pose.body.ik import marker_joints, swivel_rest
+from fanfive.pose.body.marker_placement import parse_head_marker
+from fanfive.pose.body.rig import FORWARD, Rig
+from fanfive.pose.body.skeleton import BONE
+from fanfive.pose.body.solve import solve_points
+
+from .body_motion import (
+    CALIBRATION_KINDS,
+    BodyShape,
+    Clip,
+    make_bodies,
+    motion_kinds,
+    perform,
+    swivel_fit_frames,
+)
+
+FIT_BODIES = 8
+"""Tuning bodies the arms' swivel model is fitted on."""
+
+SwivelRows = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""Features (N, N_FEATURES), unit swivels (N, 3) and each row's rest features and swivel."""
+
+
+def arm_swivel_rows(clip: Clip, body: BodyShape, kind: str, fit: np.ndarray) -> SwivelRows:
+    """Both arms' rows (left, then right, each mirrored to a right arm in the solved
+    UpperChest's frame) of ``body`` performing ``clip`` from calibration ``kind``, through
+    the user's path, on the performance's samples of the clip's frames ``fit`` (T_clip,)."""
+    p = perform(clip, body, kind)
+    cal = solve_points(p.points, head_place=parse_head_marker(body.head_marker)).calibration
+    skeleton = cal.skeleton
+    solved = cal.solver().solve_track(p.points)
+    world = skeleton.world_rotations(solved.local_rotations)
+    rig = Rig(skeleton)
+    bone_q = quat.multiply(p.points.rotations, cal.mounting)
+    wrists = marker_joints(skeleton, p.points.positions, bone_q, cal.marker_offsets)
+    rest_f, rest_swivel = swivel_rest(skeleton)
+    used = (p.clip_frame >= 0) & fit[np.maximum(p.clip_frame, 0)]
+    to_frame = quat.conjugate(world[:, BONE["UpperChest"]])
+    parts: list[list[np.ndarray]] = [[], [], [], []]
+    for k, (side, point) in enumerate((("Left", LEFT_HAND), ("Right", RIGHT_HAND))):
+        mirror = rig.mirror[k]
+        end_q = quat.multiply(to_frame, bone_q[:, point])
+        root = solved.joint_positions[:, BONE[side + "UpperArm"]]
+        to_end = quat.rotate(to_frame, wrists[:, point] - root) * mirror
+        axis = quat.rotate(end_q, rig.end_axis[k]) * mirror
+        forward = quat.rotate(end_q, FORWARD) * mirror
+        elbow = quat.rotate(to_frame, p.joints[:, BONE[side + "LowerArm"]] - root) * mirror
+        along = to_end / np.linalg.norm(to_end, axis=1, keepdims=True)
+        across = elbow - np.sum(elbow * along, axis=1, keepdims=True) * along
+        ok = used & np.all(np.isfinite(axis), axis=1) & np.all(np.isfinite(across), axis=1)
+        f = limb_swivel.features(to_end[ok], rig.reach[k], axis[ok], forward[ok])
+        parts[0].append(f)
+        parts[1].append(across[ok] / np.linalg.norm(across[ok], axis=1, keepdims=True))
+        parts[2].append(np.broadcast_to(rest_f[k], f.shape))
+        parts[3].append(np.broadcast_to(rest_swivel[k], (len(f), 3)))
+    f, s, rf, rs = (np.concatenate(x) for x in parts)
+    return f, s, rf, rs
+
+
+def fit_rows(clip: Clip, bodies: int = FIT_BODIES) -> list[SwivelRows]:
+    """The rows of each tuning body and calibration kind (one entry each, bodies outer)."""
+    fit = swivel_fit_frames(motion_kinds(clip))
+    return [
+        arm_swivel_rows(clip, b, kind, fit)
+        for b in make_bodies(bodies, False)
+        for kind in CALIBRATION_KINDS
+    ]
+
+
+def fit_arm_weights(
+    rows: list[SwivelRows], ridge: float = limb_swivel.MARKER_ARM_RIDGE
+) -> np.ndarray:
+    """(N_FEATURES, 3) the arms' weights fitted to ``rows`` (:func:`fit_rows`)."""
+    f, s, rf, rs = (np.concatenate(x) for x in zip(*rows, strict=True))
+    return limb_swivel.fit_weights(f, s, rf, rs, n_used=limb_swivel.N_ARM_FEATURES, ridge=ridge)
