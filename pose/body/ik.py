@@ -398,7 +398,11 @@ def _solve_joints(
         ),
         axis=1,
     )
-    posture = quat.rotate(frames, r.posture[None])
+    # Where each elbow or knee points without its end's rotation: the posture moved with the
+    # end's place (each limb mirrored to a right one in its frame; rig.position_weights).
+    place = quat.rotate(quat.conjugate(frames), targets - roots) * r.mirror / r.reach[:, None]
+    posture = r.position_offset + np.einsum("nlf,lfd->nld", place, r.position_weights)
+    posture = quat.rotate(frames, posture * r.mirror)
     axis = quat.unit(targets - roots)
     pole = quat.unit(quat.perpendicular(posture, axis))
     if end_known.any():

@@ -50,7 +50,7 @@ _HIPS_TO_HEAD = 1
 _HIPS_TO_MID_FEET = 2
 _HIPS_TO_FEET = 3  # left, right
 _SPINE_TO_NECK = 5
-_POSTURE = 6  # per limb: left arm, right arm, left leg, right leg
+_POSTURE = 6  # per limb (left arm, right arm, left leg, right leg): the posture model's offset
 _LIMB_DIRS = 10  # unit rest directions: four upper bones, then four lower
 _LIMB_SIDES = 18  # rest swivels, same order
 _END_AXIS = 26  # per limb
@@ -59,6 +59,7 @@ _RELAXED_HAND = 32  # per arm
 _HIP_TO_FOOT = 34  # per leg
 _SWIVEL = 36  # per limb: the swivel model's offset, then its limb_swivel.N_FEATURES weight rows
 _SWIVEL_ROWS = 13
+_POSITION = 88  # per limb: the posture model's three weight rows (over the reach)
 # Entries of FrameSolver.scalars.
 _SPINE_LENGTH = 0
 _NECK_LENGTH = 1
@@ -306,6 +307,19 @@ def _swivel(vectors, soft_unit, k, to_target, end_q, frame):
 
 
 @_jit
+def _posture(vectors, k, to_target, frame):
+    """Where limb ``k``'s middle joint points without its end's rotation, in its frame: the
+    posture model as one affine map of the end's place (see FrameSolver)."""
+    mirror = -1.0 if k % 2 == 0 else 1.0
+    t = _rot(_conj(frame), to_target)
+    v = _v(vectors, _POSTURE + k)
+    v = _add(v, _scale(_v(vectors, _POSITION + 3 * k), t[0] * mirror))
+    v = _add(v, _scale(_v(vectors, _POSITION + 3 * k + 1), t[1]))
+    v = _add(v, _scale(_v(vectors, _POSITION + 3 * k + 2), t[2]))
+    return (v[0] * mirror, v[1], v[2])
+
+
+@_jit
 def _point(positions, rotations, mounting, i):
     """Point ``i``: whether it is seen, its position (zero if not), whether its bone's rotation
     ``rotation * mounting`` is known (finite and not zero) and that rotation made unit (the
@@ -433,7 +447,7 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
         else:
             # solve_batch's pole is this made unit and perpendicular to the reach, which
             # _two_bone does to any pole.
-            pole = _rot(frame, _v(vectors, _POSTURE + k))
+            pole = _rot(frame, _posture(vectors, k, _sub(target, root), frame))
         hint = _v(hints, k)
         if math.isfinite(hint[0]) and math.isfinite(hint[1]) and math.isfinite(hint[2]):
             pole = _sub(hint, root)
@@ -615,6 +629,7 @@ class FrameSolver:
             "lf,lfd->ld", rig.rest_swivel_features, rig.swivel_weights
         )
         swivel = np.concatenate((offset[:, None], weights), axis=1).reshape(-1, 3)
+        position = (rig.position_weights / rig.reach[:, None, None]).reshape(-1, 3)
         self.offsets = _table([rig.offsets])
         self.vectors = _table(
             [
@@ -623,7 +638,7 @@ class FrameSolver:
                 rig.hips_to_mid_feet[None],
                 rig.hips_to_feet,
                 rig.spine_to_neck[None],
-                rig.posture,
+                rig.position_offset,
                 unit_dirs,
                 rig.rest_limb_sides,
                 rig.end_axis,
@@ -631,6 +646,7 @@ class FrameSolver:
                 rig.relaxed_hand,
                 rest[rig.leg[:, 2]] - rest[rig.leg[:, 0]],
                 swivel,
+                position,
             ]
         )
         self.scalars = _table(

@@ -79,18 +79,18 @@ ARM_WEIGHTS = np.array(
 MARKER_ARM_RIDGE = 100.0
 """Ridge weight of :data:`MARKER_ARM_WEIGHTS`, chosen by four-fold cross-validation over the
 tuning bodies (two bodies a fold): held-out swivel error median / p95 9.5 / 28.9 degrees at 100
-(9.7 / 29.4 at 10, 9.5 / 31.1 at 1000); :data:`ARM_WEIGHTS` on the same rows 14.0 / 47.2."""
+(9.7 / 29.6 at 10, 9.6 / 30.8 at 1000); :data:`ARM_WEIGHTS` on the same rows 13.9 / 47.7."""
 MARKER_ARM_WEIGHTS = np.array(
     [
-        [0.0710, -0.2613, -0.2036],
-        [0.8265, -0.0333, 1.2956],
-        [-0.1922, -0.5615, -0.3086],
-        [-0.3649, -0.4243, -0.1555],
-        [-0.5773, -0.0067, -0.0975],
-        [0.2526, 0.1747, -0.4752],
-        [-0.1243, 0.1655, 0.0480],
-        [0.1707, -0.3685, 0.1277],
-        [-0.2122, -0.0319, 0.0236],
+        [0.0764, -0.2740, -0.2199],
+        [0.8271, -0.0504, 1.3070],
+        [-0.1931, -0.5361, -0.3307],
+        [-0.3713, -0.4077, -0.1539],
+        [-0.5751, 0.0111, -0.0954],
+        [0.2368, 0.1379, -0.4666],
+        [-0.1220, 0.1501, 0.0534],
+        [0.1733, -0.3769, 0.1289],
+        [-0.2048, -0.0156, 0.0298],
         [0.0000, 0.0000, 0.0000],
         [0.0000, 0.0000, 0.0000],
         [0.0000, 0.0000, 0.0000],
@@ -98,6 +98,26 @@ MARKER_ARM_WEIGHTS = np.array(
 )
 """(N_FEATURES, 3) the arms' weights for hands seen through markers and a measured mounting
 (see the module docstring)."""
+POSITION_ARM_RIDGE = 10.0
+"""Ridge weight of :data:`POSITION_ARM_WEIGHTS`, by four-fold cross-validation over the tuning
+bodies (two bodies a fold): held-out swivel error median / p95 14.7 / 53.5 degrees at 1 and 10
+(14.9 / 53.2 at 100, 16.4 / 52.6 at 1000); the posture alone 37.1 / 84.0."""
+POSITION_ARM_WEIGHTS = np.array(
+    [
+        [-0.0476, -0.9264, -0.3121],
+        [0.6940, 0.1282, 1.1479],
+        [-1.0823, -0.7583, -0.6152],
+    ]
+)
+"""(3, 3) where an elbow points when its hand's rotation is not known (a pose model's points,
+markers without rotations): the natural posture (:data:`~fanfive.pose.body.rig.ELBOW_POSTURE`)
+moved with the wrist's place, ``posture + (to_end / reach - rest) @ W`` in a right arm's frame
+(the rest pose keeps the posture), fitted to calibrated positions-only paths of tuning bodies
+(:func:`fanfive.pose.evaluation.swivel_fit.fit_position_weights`). The calibration itself
+solves positions only (where a marker's rotation is unknown its wrist is placed along the
+solved forearm), so its rows depend on these weights: they are the fit's fixed point (five
+refits from the posture's; :data:`MARKER_ARM_WEIGHTS` are fitted after them). Legs keep their
+posture."""
 LEG_WEIGHTS = np.array(
     [
         [0.8659, 0.2176, -0.1272],

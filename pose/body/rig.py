@@ -88,6 +88,13 @@ class Rig:
         arm_w = limb_swivel.ARM_WEIGHTS if arm_weights is None else arm_weights
         leg_w = limb_swivel.LEG_WEIGHTS
         self.swivel_weights = np.stack((arm_w, arm_w, leg_w, leg_w))
+        # Without the end's rotation: the posture moved with the end's place (right-limb frame;
+        # limb_swivel.POSITION_ARM_WEIGHTS), as one affine map per limb, offset + t @ W.
+        arm_p, leg_p = limb_swivel.POSITION_ARM_WEIGHTS, np.zeros((3, 3))
+        self.position_weights = np.stack((arm_p, arm_p, leg_p, leg_p))
+        self.position_offset = self.posture * self.mirror - np.einsum(
+            "lf,lfd->ld", self.rest_swivel_features[:, :3], self.position_weights
+        )
         base = rest[self.arm[:, 0]]
         self.rest_reach = rest[self.arm[:, 3]] - base
         self.clavicle_length = np.linalg.norm(o[self.arm[:, 1]], axis=-1)

@@ -82,14 +82,55 @@ def arm_swivel_rows(clip: Clip, body: BodyShape, kind: str, fit: np.ndarray) -> 
     return f, s, rf, rs
 
 
-def fit_rows(clip: Clip, bodies: int = FIT_BODIES) -> list[SwivelRows]:
-    """The rows of each tuning body and calibration kind (one entry each, bodies outer)."""
+def position_rows(clip: Clip, body: BodyShape, kind: str, fit: np.ndarray) -> SwivelRows:
+    """As :func:`arm_swivel_rows` with markers that give positions only (a pose model's case):
+    the wrists' places over the reach (N, 3), the true elbows' swivels, and each row's rest
+    place and posture (the rows :func:`fit_position_weights` fits)."""
+    p = perform(clip, body, kind, rotations=False)
+    cal = solve_points(p.points, head_place=parse_head_marker(body.head_marker)).calibration
+    skeleton = cal.skeleton
+    solved = cal.solver().solve_track(p.points)
+    world = skeleton.world_rotations(solved.local_rotations)
+    rig = Rig(skeleton)
+    unknown = np.full_like(p.points.rotations, np.nan)
+    wrists = marker_joints(skeleton, p.points.positions, unknown, cal.marker_offsets)
+    used = (p.clip_frame >= 0) & fit[np.maximum(p.clip_frame, 0)]
+    to_frame = quat.conjugate(world[:, BONE["UpperChest"]])
+    parts: list[list[np.ndarray]] = [[], [], [], []]
+    for k, (side, point) in enumerate((("Left", LEFT_HAND), ("Right", RIGHT_HAND))):
+        mirror = rig.mirror[k]
+        root = solved.joint_positions[:, BONE[side + "UpperArm"]]
+        to_end = quat.rotate(to_frame, wrists[:, point] - root) * mirror
+        elbow = quat.rotate(to_frame, p.joints[:, BONE[side + "LowerArm"]] - root) * mirror
+        along = to_end / np.linalg.norm(to_end, axis=1, keepdims=True)
+        across = elbow - np.sum(elbow * along, axis=1, keepdims=True) * along
+        ok = used & np.all(np.isfinite(to_end), axis=1) & np.all(np.isfinite(across), axis=1)
+        parts[0].append(to_end[ok] / rig.reach[k])
+        parts[1].append(across[ok] / np.linalg.norm(across[ok], axis=1, keepdims=True))
+        parts[2].append(np.broadcast_to(rig.rest_swivel_features[k, :3], (ok.sum(), 3)))
+        parts[3].append(np.broadcast_to(rig.posture[k] * mirror, (ok.sum(), 3)))
+    f, s, rf, rs = (np.concatenate(x) for x in parts)
+    return f, s, rf, rs
+
+
+def fit_rows(clip: Clip, bodies: int = FIT_BODIES, positions: bool = False) -> list[SwivelRows]:
+    """The rows of each tuning body and calibration kind (one entry each, bodies outer): of
+    :func:`arm_swivel_rows`, or with ``positions`` of :func:`position_rows`."""
     fit = swivel_fit_frames(motion_kinds(clip))
-    return [
-        arm_swivel_rows(clip, b, kind, fit)
-        for b in make_bodies(bodies, False)
-        for kind in CALIBRATION_KINDS
-    ]
+    rows_of = position_rows if positions else arm_swivel_rows
+    bodies_ = make_bodies(bodies, False)
+    return [rows_of(clip, b, kind, fit) for b in bodies_ for kind in CALIBRATION_KINDS]
+
+
+def fit_position_weights(
+    rows: list[SwivelRows], ridge: float = limb_swivel.POSITION_ARM_RIDGE
+) -> np.ndarray:
+    """(3, 3) :data:`~fanfive.pose.body.limb_swivel.POSITION_ARM_WEIGHTS` fitted to ``rows``
+    (:func:`fit_rows` with ``positions``): ridge least squares of ``(place - rest) @ W ~
+    swivel - posture``."""
+    place, swivel, rest, posture = (np.concatenate(x) for x in zip(*rows, strict=True))
+    x = place - rest
+    return np.linalg.solve(x.T @ x + ridge * np.eye(3), x.T @ (swivel - posture))
 
 
 def fit_arm_weights(

@@ -1,6 +1,7 @@
-"""The arms' swivel model for calibrated markers: it is the fit its module describes, a body
-calibration's solver uses it, and on bodies and motions no fit saw it places the elbows better
-than the model fitted to true bones does through the same path."""
+"""The arms' swivel models fitted to the calibrated path (with the hands' rotations, and from
+positions alone): each is the fit its module describes, and on bodies and motions no fit saw
+each places the elbows better than what it replaced (the model fitted to true bones, the fixed
+posture) does through the same path."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from fanfive.pose.evaluation.body_motion import (
     perform,
     read_clip,
 )
-from fanfive.pose.evaluation.swivel_fit import fit_arm_weights, fit_rows
+from fanfive.pose.evaluation.swivel_fit import fit_arm_weights, fit_position_weights, fit_rows
 
 from data_cache import bvhtools_test_bvh
 
@@ -38,13 +39,48 @@ def test_marker_arm_weights_are_the_fit_on_tuning_bodies_through_the_users_path(
 
 
 @pytest.mark.slow
+def test_position_arm_weights_are_the_fit_on_tuning_bodies_from_positions_alone() -> None:
+    clip = read_clip(bvhtools_test_bvh(), STRIDE)
+    refit = fit_position_weights(fit_rows(clip, positions=True))
+    np.testing.assert_allclose(refit, limb_swivel.POSITION_ARM_WEIGHTS, atol=2e-4)
+
+
+def _unseen_frames(clip) -> np.ndarray:
+    """The clip's frames no fit saw: its second half and the held-out kinds of motion."""
+    kinds = motion_kinds(clip)
+    held = np.isin(kinds, [MOTION_KINDS.index(k) for k in HELD_OUT_KINDS])
+    return (np.arange(len(kinds)) >= len(kinds) // 2) | held
+
+
+def _elbow_errors(p, joints: np.ndarray, unseen: np.ndarray) -> np.ndarray:
+    scored = (p.clip_frame >= 0) & unseen[np.maximum(p.clip_frame, 0)]
+    return np.linalg.norm(joints[scored][:, ELBOWS] - p.joints[scored][:, ELBOWS], axis=-1)
+
+
+@pytest.mark.slow
+def test_from_positions_alone_unseen_elbows_are_better_than_the_posture_alone(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    clip = read_clip(bvhtools_test_bvh(), STRIDE)
+    unseen = _unseen_frames(clip)
+    medians: dict[str, list[float]] = {"model": [], "posture": []}
+    models = (("model", limb_swivel.POSITION_ARM_WEIGHTS), ("posture", np.zeros((3, 3))))
+    for body in make_bodies(4, held_out=True):
+        p = perform(clip, body, "T-pose", rotations=False)
+        head = parse_head_marker(body.head_marker)
+        for name, weights in models:
+            monkeypatch.setattr(limb_swivel, "POSITION_ARM_WEIGHTS", weights)
+            joints = solve_points(p.points, head_place=head).poses.joint_positions
+            medians[name].append(float(np.median(_elbow_errors(p, joints, unseen))))
+    print("positions only, elbows median by body:", medians)
+    assert np.median(medians["model"]) < np.median(medians["posture"])
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["T-pose", "none"])
 def test_calibrated_markers_place_unseen_elbows_better_with_their_own_model(kind: str) -> None:
     clip = read_clip(bvhtools_test_bvh(), STRIDE)
-    kinds = motion_kinds(clip)
-    held = np.isin(kinds, [MOTION_KINDS.index(k) for k in HELD_OUT_KINDS])
-    # Frames no fit saw: the clip's second half and the held-out kinds of motion.
-    unseen = (np.arange(len(kinds)) >= len(kinds) // 2) | held
+    unseen = _unseen_frames(clip)
     medians = {"marker": [], "bone": []}
     p95s = {"marker": [], "bone": []}
     for body in make_bodies(4, held_out=True):
@@ -52,12 +88,11 @@ def test_calibrated_markers_place_unseen_elbows_better_with_their_own_model(kind
         solved = solve_points(p.points, head_place=parse_head_marker(body.head_marker))
         cal = solved.calibration
         bone_model = PoseSolver(cal.skeleton, cal.mounting, cal.marker_offsets)
-        scored = (p.clip_frame >= 0) & unseen[np.maximum(p.clip_frame, 0)]
         for name, joints in (
             ("marker", solved.poses.joint_positions),
             ("bone", bone_model.solve_track(p.points).joint_positions),
         ):
-            e = np.linalg.norm(joints[scored][:, ELBOWS] - p.joints[scored][:, ELBOWS], axis=-1)
+            e = _elbow_errors(p, joints, unseen)
             medians[name].append(np.median(e))
             p95s[name].append(np.percentile(e, 95))
     for name in ("marker", "bone"):
