@@ -23,7 +23,7 @@ import numpy as np
 from fanfive.capture.points import LEFT_HAND, RIGHT_HAND
 from fanfive.pose.body import limb_swivel
 from fanfive.pose.body import quaternion as quat
-from fanfive.pose.body.ik import marker_joints, swivel_rest
+from fanfive.pose.body.ik import marker_joints
 from fanfive.pose.body.marker_placement import parse_head_marker
 from fanfive.pose.body.rig import FORWARD, Rig
 from fanfive.pose.body.skeleton import BONE
@@ -43,90 +43,69 @@ FIT_BODIES = 8
 """Tuning bodies the arms' swivel model is fitted on."""
 
 SwivelRows = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-"""Features (N, N_FEATURES), unit swivels (N, 3) and each row's rest features and swivel."""
+"""Per row (N): the model's inputs, the true swivel (unit, (N, 3)), and the row's rest inputs
+and rest swivel (see :func:`arm_rows`)."""
 
 
-def arm_swivel_rows(clip: Clip, body: BodyShape, kind: str, fit: np.ndarray) -> SwivelRows:
+def arm_rows(
+    clip: Clip, body: BodyShape, kind: str, fit: np.ndarray, rotations: bool = True
+) -> SwivelRows:
     """Both arms' rows (left, then right, each mirrored to a right arm in the solved
     UpperChest's frame) of ``body`` performing ``clip`` from calibration ``kind``, through
-    the user's path, on the performance's samples of the clip's frames ``fit`` (T_clip,)."""
-    p = perform(clip, body, kind)
+    the user's path, on the performance's samples of the clip's frames ``fit`` (T_clip,).
+    With the markers' ``rotations``: the swivel model's features (N, N_FEATURES), the true
+    elbows' swivels, the rest features and rest swivels (what :func:`fit_arm_weights` fits);
+    without (a pose model's case): the wrists' places over the reach (N, 3), the swivels, the
+    rest places and the posture (what :func:`fit_position_weights` fits)."""
+    p = perform(clip, body, kind, rotations)
     cal = solve_points(p.points, head_place=parse_head_marker(body.head_marker)).calibration
     skeleton = cal.skeleton
     solved = cal.solver().solve_track(p.points)
     world = skeleton.world_rotations(solved.local_rotations)
     rig = Rig(skeleton)
-    bone_q = quat.multiply(p.points.rotations, cal.mounting)
+    bone_q = quat.multiply(p.points.rotations, cal.mounting)  # NaN without rotations
     wrists = marker_joints(skeleton, p.points.positions, bone_q, cal.marker_offsets)
-    rest_f, rest_swivel = swivel_rest(skeleton)
     used = (p.clip_frame >= 0) & fit[np.maximum(p.clip_frame, 0)]
     to_frame = quat.conjugate(world[:, BONE["UpperChest"]])
     parts: list[list[np.ndarray]] = [[], [], [], []]
     for k, (side, point) in enumerate((("Left", LEFT_HAND), ("Right", RIGHT_HAND))):
         mirror = rig.mirror[k]
+        root = solved.joint_positions[:, BONE[side + "UpperArm"]]
+        to_end = quat.rotate(to_frame, wrists[:, point] - root) * mirror
+        elbow = quat.rotate(to_frame, p.joints[:, BONE[side + "LowerArm"]] - root) * mirror
+        along = to_end / np.linalg.norm(to_end, axis=1, keepdims=True)
+        across = elbow - np.sum(elbow * along, axis=1, keepdims=True) * along
         end_q = quat.multiply(to_frame, bone_q[:, point])
-        root = solved.joint_positions[:, BONE[side + "UpperArm"]]
-        to_end = quat.rotate(to_frame, wrists[:, point] - root) * mirror
         axis = quat.rotate(end_q, rig.end_axis[k]) * mirror
-        forward = quat.rotate(end_q, FORWARD) * mirror
-        elbow = quat.rotate(to_frame, p.joints[:, BONE[side + "LowerArm"]] - root) * mirror
-        along = to_end / np.linalg.norm(to_end, axis=1, keepdims=True)
-        across = elbow - np.sum(elbow * along, axis=1, keepdims=True) * along
-        ok = used & np.all(np.isfinite(axis), axis=1) & np.all(np.isfinite(across), axis=1)
-        f = limb_swivel.features(to_end[ok], rig.reach[k], axis[ok], forward[ok])
-        parts[0].append(f)
-        parts[1].append(across[ok] / np.linalg.norm(across[ok], axis=1, keepdims=True))
-        parts[2].append(np.broadcast_to(rest_f[k], f.shape))
-        parts[3].append(np.broadcast_to(rest_swivel[k], (len(f), 3)))
-    f, s, rf, rs = (np.concatenate(x) for x in parts)
-    return f, s, rf, rs
-
-
-def position_rows(clip: Clip, body: BodyShape, kind: str, fit: np.ndarray) -> SwivelRows:
-    """As :func:`arm_swivel_rows` with markers that give positions only (a pose model's case):
-    the wrists' places over the reach (N, 3), the true elbows' swivels, and each row's rest
-    place and posture (the rows :func:`fit_position_weights` fits)."""
-    p = perform(clip, body, kind, rotations=False)
-    cal = solve_points(p.points, head_place=parse_head_marker(body.head_marker)).calibration
-    skeleton = cal.skeleton
-    solved = cal.solver().solve_track(p.points)
-    world = skeleton.world_rotations(solved.local_rotations)
-    rig = Rig(skeleton)
-    unknown = np.full_like(p.points.rotations, np.nan)
-    wrists = marker_joints(skeleton, p.points.positions, unknown, cal.marker_offsets)
-    used = (p.clip_frame >= 0) & fit[np.maximum(p.clip_frame, 0)]
-    to_frame = quat.conjugate(world[:, BONE["UpperChest"]])
-    parts: list[list[np.ndarray]] = [[], [], [], []]
-    for k, (side, point) in enumerate((("Left", LEFT_HAND), ("Right", RIGHT_HAND))):
-        mirror = rig.mirror[k]
-        root = solved.joint_positions[:, BONE[side + "UpperArm"]]
-        to_end = quat.rotate(to_frame, wrists[:, point] - root) * mirror
-        elbow = quat.rotate(to_frame, p.joints[:, BONE[side + "LowerArm"]] - root) * mirror
-        along = to_end / np.linalg.norm(to_end, axis=1, keepdims=True)
-        across = elbow - np.sum(elbow * along, axis=1, keepdims=True) * along
         ok = used & np.all(np.isfinite(to_end), axis=1) & np.all(np.isfinite(across), axis=1)
-        parts[0].append(to_end[ok] / rig.reach[k])
+        if rotations:
+            ok &= np.all(np.isfinite(axis), axis=1)
+            forward = quat.rotate(end_q, FORWARD) * mirror
+            inputs = limb_swivel.features(to_end[ok], rig.reach[k], axis[ok], forward[ok])
+            rest, rest_swivel = rig.rest_swivel_features[k], rig.rest_swivel[k]
+        else:
+            inputs = to_end[ok] / rig.reach[k]
+            rest, rest_swivel = rig.rest_swivel_features[k, :3], rig.posture[k] * mirror
+        parts[0].append(inputs)
         parts[1].append(across[ok] / np.linalg.norm(across[ok], axis=1, keepdims=True))
-        parts[2].append(np.broadcast_to(rig.rest_swivel_features[k, :3], (ok.sum(), 3)))
-        parts[3].append(np.broadcast_to(rig.posture[k] * mirror, (ok.sum(), 3)))
+        parts[2].append(np.broadcast_to(rest, inputs.shape))
+        parts[3].append(np.broadcast_to(rest_swivel, (len(inputs), 3)))
     f, s, rf, rs = (np.concatenate(x) for x in parts)
     return f, s, rf, rs
 
 
-def fit_rows(clip: Clip, bodies: int = FIT_BODIES, positions: bool = False) -> list[SwivelRows]:
-    """The rows of each tuning body and calibration kind (one entry each, bodies outer): of
-    :func:`arm_swivel_rows`, or with ``positions`` of :func:`position_rows`."""
+def fit_rows(clip: Clip, bodies: int = FIT_BODIES, rotations: bool = True) -> list[SwivelRows]:
+    """:func:`arm_rows` of each tuning body and calibration kind (bodies outer)."""
     fit = swivel_fit_frames(motion_kinds(clip))
-    rows_of = position_rows if positions else arm_swivel_rows
-    bodies_ = make_bodies(bodies, False)
-    return [rows_of(clip, b, kind, fit) for b in bodies_ for kind in CALIBRATION_KINDS]
+    tuning = make_bodies(bodies, False)
+    return [arm_rows(clip, b, kind, fit, rotations) for b in tuning for kind in CALIBRATION_KINDS]
 
 
 def fit_position_weights(
     rows: list[SwivelRows], ridge: float = limb_swivel.POSITION_ARM_RIDGE
 ) -> np.ndarray:
     """(3, 3) :data:`~fanfive.pose.body.limb_swivel.POSITION_ARM_WEIGHTS` fitted to ``rows``
-    (:func:`fit_rows` with ``positions``): ridge least squares of ``(place - rest) @ W ~
+    (:func:`fit_rows` without ``rotations``): ridge least squares of ``(place - rest) @ W ~
     swivel - posture``."""
     place, swivel, rest, posture = (np.concatenate(x) for x in zip(*rows, strict=True))
     x = place - rest

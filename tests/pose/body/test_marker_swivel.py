@@ -41,7 +41,7 @@ def test_marker_arm_weights_are_the_fit_on_tuning_bodies_through_the_users_path(
 @pytest.mark.slow
 def test_position_arm_weights_are_the_fit_on_tuning_bodies_from_positions_alone() -> None:
     clip = read_clip(bvhtools_test_bvh(), STRIDE)
-    refit = fit_position_weights(fit_rows(clip, positions=True))
+    refit = fit_position_weights(fit_rows(clip, rotations=False))
     np.testing.assert_allclose(refit, limb_swivel.POSITION_ARM_WEIGHTS, atol=2e-4)
 
 
