@@ -98,10 +98,12 @@ MARKER_ARM_WEIGHTS = np.array(
 )
 """(N_FEATURES, 3) the arms' weights for hands seen through markers and a measured mounting
 (see the module docstring)."""
-POSITION_ARM_RIDGE = 10.0
-"""Ridge weight of :data:`POSITION_ARM_WEIGHTS`, by four-fold cross-validation over the tuning
-bodies (two bodies a fold): held-out swivel error median / p95 14.7 / 53.5 degrees at 1 and 10
-(14.9 / 53.2 at 100, 16.4 / 52.6 at 1000); the posture alone 37.1 / 84.0."""
+POSITION_RIDGE = 10.0
+"""Ridge weight of :data:`POSITION_ARM_WEIGHTS` and :data:`POSITION_LEG_WEIGHTS`, by four-fold
+cross-validation over the tuning bodies (two bodies a fold), held-out swivel error median / p95
+in degrees: arms 14.7 / 53.5 at 1 and 10 (14.9 / 53.2 at 100, 16.4 / 52.6 at 1000; the posture
+alone 37.1 / 84.0), legs 12.0 / 34.9 at 1 and 10 (13.3 / 36.3 at 1000; the posture 14.7 /
+38.4)."""
 POSITION_ARM_WEIGHTS = np.array(
     [
         [-0.0476, -0.9264, -0.3121],
@@ -116,8 +118,16 @@ moved with the wrist's place, ``posture + (to_end / reach - rest) @ W`` in a rig
 (:func:`fanfive.pose.evaluation.swivel_fit.fit_position_weights`). The calibration itself
 solves positions only (where a marker's rotation is unknown its wrist is placed along the
 solved forearm), so its rows depend on these weights: they are the fit's fixed point (five
-refits from the posture's; :data:`MARKER_ARM_WEIGHTS` are fitted after them). Legs keep their
-posture."""
+refits from the posture's; :data:`MARKER_ARM_WEIGHTS` are fitted after them)."""
+POSITION_LEG_WEIGHTS = np.array(
+    [
+        [-0.2701, 0.1886, 0.0341],
+        [1.4289, -0.1519, -0.6430],
+        [-0.0510, 1.0127, 0.0378],
+    ]
+)
+"""(3, 3) as :data:`POSITION_ARM_WEIGHTS` for the knees (the posture
+:data:`~fanfive.pose.body.rig.KNEE_POSTURE` moved with the ankle's place, hips frame)."""
 LEG_WEIGHTS = np.array(
     [
         [0.8659, 0.2176, -0.1272],

@@ -90,7 +90,7 @@ class Rig:
         self.swivel_weights = np.stack((arm_w, arm_w, leg_w, leg_w))
         # Without the end's rotation: the posture moved with the end's place (right-limb frame;
         # limb_swivel.POSITION_ARM_WEIGHTS), as one affine map per limb, offset + t @ W.
-        arm_p, leg_p = limb_swivel.POSITION_ARM_WEIGHTS, np.zeros((3, 3))
+        arm_p, leg_p = limb_swivel.POSITION_ARM_WEIGHTS, limb_swivel.POSITION_LEG_WEIGHTS
         self.position_weights = np.stack((arm_p, arm_p, leg_p, leg_p))
         self.position_offset = self.posture * self.mirror - np.einsum(
             "lf,lfd->ld", self.rest_swivel_features[:, :3], self.position_weights

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fanfive.capture.points import LEFT_HAND, RIGHT_HAND
+from fanfive.capture.points import LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND
 from fanfive.pose.body import limb_swivel
 from fanfive.pose.body import quaternion as quat
 from fanfive.pose.body.ik import marker_joints
@@ -47,16 +47,31 @@ SwivelRows = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 and rest swivel (see :func:`arm_rows`)."""
 
 
-def arm_rows(
-    clip: Clip, body: BodyShape, kind: str, fit: np.ndarray, rotations: bool = True
+LIMBS = {
+    "arms": ("UpperChest", (LEFT_HAND, RIGHT_HAND), ("UpperArm", "LowerArm"), 0),
+    "legs": ("Hips", (LEFT_FOOT, RIGHT_FOOT), ("UpperLeg", "LowerLeg"), 2),
+}
+"""Per pair of limbs: the bone whose frame the IK's models use, the end points, the root and
+middle bones, and the first limb's index in the rig."""
+
+
+def limb_rows(
+    clip: Clip,
+    body: BodyShape,
+    kind: str,
+    fit: np.ndarray,
+    rotations: bool = True,
+    limbs: str = "arms",
 ) -> SwivelRows:
-    """Both arms' rows (left, then right, each mirrored to a right arm in the solved
-    UpperChest's frame) of ``body`` performing ``clip`` from calibration ``kind``, through
-    the user's path, on the performance's samples of the clip's frames ``fit`` (T_clip,).
-    With the markers' ``rotations``: the swivel model's features (N, N_FEATURES), the true
-    elbows' swivels, the rest features and rest swivels (what :func:`fit_arm_weights` fits);
-    without (a pose model's case): the wrists' places over the reach (N, 3), the swivels, the
-    rest places and the posture (what :func:`fit_position_weights` fits)."""
+    """Both ``limbs``' rows (left, then right, each mirrored to a right limb in the frame of
+    the solved bone of :data:`LIMBS`) of ``body`` performing ``clip`` from calibration
+    ``kind``, through the user's path, on the performance's samples of the clip's frames
+    ``fit`` (T_clip,). With the markers' ``rotations``: the swivel model's features (N,
+    N_FEATURES), the true middle joints' swivels, the rest features and rest swivels (what
+    :func:`fit_arm_weights` fits); without (a pose model's case): the ends' places over the
+    reach (N, 3), the swivels, the rest places and the posture (what
+    :func:`fit_position_weights` fits)."""
+    frame_bone, points, (upper, lower), first = LIMBS[limbs]
     p = perform(clip, body, kind, rotations)
     cal = solve_points(p.points, head_place=parse_head_marker(body.head_marker)).calibration
     skeleton = cal.skeleton
@@ -64,17 +79,17 @@ def arm_rows(
     world = skeleton.world_rotations(solved.local_rotations)
     rig = Rig(skeleton)
     bone_q = quat.multiply(p.points.rotations, cal.mounting)  # NaN without rotations
-    wrists = marker_joints(skeleton, p.points.positions, bone_q, cal.marker_offsets)
+    ends = marker_joints(skeleton, p.points.positions, bone_q, cal.marker_offsets)
     used = (p.clip_frame >= 0) & fit[np.maximum(p.clip_frame, 0)]
-    to_frame = quat.conjugate(world[:, BONE["UpperChest"]])
+    to_frame = quat.conjugate(world[:, BONE[frame_bone]])
     parts: list[list[np.ndarray]] = [[], [], [], []]
-    for k, (side, point) in enumerate((("Left", LEFT_HAND), ("Right", RIGHT_HAND))):
+    for k, (side, point) in enumerate(zip(("Left", "Right"), points, strict=True), first):
         mirror = rig.mirror[k]
-        root = solved.joint_positions[:, BONE[side + "UpperArm"]]
-        to_end = quat.rotate(to_frame, wrists[:, point] - root) * mirror
-        elbow = quat.rotate(to_frame, p.joints[:, BONE[side + "LowerArm"]] - root) * mirror
+        root = solved.joint_positions[:, BONE[side + upper]]
+        to_end = quat.rotate(to_frame, ends[:, point] - root) * mirror
+        mid = quat.rotate(to_frame, p.joints[:, BONE[side + lower]] - root) * mirror
         along = to_end / np.linalg.norm(to_end, axis=1, keepdims=True)
-        across = elbow - np.sum(elbow * along, axis=1, keepdims=True) * along
+        across = mid - np.sum(mid * along, axis=1, keepdims=True) * along
         end_q = quat.multiply(to_frame, bone_q[:, point])
         axis = quat.rotate(end_q, rig.end_axis[k]) * mirror
         ok = used & np.all(np.isfinite(to_end), axis=1) & np.all(np.isfinite(across), axis=1)
@@ -94,19 +109,25 @@ def arm_rows(
     return f, s, rf, rs
 
 
-def fit_rows(clip: Clip, bodies: int = FIT_BODIES, rotations: bool = True) -> list[SwivelRows]:
-    """:func:`arm_rows` of each tuning body and calibration kind (bodies outer)."""
+def fit_rows(
+    clip: Clip, bodies: int = FIT_BODIES, rotations: bool = True, limbs: str = "arms"
+) -> list[SwivelRows]:
+    """:func:`limb_rows` of each tuning body and calibration kind (bodies outer)."""
     fit = swivel_fit_frames(motion_kinds(clip))
     tuning = make_bodies(bodies, False)
-    return [arm_rows(clip, b, kind, fit, rotations) for b in tuning for kind in CALIBRATION_KINDS]
+    return [
+        limb_rows(clip, b, kind, fit, rotations, limbs)
+        for b in tuning
+        for kind in CALIBRATION_KINDS
+    ]
 
 
 def fit_position_weights(
-    rows: list[SwivelRows], ridge: float = limb_swivel.POSITION_ARM_RIDGE
+    rows: list[SwivelRows], ridge: float = limb_swivel.POSITION_RIDGE
 ) -> np.ndarray:
-    """(3, 3) :data:`~fanfive.pose.body.limb_swivel.POSITION_ARM_WEIGHTS` fitted to ``rows``
-    (:func:`fit_rows` without ``rotations``): ridge least squares of ``(place - rest) @ W ~
-    swivel - posture``."""
+    """(3, 3) :data:`~fanfive.pose.body.limb_swivel.POSITION_ARM_WEIGHTS` (or ``_LEG_``) fitted
+    to ``rows`` (:func:`fit_rows` without ``rotations``): ridge least squares of
+    ``(place - rest) @ W ~ swivel - posture``."""
     place, swivel, rest, posture = (np.concatenate(x) for x in zip(*rows, strict=True))
     x = place - rest
     return np.linalg.solve(x.T @ x + ridge * np.eye(3), x.T @ (swivel - posture))

@@ -27,6 +27,7 @@ from fanfive.pose.evaluation.swivel_fit import fit_arm_weights, fit_position_wei
 from data_cache import bvhtools_test_bvh
 
 ELBOWS = [BONE["LeftLowerArm"], BONE["RightLowerArm"]]
+KNEES = [BONE["LeftLowerLeg"], BONE["RightLowerLeg"]]
 
 
 @pytest.mark.slow
@@ -39,10 +40,12 @@ def test_marker_arm_weights_are_the_fit_on_tuning_bodies_through_the_users_path(
 
 
 @pytest.mark.slow
-def test_position_arm_weights_are_the_fit_on_tuning_bodies_from_positions_alone() -> None:
+@pytest.mark.parametrize("limbs", ["arms", "legs"])
+def test_position_weights_are_the_fit_on_tuning_bodies_from_positions_alone(limbs: str) -> None:
     clip = read_clip(bvhtools_test_bvh(), STRIDE)
-    refit = fit_position_weights(fit_rows(clip, rotations=False))
-    np.testing.assert_allclose(refit, limb_swivel.POSITION_ARM_WEIGHTS, atol=2e-4)
+    refit = fit_position_weights(fit_rows(clip, rotations=False, limbs=limbs))
+    constants = {"arms": limb_swivel.POSITION_ARM_WEIGHTS, "legs": limb_swivel.POSITION_LEG_WEIGHTS}
+    np.testing.assert_allclose(refit, constants[limbs], atol=2e-4)
 
 
 def _unseen_frames(clip) -> np.ndarray:
@@ -52,27 +55,31 @@ def _unseen_frames(clip) -> np.ndarray:
     return (np.arange(len(kinds)) >= len(kinds) // 2) | held
 
 
-def _elbow_errors(p, joints: np.ndarray, unseen: np.ndarray) -> np.ndarray:
+def _errors(p, joints: np.ndarray, unseen: np.ndarray, bones: list[int] = ELBOWS) -> np.ndarray:
     scored = (p.clip_frame >= 0) & unseen[np.maximum(p.clip_frame, 0)]
-    return np.linalg.norm(joints[scored][:, ELBOWS] - p.joints[scored][:, ELBOWS], axis=-1)
+    return np.linalg.norm(joints[scored][:, bones] - p.joints[scored][:, bones], axis=-1)
 
 
 @pytest.mark.slow
-def test_from_positions_alone_unseen_elbows_are_better_than_the_posture_alone(
-    monkeypatch: pytest.MonkeyPatch,
+@pytest.mark.parametrize(
+    ("limbs", "name", "bones"),
+    [("arms", "POSITION_ARM_WEIGHTS", ELBOWS), ("legs", "POSITION_LEG_WEIGHTS", KNEES)],
+)
+def test_from_positions_alone_unseen_joints_are_better_than_the_posture_alone(
+    monkeypatch: pytest.MonkeyPatch, limbs: str, name: str, bones: list[int]
 ) -> None:
     clip = read_clip(bvhtools_test_bvh(), STRIDE)
     unseen = _unseen_frames(clip)
     medians: dict[str, list[float]] = {"model": [], "posture": []}
-    models = (("model", limb_swivel.POSITION_ARM_WEIGHTS), ("posture", np.zeros((3, 3))))
+    models = (("model", getattr(limb_swivel, name)), ("posture", np.zeros((3, 3))))
     for body in make_bodies(4, held_out=True):
         p = perform(clip, body, "T-pose", rotations=False)
         head = parse_head_marker(body.head_marker)
-        for name, weights in models:
-            monkeypatch.setattr(limb_swivel, "POSITION_ARM_WEIGHTS", weights)
+        for model, weights in models:
+            monkeypatch.setattr(limb_swivel, name, weights)
             joints = solve_points(p.points, head_place=head).poses.joint_positions
-            medians[name].append(float(np.median(_elbow_errors(p, joints, unseen))))
-    print("positions only, elbows median by body:", medians)
+            medians[model].append(float(np.median(_errors(p, joints, unseen, bones))))
+    print(f"positions only, {limbs}' middle joints, median by body:", medians)
     assert np.median(medians["model"]) < np.median(medians["posture"])
 
 
@@ -92,7 +99,7 @@ def test_calibrated_markers_place_unseen_elbows_better_with_their_own_model(kind
             ("marker", solved.poses.joint_positions),
             ("bone", bone_model.solve_track(p.points).joint_positions),
         ):
-            e = _elbow_errors(p, joints, unseen)
+            e = _errors(p, joints, unseen)
             medians[name].append(np.median(e))
             p95s[name].append(np.percentile(e, 95))
     for name in ("marker", "bone"):
