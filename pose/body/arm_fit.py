@@ -83,6 +83,16 @@ _MIRROR = np.array([-1.0, 1.0, 1.0])
 
 
 @dataclass(frozen=True)
+class WristsFree:
+    """The fit's verdict that the model does not hold (its residuals scatter more than
+    :data:`MAX_SCATTER_M`, or a wrist habit bends past :data:`MAX_WRIST_HABIT_DEG`): the hands'
+    rotations do not carry the forearms, so they say nothing of where the elbows are."""
+
+    scatter: float
+    bend_deg: float
+
+
+@dataclass(frozen=True)
 class ArmFit:
     """What :func:`fit_arms` found, metres, thorax frame (see the module docstring).
 
@@ -124,13 +134,14 @@ def fit_arms(
     shoulder: np.ndarray,
     upper_arm: float,
     elbow_in_hand: np.ndarray,
-) -> ArmFit | None:
+) -> ArmFit | WristsFree | None:
     """The shoulder and arm segments (see the module docstring) from ``wrists`` (T, 2, 3) and
     hand bone rotations ``hands`` (T, 2, 4), left and right, thorax frame, rows with anything
     unknown (NaN) left out; starting from (and drawn toward) the template's right
     ``shoulder`` (3,), ``upper_arm`` length and ``elbow_in_hand`` (2, 3). None with fewer than
-    :data:`MIN_SAMPLES` usable rows, with hands that do not turn, or where the model does not
-    hold (see the module docstring)."""
+    :data:`MIN_SAMPLES` usable rows, with hands that do not turn, or with a forearm out of
+    :data:`FOREARM_RANGE`; :class:`WristsFree` where the model does not hold (see the module
+    docstring)."""
     w = np.asarray(wrists, dtype=float)
     q = np.asarray(hands, dtype=float)
     usable = np.all(np.isfinite(w), axis=(1, 2)) & np.all(np.isfinite(q), axis=(1, 2))
@@ -208,12 +219,9 @@ def fit_arms(
     length = np.linalg.norm(v, axis=-1)
     bend = np.degrees(np.arccos(np.clip(np.sum(v * v0, axis=-1) / (length * lengths0), -1, 1)))
     ratio = length / lengths0
-    if (
-        scatter > MAX_SCATTER_M
-        or np.any(ratio < FOREARM_RANGE[0])
-        or np.any(ratio > FOREARM_RANGE[1])
-        or np.any(bend > MAX_WRIST_HABIT_DEG)
-    ):
+    if scatter > MAX_SCATTER_M or np.any(bend > MAX_WRIST_HABIT_DEG):
+        return WristsFree(scatter, float(bend.max()))
+    if np.any(ratio < FOREARM_RANGE[0]) or np.any(ratio > FOREARM_RANGE[1]):
         return None
     return ArmFit(
         x[:3].copy(),

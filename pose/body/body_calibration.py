@@ -55,7 +55,7 @@ from fanfive.capture.points import (
 
 from . import limb_swivel
 from . import quaternion as quat
-from .arm_fit import MIN_SAMPLES, fit_arms
+from .arm_fit import MIN_SAMPLES, ArmFit, WristsFree, fit_arms
 from .calibration import T_POSE_SPAN_RATIO, mean_rotation, measure_mounting
 from .ik import PoseSolver, marker_joints
 from .joint_hints import HintsTrack
@@ -106,6 +106,9 @@ class BodyCalibration:
         shoulder_fit: metres, the scatter of the shoulder and arm fit
             (:class:`~fanfive.pose.body.arm_fit.ArmFit`) when the shoulders were placed from
             the hands' motion; NaN where they sit at the template's place.
+        wrists_free: the arm fit found that the hands' rotations do not carry the forearms
+            (:class:`~fanfive.pose.body.arm_fit.WristsFree`): the solve then places the
+            elbows from the wrists' places alone (the hands still turn as measured).
     """
 
     skeleton: Skeleton
@@ -116,6 +119,7 @@ class BodyCalibration:
     scatter: np.ndarray
     hinted: bool = False
     shoulder_fit: float = float("nan")
+    wrists_free: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -144,7 +148,11 @@ class BodyCalibration:
         """The pose solver of this calibration (the arms' swivel model fitted to calibrated
         markers, :data:`~fanfive.pose.body.limb_swivel.MARKER_ARM_WEIGHTS`)."""
         return PoseSolver(
-            self.skeleton, self.mounting, self.marker_offsets, limb_swivel.MARKER_ARM_WEIGHTS
+            self.skeleton,
+            self.mounting,
+            self.marker_offsets,
+            limb_swivel.MARKER_ARM_WEIGHTS,
+            arm_rotations=not self.wrists_free,
         )
 
     def line(self) -> str:
@@ -162,6 +170,8 @@ class BodyCalibration:
         hints = ", joint hints" if self.hinted else ""
         if np.isfinite(self.shoulder_fit):
             hints += f", shoulders from the hands' motion +-{self.shoulder_fit * 100:.1f} cm"
+        if self.wrists_free:
+            hints += ", elbows from the wrists' places (the hands turn freely about them)"
         return (
             f"calibration from {source} ({self.seconds:.1f} s{hints}): height {s.height:.3f} m, "
             f"arms {arm:.3f} m, legs {leg:.3f} m; sure: {self.sure}"
@@ -419,7 +429,7 @@ def calibrate_body(
             body, arm=_split(body.arm, arm), leg=(THIGH_SHARE * leg, (1 - THIGH_SHARE) * leg)
         )
     # 4. Shoulders and arm segments from the hands' motion, when their rotations are known.
-    body, shoulder_fit = _arms_fitted(body, joints, bone_q, mounting, offsets, track)
+    body, shoulder_fit, wrists_free = _arms_fitted(body, joints, bone_q, mounting, offsets, track)
     if hints is not None:
         body = _hinted(body, joints, hints, _skeleton(body), mounting, offsets, track)
     skeleton = _skeleton(body)
@@ -433,6 +443,7 @@ def calibrate_body(
         np.array([_mad(head_heights), *scatter]),
         hints is not None,
         shoulder_fit,
+        wrists_free,
     )
 
 
@@ -443,16 +454,17 @@ def _arms_fitted(
     mounting: np.ndarray,
     offsets: np.ndarray,
     track: PointsTrack,
-) -> tuple[_Body, float]:
+) -> tuple[_Body, float, bool]:
     """``b`` with the shoulders and arm segments :func:`~fanfive.pose.body.arm_fit.fit_arms`
     finds from the wrists ``joints`` and hand bone rotations ``bone_q`` in the thorax frame a
-    solve with ``b``'s skeleton places, and the fit's scatter (metres); ``b`` and NaN without
+    solve with ``b``'s skeleton places, the fit's scatter (metres) and whether the fit found the
+    wrists free (:class:`~fanfive.pose.body.arm_fit.WristsFree`); ``b``, NaN and False without
     enough known hand rotations."""
     hands = [LEFT_HAND, RIGHT_HAND]
     known = np.all(np.isfinite(joints[:, hands]), axis=(1, 2))
     known &= np.all(np.isfinite(bone_q[:, hands]), axis=(1, 2))
     if known.sum() < MIN_SAMPLES:  # positions only (a pose model's): no solve for a thorax
-        return b, float("nan")
+        return b, float("nan"), False
     skeleton = _skeleton(b)
     solved = PoseSolver(skeleton, mounting, offsets).solve_track(track)
     uc = BONE["UpperChest"]
@@ -464,9 +476,9 @@ def _arms_fitted(
     fit = fit_arms(
         wrists, quat.multiply(inverse, bone_q[:, hands]), b.shoulder, b.arm[0], elbow_in_hand
     )
-    if fit is None:
-        return b, float("nan")
-    return _with(b, shoulder=fit.shoulder, arm=(fit.upper_arm, fit.forearm)), fit.scatter
+    if not isinstance(fit, ArmFit):
+        return b, float("nan"), isinstance(fit, WristsFree)
+    return _with(b, shoulder=fit.shoulder, arm=(fit.upper_arm, fit.forearm)), fit.scatter, False
 
 
 def _with(b: _Body, **changes: object) -> _Body:

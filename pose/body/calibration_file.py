@@ -8,6 +8,7 @@ world frame and names::
     {"format": "fanfive-calibration", "version": 1,
      "kind": "A-pose", "seconds": 3.0, "scatter_m": [0.002, 0.004, 0.003], "hinted": false,
      "shoulder_fit_m": 0.012 or null,                 # the shoulders' fit (null: template)
+     "wrists_free": false,                            # elbows from the wrists' places alone
      "bones": {"Hips": [0.0, 0.95, 0.0], ...},        # rest offsets, metres (Skeleton.offsets)
      "mounting": {"head": [x, y, z, w] or null, ...}, # bone = marker * mounting
      "marker_offsets_m": {"head": [x, y, z], ...}}   # joint from marker, bone rest frame
@@ -51,6 +52,7 @@ def calibration_json(c: BodyCalibration) -> str:
         "scatter_m": [None if not math.isfinite(v) else float(v) for v in c.scatter],
         "hinted": c.hinted,
         "shoulder_fit_m": float(c.shoulder_fit) if math.isfinite(c.shoulder_fit) else None,
+        "wrists_free": c.wrists_free,
         "bones": {n: _numbers(o) for n, o in zip(BONE_NAMES, c.skeleton.offsets, strict=True)},
         "mounting": {n: _numbers(m) for n, m in zip(POINT_NAMES, c.mounting, strict=True)},
         "marker_offsets_m": {
@@ -120,4 +122,5 @@ def read_calibration(path: str | Path) -> BodyCalibration:
         scatter_values,
         bool(doc.get("hinted", False)),
         shoulder_fit,
+        bool(doc.get("wrists_free", False)),
     )

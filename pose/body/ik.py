@@ -391,6 +391,7 @@ def _solve_joints(
     targets = np.concatenate((hands, feet), axis=1)
     end_idx = np.concatenate((hand_idx, foot_idx))
     end_known = known[:, end_idx] & seen[:, end_idx]
+    end_known[:, :2] &= r.arm_rotations
     frames = np.concatenate(
         (
             np.broadcast_to(upper_chest[:, None], (n, 2, 4)),
@@ -469,7 +470,9 @@ class PoseSolver:
     ``arm_weights``: the arms' swivel model (default
     :data:`~fanfive.pose.body.limb_swivel.ARM_WEIGHTS`, fitted to the bones' own rotations; a
     body calibration's solver passes
-    :data:`~fanfive.pose.body.limb_swivel.MARKER_ARM_WEIGHTS`, fitted to what it measures).
+    :data:`~fanfive.pose.body.limb_swivel.MARKER_ARM_WEIGHTS`, fitted to what it measures);
+    without ``arm_rotations`` the elbows are placed as if the hands' rotations were unknown
+    (the hands still turn as measured).
     """
 
     def __init__(
@@ -478,9 +481,10 @@ class PoseSolver:
         mounting: np.ndarray | None = None,
         marker_offsets: np.ndarray | None = None,
         arm_weights: np.ndarray | None = None,
+        arm_rotations: bool = True,
     ) -> None:
         self.skeleton = skeleton
-        self._rig = Rig(skeleton, arm_weights)
+        self._rig = Rig(skeleton, arm_weights, arm_rotations)
         self._frame: FrameSolver | None = None
         if mounting is not None:
             mounting = np.asarray(mounting, dtype=float)

@@ -70,6 +70,7 @@ _L2 = 10  # per limb
 _CLAVICLE_LENGTH = 14  # per arm
 _CLAVICLE_BEND = 16  # per arm
 _SOFT_UNIT = 18
+_ARM_ROTATIONS = 19  # 1.0 when the hands' rotations say where the elbows point
 # Entries of FrameSolver.bones (bone indices), then every bone's parent from _PARENTS on.
 _SPINE = 0
 _CHEST = 1
@@ -438,7 +439,7 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
             else:
                 target = _add(root, _rot(leg_heading, _v(vectors, _HIP_TO_FOOT + k - 2)))
             frame = hips_q
-        end_known = known[point] and seen[point]
+        end_known = known[point] and seen[point] and (k >= 2 or scalars[_ARM_ROTATIONS] > 0.0)
         if end_known:
             to_target = _sub(target, root)
             pole = _rot(
@@ -660,6 +661,7 @@ class FrameSolver:
                 rig.clavicle_length,
                 rig.clavicle_bend,
                 SOFT_UNIT,
+                float(rig.arm_rotations),
             ]
         )
         spine_chain = [BONE[b] for b in ("Spine", "Chest", "UpperChest", "Neck", "Head")]

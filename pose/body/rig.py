@@ -38,9 +38,13 @@ LEG_CHAIN = ("UpperLeg", "LowerLeg", "Foot", "Toes")
 class Rig:
     """Rest-pose quantities of one skeleton that every solve needs, computed once."""
 
-    def __init__(self, skeleton: Skeleton, arm_weights: np.ndarray | None = None) -> None:
+    def __init__(
+        self, skeleton: Skeleton, arm_weights: np.ndarray | None = None, arm_rotations: bool = True
+    ) -> None:
         """``arm_weights``: the arms' swivel model (default
-        :data:`~fanfive.pose.body.limb_swivel.ARM_WEIGHTS`, for the bones' own rotations)."""
+        :data:`~fanfive.pose.body.limb_swivel.ARM_WEIGHTS`, for the bones' own rotations);
+        ``arm_rotations``: whether the hands' rotations say where the elbows point."""
+        self.arm_rotations = arm_rotations
         o = skeleton.offsets
         rest = skeleton.rest_positions()
         self.skeleton = skeleton

@@ -73,7 +73,7 @@ def test_the_sphere_fit_finds_a_known_shoulder_and_arm_from_a_template_8_cm_off(
 
 def test_a_hand_that_turns_freely_about_the_wrist_is_refused() -> None:
     """The hand's rotation does not carry the forearm (each frame's elbow at a random place in
-    the hand's frame): the model does not hold and the template stays."""
+    the hand's frame): the model does not hold, and the fit says the wrists are free."""
     rng = np.random.default_rng(3)
     shoulder = np.array([0.19, 0.21, -0.01])
     v = np.stack(([0.25, 0.0, 0.0], [-0.25, 0.0, 0.0]))
@@ -81,7 +81,9 @@ def test_a_hand_that_turns_freely_about_the_wrist_is_refused() -> None:
     steady = fit_arms(wrists, hands, shoulder + 0.05, 0.3, v)
     assert steady is not None and np.linalg.norm(steady.shoulder - shoulder) < 0.02
     loose = Rotation.from_quat(hands.reshape(-1, 4)) * Rotation.random(600, random_state=4)
-    assert fit_arms(wrists, loose.as_quat().reshape(300, 2, 4), shoulder + 0.05, 0.3, v) is None
+    free = fit_arms(wrists, loose.as_quat().reshape(300, 2, 4), shoulder + 0.05, 0.3, v)
+    assert isinstance(free, arm_fit.WristsFree)
+    assert free.scatter > arm_fit.MAX_SCATTER_M or free.bend_deg > arm_fit.MAX_WRIST_HABIT_DEG
 
 
 def test_hands_that_keep_one_rotation_are_refused() -> None:

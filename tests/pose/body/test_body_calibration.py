@@ -16,14 +16,15 @@ from scipy.spatial.transform import Rotation
 
 from fanfive.capture.errors import InputError
 from fanfive.capture.points import N_POINTS, PointsTrack, write_points_csv
-from fanfive.capture.synthetic.performer import Performer
+from fanfive.capture.synthetic.performer import JOINT_NAMES, Performer
 from fanfive.control.commands.cli import main
+from fanfive.pose.body import limb_swivel
 from fanfive.pose.body.body_calibration import calibrate_body
 from fanfive.pose.body.calibration_file import read_calibration, write_calibration
 from fanfive.pose.body.ik import PoseSolver
 from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, HintsTrack
 from fanfive.pose.body.marker_placement import marker_offsets, parse_head_marker
-from fanfive.pose.body.skeleton import N_BONES, POINT_BONES, Skeleton
+from fanfive.pose.body.skeleton import BONE, N_BONES, POINT_BONES, Skeleton
 from fanfive.pose.evaluation.body import score, simulated_hints
 from fanfive.pose.evaluation.body_motion import make_bodies, perform, read_clip
 from fanfive.pose.evaluation.body_reference import SYNTHETIC_HEIGHTS_M, synthetic_heights_row
@@ -66,6 +67,7 @@ def test_calibration_file_round_trips_exactly_and_names_a_bad_field(tmp_path: Pa
     np.testing.assert_array_equal(back.mounting, c.mounting)
     np.testing.assert_array_equal(back.marker_offsets, c.marker_offsets)
     assert back.kind == c.kind
+    assert back.wrists_free == c.wrists_free is True  # the synthetic performer's palms
     doc = json.loads(path.read_text())
     doc["bones"]["LeftHand"] = [1.0, "x", 0.0]
     path.write_text(json.dumps(doc))
@@ -143,3 +145,31 @@ def test_body_accuracy_reports_the_synthetic_heights_it_measured() -> None:
         got = calibrate_body(_synthetic(height, "session")).skeleton.height
         assert f"{got:.3f} m for {height:.2f} m" in line
         assert abs(got - height) < 0.02
+
+
+def test_hands_that_turn_freely_about_the_wrists_leave_the_elbows_to_the_wrists_places() -> None:
+    """fanfive's synthetic performer turns its palms by script, not with its forearms: the arm
+    fit says its wrists are free, and its elbows, placed from the wrists' places alone, are
+    nearer the true ones than where the hands' rotations would point them."""
+    seconds = 20.0
+    t = np.arange(0.0, seconds, 1 / 30)
+    pose = Performer("session", height=1.75).pose(t)
+    track = PointsTrack(pose.t, pose.points, pose.marker_rotations, np.ones((len(t), N_POINTS)))
+    c = calibrate_body(track)
+    assert c.wrists_free and "elbows from the wrists' places" in c.line()
+    elbows = [JOINT_NAMES.index(f"{side}_elbow") for side in ("left", "right")]
+    solved = [BONE[f"{side}LowerArm"] for side in ("Left", "Right")]
+    late = t > 6.0  # after the calibration pose and the first moves
+
+    def median_error(solver: PoseSolver) -> float:
+        j = solver.solve_track(track).joint_positions
+        return float(
+            np.median(np.linalg.norm(j[late][:, solved] - pose.joints[late][:, elbows], axis=-1))
+        )
+
+    free = median_error(c.solver())
+    marker_model = limb_swivel.MARKER_ARM_WEIGHTS
+    turned = median_error(PoseSolver(c.skeleton, c.mounting, c.marker_offsets, marker_model))
+    print(f"synthetic performer's elbows: {free * 100:.1f} cm from the wrists' places,")
+    print(f"  {turned * 100:.1f} cm where the hands' rotations point them")
+    assert free < 0.06 and free < 0.7 * turned

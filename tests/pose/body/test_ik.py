@@ -321,6 +321,7 @@ def test_single_frame_solve_equals_the_batch_solve_on_random_frames() -> None:
     track = PointsTrack(np.arange(n) / 30.0, p, q, seen)
     _assert_same_poses(PoseSolver(skeleton), track)
     _assert_same_poses(PoseSolver(skeleton, Rotation.random(N_POINTS, rng).as_quat()), track)
+    _assert_same_poses(PoseSolver(skeleton, arm_rotations=False), track)
 
 
 @pytest.mark.slow
