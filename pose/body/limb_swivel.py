@@ -37,7 +37,7 @@ points whose rotations are their bones' own (a ground truth).
 Markers are not their bones: a hand's rotation comes through the mounting a body calibration
 measured, on a skeleton it measured, and differs from the true bone's (the wrist is held
 otherwise in the calibration's first seconds than later, 13-21 degrees on LaFAN1's actor). A
-solve with a mounting uses :data:`MARKER_ARM_WEIGHTS`, fitted to exactly those inputs: the
+body calibration's solver uses :data:`MARKER_ARM_WEIGHTS`, fitted to exactly those inputs: the
 features the IK computes through the user's path (``fanfive solve``'s), the true elbows as
 the target, on tuning bodies only
 (:func:`fanfive.pose.evaluation.swivel_fit.fit_arm_weights`; its module gives the split).

@@ -1,14 +1,18 @@
-"""The arms' swivel model fitted where it is used: on the IK's own inputs through the user's path.
+"""The IK's elbow and knee models fitted where they are used: on the IK's own inputs through the
+user's path.
 
-:data:`fanfive.pose.body.limb_swivel.ARM_WEIGHTS` is the ridge fit (:func:`fit_arm_weights`)
-of the elbows' swivel to the features the IK computes when it solves a performance through
-:func:`fanfive.pose.body.solve.solve_points` — the skeleton, the hands' mountings and the
-markers' places as the body calibration measured them, the markers on the skin — rather than
-to features made from a true skeleton and true rotations, which no user has (the hand
-rotations a calibrated mounting gives differ from the true bones' by the wrist's posture in the
-calibration window against later, 13-21 degrees on LaFAN1's actor, and the calibrated skeleton
-is not the true one). The target is each true elbow's direction across the IK's own
-shoulder-to-wrist line.
+:data:`fanfive.pose.body.limb_swivel.MARKER_ARM_WEIGHTS` is the ridge fit
+(:func:`fit_arm_weights`) of the elbows' swivel to the features the IK computes when it solves
+a performance through :func:`fanfive.pose.body.solve.solve_points` — the skeleton, the hands'
+mountings and the markers' places as the body calibration measured them, the markers on the
+skin — rather than to features made from a true skeleton and true rotations, which no user has
+(the hand rotations a calibrated mounting gives differ from the true bones' by the wrist's
+posture in the calibration window against later, 13-21 degrees on LaFAN1's actor, and the
+calibrated skeleton is not the true one).
+:data:`~fanfive.pose.body.limb_swivel.POSITION_ARM_WEIGHTS` and ``POSITION_LEG_WEIGHTS``
+(:func:`fit_position_weights`) are the same for markers without rotations, from the ends'
+places alone. The target is each true middle joint's direction across
+the IK's own root-to-end line.
 
 The split: :data:`FIT_BODIES` tuning bodies (:func:`~.body_motion.make_bodies`, seeds apart
 from every held-out body), each starting with every calibration kind, on the frames
@@ -40,11 +44,11 @@ from .body_motion import (
 )
 
 FIT_BODIES = 8
-"""Tuning bodies the arms' swivel model is fitted on."""
+"""Tuning bodies the models are fitted on."""
 
 SwivelRows = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """Per row (N): the model's inputs, the true swivel (unit, (N, 3)), and the row's rest inputs
-and rest swivel (see :func:`arm_rows`)."""
+and rest swivel (see :func:`limb_rows`)."""
 
 
 LIMBS = {
