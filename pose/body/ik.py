@@ -399,9 +399,11 @@ def _solve_joints(
         ),
         axis=1,
     )
-    # Where each elbow or knee points without its end's rotation: the posture moved with the
-    # end's place (each limb mirrored to a right one in its frame; rig.position_weights).
-    place = quat.rotate(quat.conjugate(frames), targets - roots) * r.mirror / r.reach[:, None]
+    # Each end from its root in its limb's frame, the limb mirrored to a right one: what both
+    # models below read. Without the end's rotation the elbow or knee points where the
+    # posture moved with the end's place says (rig.position_weights).
+    local = quat.rotate(quat.conjugate(frames), targets - roots) * r.mirror
+    place = local / r.reach[:, None]
     posture = r.position_offset + np.einsum("nlf,lfd->nld", place, r.position_weights)
     posture = quat.rotate(frames, posture * r.mirror)
     axis = quat.unit(targets - roots)
@@ -411,7 +413,7 @@ def _solve_joints(
         # frame (fanfive.pose.body.limb_swivel).
         end_rot = quat.multiply(quat.conjugate(frames), qn[:, end_idx])
         f = limb_swivel.features(
-            quat.rotate(quat.conjugate(frames), targets - roots) * r.mirror,
+            local,
             r.reach,
             quat.rotate(end_rot, r.end_axis) * r.mirror,
             quat.rotate(end_rot, FORWARD) * r.mirror,

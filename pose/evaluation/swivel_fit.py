@@ -94,10 +94,10 @@ def limb_rows(
         mid = quat.rotate(to_frame, p.joints[:, BONE[side + lower]] - root) * mirror
         along = to_end / np.linalg.norm(to_end, axis=1, keepdims=True)
         across = mid - np.sum(mid * along, axis=1, keepdims=True) * along
-        end_q = quat.multiply(to_frame, bone_q[:, point])
-        axis = quat.rotate(end_q, rig.end_axis[k]) * mirror
         ok = used & np.all(np.isfinite(to_end), axis=1) & np.all(np.isfinite(across), axis=1)
         if rotations:
+            end_q = quat.multiply(to_frame, bone_q[:, point])
+            axis = quat.rotate(end_q, rig.end_axis[k]) * mirror
             ok &= np.all(np.isfinite(axis), axis=1)
             forward = quat.rotate(end_q, FORWARD) * mirror
             inputs = limb_swivel.features(to_end[ok], rig.reach[k], axis[ok], forward[ok])
