@@ -14,7 +14,6 @@ from __future__ import annotations
 import asyncio
 import hashlib
 import multiprocessing
-import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -24,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .body import bone_instances
-from .wire import camera_message, decode, markdown_text, subprotocol
+from .wire import camera_message, decode, given_id, subprotocol
 
 
 def copy_digests(joints: np.ndarray) -> list[bytes]:
@@ -160,8 +159,8 @@ def _received(
     window = decode(raw)
     for m in window.messages:
         if not record.pid:
-            if found := re.search(r"You are (web-\d+)", markdown_text(m)):
-                record.pid = found[1]
+            if pid := given_id(m):
+                record.pid = pid
                 timeline.join(client)
         update = (m.get("updates") or {}).get("batched_positions")
         if m.get("name") == "/copy" and update is not None:

@@ -12,6 +12,7 @@ msgpack message per websocket message; viser counts a client as connected once i
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -89,6 +90,13 @@ def markdown_text(message: dict[str, Any]) -> str:
         if text:
             return str(text)
     return ""
+
+
+def given_id(message: dict[str, Any]) -> str | None:
+    """The participant id a page's message tells its tab ("You are web-N." in its text), or
+    None."""
+    found = re.search(r"You are (web-\d+)", markdown_text(message))
+    return found[1] if found else None
 
 
 def camera_message(position: tuple[float, float, float] = (0.0, 1.6, 3.0)) -> bytes:

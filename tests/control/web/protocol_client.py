@@ -3,14 +3,13 @@ first camera report), then wait for what the page sends it."""
 
 from __future__ import annotations
 
-import re
 import time
 from collections.abc import Callable
 from typing import Any, TypeVar
 
 from websockets.sync.client import ClientConnection, connect
 
-from fanfive.control.web.wire import camera_message, decode, markdown_text, subprotocol
+from fanfive.control.web.wire import camera_message, decode, subprotocol
 
 T = TypeVar("T")
 
@@ -35,9 +34,3 @@ def first(ws: ClientConnection, pick: Callable[[dict[str, Any]], T | None], what
             if found := pick(m):
                 return found
     raise AssertionError(f"the page never sent {what}")
-
-
-def given_id(message: dict[str, Any]) -> str | None:
-    """The participant id a message's text gives the tab ("You are web-N."), or None."""
-    found = re.search(r"You are (web-\d+)", markdown_text(message))
-    return found[1] if found else None

@@ -11,11 +11,11 @@ import time
 
 import numpy as np
 import pytest
-from protocol_client import first, given_id, joining
+from protocol_client import first, joining
 
 from fanfive.control.web.body import bone_instances
 from fanfive.control.web.page import NewestFrame, ParticipantsPage
-from fanfive.control.web.wire import decode
+from fanfive.control.web.wire import decode, given_id
 from fanfive.pose.body.skeleton import BONE_NAMES
 
 

@@ -15,7 +15,7 @@ import pytest
 from browser import launch, live_show, page_url, require_browser, until, wait
 
 from fanfive.control.web.body import BONES
-from fanfive.control.web.wire import decode, markdown_text
+from fanfive.control.web.wire import decode, given_id
 
 pytestmark = pytest.mark.slow
 TABS = int(os.environ.get("FANFIVE_TABS", "8"))
@@ -61,9 +61,8 @@ def _given_id(frames: list[bytes]) -> str | None:
     """The id the page gave a tab, from the text it was sent."""
     for raw in list(frames):
         for m in decode(raw).messages:
-            found = re.search(r"You are (web-\d+)", markdown_text(m))
-            if found:
-                return found[1]
+            if pid := given_id(m):
+                return pid
     return None
 
 

@@ -10,10 +10,11 @@ import time
 
 import pytest
 from browser import launch, require_browser
-from protocol_client import first, given_id, joining
+from protocol_client import first, joining
 
 from fanfive.control.participants.live_table import LiveParticipants
 from fanfive.control.web.bridge import WebParticipants
+from fanfive.control.web.wire import given_id
 
 pytestmark = pytest.mark.slow
 WAIT_MS = 60_000
