@@ -49,6 +49,16 @@ from fanfive.capture.points import (
 )
 
 DEFAULT_HEIGHT_M = 1.65
+HEAD_MARKER_PLACES: dict[str, tuple[float, float]] = {
+    "forehead": (0.0, 0.0),
+    "crown": (np.pi / 2, 0.0),
+    "cap": (np.radians(70.0), 0.015),
+}
+"""Where the head marker is worn: the angle (radians) from the face up over the head at which
+it sits on the head's sphere, facing out of it (its "up" toward the crown, or from the crown
+toward the back of the head), and how far above the skin (metres): the middle of the forehead
+(level with the head's centre), the top of the head, a cap's crown (1.5 cm of cap, 20 degrees
+in front of the top)."""
 DEFAULT_DISTANCE_M = 2.5
 """Distance of the performer's start position in front of the world origin (camera foot)."""
 
@@ -453,6 +463,7 @@ class Performer:
             t = 2 s to 3 s, held until 4.5 s and back by 5.5 s (a marker leaving the frame).
         offsets: (6, 3) truth-point offsets from each marker centre in the marker's axes,
             metres; zeros by default (the truth point is the marker centre).
+        head_marker: where the head marker is worn, one of :data:`HEAD_MARKER_PLACES`.
     """
 
     def __init__(
@@ -464,9 +475,14 @@ class Performer:
         hand_speed: float = 1.0,
         sidestep: float = 0.0,
         offsets: np.ndarray | None = None,
+        head_marker: str = "forehead",
     ) -> None:
         if script not in SCRIPTS:
             raise InputError(f"script '{script}' is unknown; choose one of {', '.join(SCRIPTS)}")
+        if head_marker not in HEAD_MARKER_PLACES:
+            names = ", ".join(HEAD_MARKER_PLACES)
+            raise InputError(f"head marker '{head_marker}' is unknown; choose one of {names}")
+        self.head_marker = head_marker
         self.script_name = script
         self.proportions = Proportions(float(height))
         self._script = SCRIPTS[script](self.proportions, float(hand_speed))
@@ -539,8 +555,11 @@ class Performer:
         head_up, head_fwd = head_m[:, :, 1], -head_m[:, :, 2]
         head_c = np.array([0.0, p.neck_y, 0.0]) + head_up * p.head_up
         out.joints[:, _J["head"]] = body.point(head_c)
-        out.centres[:, HEAD] = head_c + head_fwd * (p.head_r + 0.004)
-        out.normals[:, HEAD], out.ups[:, HEAD] = head_fwd, head_up
+        over, above = HEAD_MARKER_PLACES[self.head_marker]
+        normal = np.cos(over) * head_fwd + np.sin(over) * head_up
+        out.centres[:, HEAD] = head_c + normal * (p.head_r + 0.004 + above)
+        out.normals[:, HEAD] = normal
+        out.ups[:, HEAD] = np.cos(over) * head_up - np.sin(over) * head_fwd
         out.centres[:, WAIST] = body.local(0, p.pelvis_y + 0.02 * p.height, -(p.torso_r + 0.004))
         out.normals[:, WAIST], out.ups[:, WAIST] = body.local(0, 0, -1), body.local(0, 1, 0)
 

@@ -4,8 +4,9 @@
   points (positions and rotations) — information no user has. It bounds what the IK itself
   loses (elbow and knee swivel) apart from calibration and marker placement.
 * :func:`synthetic_heights_row`: the body calibration on fanfive's own synthetic performers
-  (:class:`~fanfive.capture.synthetic.performer.Performer`, forehead marker, its ``session``
-  script starting with an A-pose), their height against the one they were built with.
+  (:class:`~fanfive.capture.synthetic.performer.Performer`, its ``session`` script starting
+  with an A-pose, the head marker on the forehead, the crown or a cap, the calibration told
+  which), their height against the one they were built with.
 
 Metres inside, centimetres (and metres for heights) in the report.
 """
@@ -15,9 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from fanfive.capture.points import N_POINTS, PointsTrack
-from fanfive.capture.synthetic.performer import Performer
+from fanfive.capture.synthetic.performer import HEAD_MARKER_PLACES, Performer
 from fanfive.pose.body.body_calibration import calibrate_body
 from fanfive.pose.body.ik import PoseSolver
+from fanfive.pose.body.marker_placement import parse_head_marker
 from fanfive.pose.body.skeleton import BONE, POINT_BONES
 
 from .body_motion import Clip
@@ -53,15 +55,20 @@ def ik_alone_row(clip: Clip) -> str:
 
 
 def synthetic_heights_row() -> str:
-    """Calibrated height of each synthetic performer against its own (see the module
-    docstring)."""
+    """Calibrated height of each synthetic performer against its own, for each place of its
+    head marker, the calibration told the place (see the module docstring)."""
     t = np.arange(0.0, _SYNTHETIC_SECONDS, 1.0 / _SYNTHETIC_FPS)
-    found = []
-    for height in SYNTHETIC_HEIGHTS_M:
-        pose = Performer("session", height=height).pose(t)
-        track = PointsTrack(pose.t, pose.points, pose.marker_rotations, np.ones((len(t), N_POINTS)))
-        c = calibrate_body(track)
-        found.append((height, c.skeleton.height, c.kind))
-    worst = max(abs(h - got) for h, got, _ in found) * 100
-    each = ", ".join(f"{got:.3f} m for {h:.2f} m ({kind})" for h, got, kind in found)
-    return f"synthetic performers (forehead marker, session script): {each}; worst {worst:.1f} cm"
+    parts = []
+    for place in HEAD_MARKER_PLACES:
+        found = []
+        for height in SYNTHETIC_HEIGHTS_M:
+            pose = Performer("session", height=height, head_marker=place).pose(t)
+            seen = np.ones((len(t), N_POINTS))
+            track = PointsTrack(pose.t, pose.points, pose.marker_rotations, seen)
+            c = calibrate_body(track, head_place=parse_head_marker(place))
+            found.append((height, c.skeleton.height))
+        worst = max(abs(h - got) for h, got in found) * 100
+        each = ", ".join(f"{got:.3f}" for _, got in found)
+        parts.append(f"{place} {each} m (worst {worst:.1f} cm)")
+    heights = " / ".join(f"{h:.2f}" for h in SYNTHETIC_HEIGHTS_M)
+    return f"synthetic performers ({heights} m, session script's A-pose): " + "; ".join(parts)

@@ -396,3 +396,25 @@ def test_a_paced_source_whose_first_frame_is_slow_keeps_the_clock_from_that_fram
     assert len(rest) == len(source.times) - 1 >= 9
     for wall, t in rest:
         assert wall - wall0 >= (t - t0) - 1e-3, (wall - wall0, t - t0)
+
+
+@pytest.mark.parametrize(("place", "over"), [("forehead", 0.0), ("crown", 90.0), ("cap", 70.0)])
+def test_head_marker_sits_on_the_head_where_it_is_worn_facing_out(place: str, over: float) -> None:
+    from fanfive.capture.synthetic.performer import HEAD_MARKER_PLACES, JOINT_NAMES, Performer
+
+    performer = Performer("idle", height=1.70, head_marker=place)
+    pose = performer.pose(np.linspace(0.0, 3.0, 7))
+    head = pose.joints[:, JOINT_NAMES.index("head")]
+    out = pose.marker_centres[:, 0] - head
+    skin = performer.proportions.head_r + 0.004
+    assert np.allclose(np.linalg.norm(out, axis=1), skin + HEAD_MARKER_PLACES[place][1])
+    # Marker z points into the head: the outward normal is -z; the angle over the head from
+    # the face is measured against the head's own up (the forehead marker's y, turned back).
+    forehead = Performer("idle", height=1.70).pose(np.linspace(0.0, 3.0, 7))
+    up = Rotation.from_quat(forehead.marker_rotations[:, 0]).apply([0.0, 1.0, 0.0])
+    normal = -Rotation.from_quat(pose.marker_rotations[:, 0]).apply([0.0, 0.0, 1.0])
+    assert np.allclose(normal, out / np.linalg.norm(out, axis=1, keepdims=True))
+    along = np.clip(np.sum(normal * up, axis=1), -1.0, 1.0)
+    assert np.allclose(np.degrees(np.arcsin(along)), over, atol=1e-4)
+    with pytest.raises(InputError, match="head marker 'chin'"):
+        Performer("idle", head_marker="chin")

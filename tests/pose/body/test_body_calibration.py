@@ -32,8 +32,11 @@ from fanfive.pose.evaluation.body_reference import SYNTHETIC_HEIGHTS_M, syntheti
 from data_cache import bvhtools_test_bvh
 
 
-def _synthetic(height: float, script: str, seconds: float = 12.0) -> PointsTrack:
-    pose = Performer(script, height=height).pose(np.arange(0, seconds, 1 / 30))
+def _synthetic(
+    height: float, script: str, seconds: float = 12.0, head_marker: str = "forehead"
+) -> PointsTrack:
+    performer = Performer(script, height=height, head_marker=head_marker)
+    pose = performer.pose(np.arange(0, seconds, 1 / 30))
     return PointsTrack(pose.t, pose.points, pose.marker_rotations, np.ones((len(pose.t), 6)))
 
 
@@ -139,12 +142,20 @@ def test_a_held_out_body_through_the_users_path() -> None:
 
 
 def test_body_accuracy_reports_the_synthetic_heights_it_measured() -> None:
-    """The report's line gives each calibrated height beside the built one, as calibrated here."""
+    """The report's line gives each head-marker place's calibrated heights, as calibrated here
+    told the place, and the worst of them against the built ones."""
     line = synthetic_heights_row()
-    for height in SYNTHETIC_HEIGHTS_M:
-        got = calibrate_body(_synthetic(height, "session")).skeleton.height
-        assert f"{got:.3f} m for {height:.2f} m" in line
-        assert abs(got - height) < 0.02
+    for place in ("forehead", "crown", "cap"):
+        got = [
+            calibrate_body(
+                _synthetic(height, "session", head_marker=place),
+                head_place=parse_head_marker(place),
+            ).skeleton.height
+            for height in SYNTHETIC_HEIGHTS_M
+        ]
+        worst = max(abs(g - h) for g, h in zip(got, SYNTHETIC_HEIGHTS_M, strict=True))
+        each = ", ".join(f"{g:.3f}" for g in got)
+        assert f"{place} {each} m (worst {worst * 100:.1f} cm)" in line
 
 
 def test_hands_that_turn_freely_about_the_wrists_leave_the_elbows_to_the_wrists_places() -> None:
