@@ -48,7 +48,7 @@ from fanfive.capture.points import (
 
 from . import limb_swivel
 from . import quaternion as quat
-from .joint_hints import MID_HINTS, HintsTrack
+from .joint_hints import HIP_HINTS, MID_HINTS, SHOULDER_HINTS, HintsTrack
 from .rig import FORWARD, Rig
 from .skeleton import (
     BONE,
@@ -146,6 +146,25 @@ def _yaw(forward: np.ndarray) -> np.ndarray:
     return quat.between(np.broadcast_to(FORWARD, f.shape), f)
 
 
+def _shoulders_turned(
+    upper_chest: np.ndarray, to_neck: np.ndarray, line: np.ndarray, hinted: np.ndarray
+) -> np.ndarray:
+    """The UpperChest rotations (N, 4) twisted about their bone (the line to the Neck joint,
+    ``to_neck`` (3,) in its rest frame, which the twist leaves in place) so that the shoulder
+    line (``line`` (3,): left shoulder joint from the right, rest frame) points, across the
+    bone, along the hinted one (``hinted`` (N, 2, 3): left and right shoulders, world); rows
+    whose hints are not both seen, or would turn it by 90 degrees or more, as they were."""
+    n = len(upper_chest)
+    axis = quat.unit(quat.rotate(upper_chest, np.broadcast_to(to_neck, (n, 3))))
+    have = quat.rotate(upper_chest, np.broadcast_to(line, (n, 3)))
+    want = np.nan_to_num(hinted[:, 0] - hinted[:, 1])
+    have = have - _dot(have, axis) * axis
+    want = want - _dot(want, axis) * axis
+    turn = np.isfinite(hinted).all(axis=(1, 2)) & (_dot(have, want)[:, 0] > _EPS)
+    twist = quat.between(have, _where(turn, want, have))
+    return _where(turn, quat.multiply(twist, upper_chest), upper_chest)
+
+
 def _where(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(mask[..., None], a, b)
 
@@ -221,8 +240,12 @@ def solve_batch(
             (:mod:`fanfive.pose.body.marker_placement`); a point whose rotation is known moves
             by its offset turned with it, one whose rotation is unknown by its offset turned
             with its bone as a first solve places it (then the pose is solved again).
-        hints: (N, 4, 3) where each limb's middle joint (elbows, knees; the IK's limb order)
-            is seen, NaN where not: the swivel points there instead of the models' way.
+        hints: (N, 8, 3) joint hints (:data:`~.joint_hints.HINT_BONES` order,
+            :meth:`~.joint_hints.HintsTrack.usable_positions`), NaN where not seen: a hinted
+            elbow or knee is where the swivel points instead of the models' way; both
+            shoulders hinted twist the UpperChest so that its shoulder line points along
+            theirs; both hips hinted give the hips' facing when the waist's rotation is
+            unknown.
 
     Returns:
         root positions (N, 3), world rotations (N, J, 4), joint positions (N, J, 3).
@@ -303,7 +326,14 @@ def _solve_joints(
     world = np.empty((n, N_BONES, 4))
 
     # 1. Hips.
-    hips_q = _unless(known[:, WAIST], qn[:, WAIST], lambda: _yaw(_heading(seen, known, pz, qn)))
+    def facing() -> np.ndarray:
+        heading = _heading(seen, known, pz, qn)
+        if hints is None:
+            return _yaw(heading)
+        line = quat.cross(UP, hints[:, HIP_HINTS[0]] - hints[:, HIP_HINTS[1]])
+        return _yaw(np.where(np.isfinite(line).all(axis=-1, keepdims=True), line, heading))
+
+    hips_q = _unless(known[:, WAIST], qn[:, WAIST], facing)
     world[:, 0] = hips_q
     hips = _unless(seen[:, WAIST], pz[:, WAIST], lambda: _stand_in_hips(r, seen, pz, hips_q))
 
@@ -335,6 +365,11 @@ def _solve_joints(
         g = quat.multiply(g, spine_locals[:, k])
         world[:, bone] = g
     upper_chest = world[:, BONE["UpperChest"]]
+    if hints is not None:
+        upper_chest = _shoulders_turned(
+            upper_chest, o[BONE["Neck"]], r.shoulder_line, hints[:, SHOULDER_HINTS]
+        )
+        world[:, BONE["UpperChest"]] = upper_chest
     neck = spine + quat.rotate(hips_q, quat.rotate(fix, neck_have))
     neck_q = quat.multiply(
         quat.between(quat.rotate(upper_chest, o[BONE["Head"]]), head - neck), upper_chest
@@ -422,8 +457,9 @@ def _solve_joints(
         swivel = r.rest_swivel + np.einsum("nlf,lfd->nld", f, r.swivel_weights)
         pole = np.where(end_known[..., None], quat.rotate(frames, swivel * r.mirror), pole)
     if hints is not None:
-        hinted = np.all(np.isfinite(hints), axis=-1, keepdims=True)
-        pole = np.where(hinted, np.where(hinted, hints, 0.0) - roots, pole)
+        mid_hints = hints[:, MID_HINTS]
+        hinted = np.all(np.isfinite(mid_hints), axis=-1, keepdims=True)
+        pole = np.where(hinted, np.where(hinted, mid_hints, 0.0) - roots, pole)
     mids, ends, side = _two_bone(roots, targets, pole, r.l1[None], r.l2[None])
     bones = quat.aligning(
         r.rest_limb_dirs,
@@ -467,7 +503,9 @@ class PoseSolver:
     without it the points are the joints.
 
     Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given to a solve, point the elbows
-    and knees at the hinted ones where those are seen with enough confidence.
+    and knees at the hinted ones where those are seen with enough confidence, and turn the
+    chest (and, without the waist's rotation, the pelvis) to face as the hinted shoulders (and
+    hips) do (:func:`solve_batch`).
 
     ``arm_weights``: the arms' swivel model (default
     :data:`~fanfive.pose.body.limb_swivel.ARM_WEIGHTS`, fitted to the bones' own rotations; a
@@ -523,12 +561,6 @@ class PoseSolver:
             self._bone_rotations(track.rotations),
             self._rig,
             self.marker_offsets,
-            None if hints is None else mid_joint_hints(hints),
+            None if hints is None else hints.usable_positions(),
         )
         return PoseTrack(track.t, root, local_rotations(world), joints)
-
-
-def mid_joint_hints(hints: HintsTrack) -> np.ndarray:
-    """(T, 4, 3) the elbows' and knees' hints in the IK's limb order, NaN where not usable."""
-    mid = hints.positions[:, MID_HINTS]
-    return np.where(hints.usable()[:, MID_HINTS, None], mid, np.nan)

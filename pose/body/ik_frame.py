@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 
 from fanfive.capture.points import HEAD, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND, WAIST
 
-from .joint_hints import MID_HINTS, MIN_CONFIDENCE
+from .joint_hints import HIP_HINTS, MID_HINTS, MIN_CONFIDENCE, N_HINTS, SHOULDER_HINTS
 from .limb_swivel import SOFT_UNIT
 from .rig import Rig
 from .skeleton import BONE, N_BONES, PARENTS, POINT_BONES, SkeletonPose
@@ -60,6 +60,7 @@ _HIP_TO_FOOT = 34  # per leg
 _SWIVEL = 36  # per limb: the swivel model's offset, then its limb_swivel.N_FEATURES weight rows
 _SWIVEL_ROWS = 13
 _POSITION = 88  # per limb: the posture model's three weight rows (over the reach)
+_SHOULDER_LINE = 100  # the left shoulder joint from the right, rest pose
 # Entries of FrameSolver.scalars.
 _SPINE_LENGTH = 0
 _NECK_LENGTH = 1
@@ -214,6 +215,26 @@ def _from_rotvec(v, s):
 
 
 @_jit
+def _finite(v):
+    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+
+
+@_jit
+def _shoulders_turned(upper_chest, to_neck, line, hinted):
+    """``fanfive.pose.body.ik._shoulders_turned`` for one sample; ``hinted`` the left shoulder's
+    hint from the right's (NaN where either is not seen)."""
+    if not _finite(hinted):
+        return upper_chest
+    axis = _unit(_rot(upper_chest, to_neck))
+    have = _rot(upper_chest, line)
+    have = _sub(have, _scale(axis, _dot(have, axis)))
+    want = _sub(hinted, _scale(axis, _dot(hinted, axis)))
+    if _dot(have, want) <= _EPS:
+        return upper_chest
+    return _mul(_between(have, want), upper_chest)
+
+
+@_jit
 def _yaw(forward):
     f = (forward[0], 0.0, forward[2])
     return _between((0.0, 0.0, 1.0), f if _dot(f, f) > 1e-12 else (0.0, 0.0, -1.0))
@@ -350,7 +371,14 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
     joints_out[:] = math.nan
 
     # 1. Hips.
-    hips_q = qn[WAIST] if known[WAIST] else _yaw(_heading(seen, known, pz, qn))
+    if known[WAIST]:
+        hips_q = qn[WAIST]
+    else:
+        facing = _heading(seen, known, pz, qn)
+        line = _cross((0.0, 1.0, 0.0), _sub(_v(hints, HIP_HINTS[0]), _v(hints, HIP_HINTS[1])))
+        if _finite(line):
+            facing = line
+        hips_q = _yaw(facing)
     if seen[WAIST]:
         hips = pz[WAIST]
     elif seen[HEAD]:
@@ -389,7 +417,12 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
     turned = _mul(hips_q, _between(neck_have, neck_want))
     _put(world, spine_bone, _mul(turned, c0))
     _put(world, chest_bone, _mul(turned, c1))
-    upper_chest = _mul(turned, c2)
+    upper_chest = _shoulders_turned(
+        _mul(turned, c2),
+        _v(o, neck_bone),
+        _v(vectors, _SHOULDER_LINE),
+        _sub(_v(hints, SHOULDER_HINTS[0]), _v(hints, SHOULDER_HINTS[1])),
+    )
     _put(world, upper_chest_bone, upper_chest)
     neck = _add(spine, _rot(hips_q, neck_want))  # the fix turns neck_have onto neck_want
     neck_q = _mul(_between(_rot(upper_chest, _v(o, head_bone)), _sub(head, neck)), upper_chest)
@@ -449,7 +482,7 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
             # solve_batch's pole is this made unit and perpendicular to the reach, which
             # _two_bone does to any pole.
             pole = _rot(frame, _posture(vectors, k, _sub(target, root), frame))
-        hint = _v(hints, k)
+        hint = _v(hints, MID_HINTS[k])
         if math.isfinite(hint[0]) and math.isfinite(hint[1]) and math.isfinite(hint[2]):
             pole = _sub(hint, root)
         mid, end, side = _two_bone(root, target, pole, l1, l2)
@@ -530,7 +563,7 @@ def _solve(
     seen; ``rotations`` (6, 4) and ``mounting`` (6, 4) quaternions (x, y, z, w), each point's
     bone rotation being ``rotation * mounting`` (unknown where not finite or zero);
     ``marker_offsets`` (6, 3) each joint from its marker in its bone's rest frame; ``hints``
-    (4, 3) the elbows and knees where seen (NaN where not); ``o`` the skeleton's offsets (J, 3)
+    (8, 3) the joint hints where seen (NaN where not); ``o`` the skeleton's offsets (J, 3)
     and the other tables as :class:`FrameSolver` builds them. As ``solve_batch``, a point with
     an unknown rotation and an offset moves with its bone as a first solve places it, and the
     pose is solved again."""
@@ -599,7 +632,7 @@ def _solve(
     return finite
 
 
-_NO_HINTS = np.full((4, 3), np.nan)
+_NO_HINTS = np.full((N_HINTS, 3), np.nan)
 _NO_HINTS.flags.writeable = False
 
 
@@ -648,6 +681,7 @@ class FrameSolver:
                 rest[rig.leg[:, 2]] - rest[rig.leg[:, 0]],
                 swivel,
                 position,
+                rig.shoulder_line[None],
             ]
         )
         self.scalars = _table(
@@ -691,15 +725,15 @@ class FrameSolver:
         local = np.empty((N_BONES, 4))
         joints = np.empty((N_BONES, 3))
         if hints is None:
-            mid = _NO_HINTS
+            usable = _NO_HINTS
         else:
-            mid = np.where(hints[MID_HINTS, 3:] >= MIN_CONFIDENCE, hints[MID_HINTS, :3], np.nan)
+            usable = np.where(hints[:, 3:] >= MIN_CONFIDENCE, hints[:, :3], np.nan)
         finite = _solve(
             points.positions,
             points.rotations,
             self.mounting,
             self.marker_offsets,
-            mid,
+            usable,
             self.offsets,
             self.vectors,
             self.scalars,

@@ -1,8 +1,10 @@
 """Joint hints: where a pose model sees the shoulders, elbows, hips and knees.
 
 The six points stay the IK's targets; hints only say which way each elbow and knee points (the
-limb's swivel, :mod:`fanfive.pose.body.ik`) and, over a calibration, how long the segments are
-and where the shoulders and hips sit (:mod:`fanfive.pose.body.calibration`).
+limb's swivel, :mod:`fanfive.pose.body.ik`), which way the chest and, without the waist's
+rotation, the pelvis face (the line through the shoulders' hints, the hips'), and, over a
+calibration, how long the segments are and where the shoulders and hips sit
+(:mod:`fanfive.pose.body.calibration`).
 
 Per frame: positions (8, 3) metres, world frame, NaN where not seen, and confidences (8,) in
 0..1 (0 where not seen), in :data:`HINT_BONES` order: each bone's origin joint.
@@ -35,8 +37,11 @@ HINT_BONE_INDEX = np.array([BONE[b] for b in HINT_BONES])
 MID_HINTS = np.array([2, 3, 6, 7])
 """The hint of each limb's middle joint (left elbow, right elbow, left knee, right knee), in
 the IK's limb order (left arm, right arm, left leg, right leg)."""
-ROOT_HINTS = np.array([0, 1, 4, 5])
-"""The hint of each limb's root joint (shoulders, hips), same order."""
+SHOULDER_HINTS = np.array([0, 1])
+"""The shoulders' hints (left, right): which way the chest faces (the IK's twist of it) ..."""
+HIP_HINTS = np.array([4, 5])
+"""... and the hips' (left, right): which way the pelvis faces, when the waist's rotation is
+not known."""
 MIN_CONFIDENCE = 0.5
 """A hint below this confidence is not used (BlazePose's own visibility threshold)."""
 
@@ -71,6 +76,11 @@ class HintsTrack:
     def usable(self) -> np.ndarray:
         """(T, 8) hints seen with at least :data:`MIN_CONFIDENCE`."""
         return self.confidence >= MIN_CONFIDENCE
+
+    def usable_positions(self) -> np.ndarray:
+        """(T, 8, 3) the positions of the usable hints (:meth:`usable`), NaN elsewhere: what
+        the IK takes."""
+        return np.where(self.usable()[..., None], self.positions, np.nan)
 
     def frames(self, index: np.ndarray | slice) -> HintsTrack:
         """The hints of the selected frames."""

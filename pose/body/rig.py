@@ -54,6 +54,8 @@ class Rig:
         self.hips_to_mid_feet = 0.5 * (rest[BONE["LeftFoot"]] + rest[BONE["RightFoot"]]) - rest[0]
         self.hips_to_feet = rest[[BONE["LeftFoot"], BONE["RightFoot"]]] - rest[0]
         self.spine_to_neck = rest[BONE["Neck"]] - rest[BONE["Spine"]]
+        self.shoulder_line = rest[BONE["LeftUpperArm"]] - rest[BONE["RightUpperArm"]]
+        """The left shoulder joint from the right, rest pose: what shoulder hints turn."""
         self.neck_length = float(np.linalg.norm(o[BONE["Head"]]))
         self.spine_length = float(np.linalg.norm(self.spine_to_neck))
         side = ("Left", "Right")

@@ -15,7 +15,7 @@ from . import quaternion as quat
 from .body_calibration import BodyCalibration, calibrate_body, height_calibration
 from .bvh import write_bvh
 from .calibration_file import read_calibration, write_calibration
-from .ik import marker_joints, mid_joint_hints
+from .ik import marker_joints
 from .joint_hints import HintsTrack
 from .skeleton import POINT_BONES, PoseTrack
 
@@ -93,7 +93,7 @@ def solve_points(
         track.positions,
         quat.multiply(track.rotations, calibration.mounting),
         calibration.marker_offsets,
-        hints=None if hints is None else mid_joint_hints(hints),
+        hints=None if hints is None else hints.usable_positions(),
     )
     gap = np.linalg.norm(solved.joint_positions[:, POINT_BONES] - targets, axis=-1)
     return SolvedTrack(calibration, solved, targets, gap)

@@ -16,7 +16,8 @@ Sets: ``test.bvh`` (the clip's own body) per calibration kind with rotations and
 only; :data:`HELD_OUT_BODIES` retargeted bodies never used for any fit (per kind, their
 median over bodies and the worst body); the kinds of motion held out from every fit
 (:data:`~.body_motion.HELD_OUT_KINDS`); and with joint hints simulated from the true joints
-(:func:`simulated_hints`); beside them, labelled, the calibrated height of fanfive's own
+(:func:`simulated_hints`), on ``test.bvh`` and, positions only as a pose model gives them, on
+the held-out bodies; beside them, labelled, the calibrated height of fanfive's own
 synthetic performers and the IK alone on the clip's true skeleton (:mod:`.body_reference`).
 Metres inside, centimetres in the report.
 """
@@ -241,6 +242,13 @@ def body_accuracy(
         "  height, worst |error| over the held-out bodies and kinds by head-marker place: "
         + ", ".join(f"{k} {max(v) * 100:.1f} cm" for k, v in heights.items())
     )
+    for kind in kinds:  # the pose model's case: positions and joint hints
+        scores = []
+        for b in held_out:
+            p = perform(clip, b, kind, False)
+            scores.append(score(p, b, hints=simulated_hints(p, 3)))
+        say(_row(f"{bodies} held-out, {kind} positions + hints", scores))
+        say(_worst(scores))
     lines.append(f"({time.perf_counter() - start:.0f} s)")
     return "\n".join(lines)
 

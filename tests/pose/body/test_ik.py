@@ -386,3 +386,42 @@ def test_a_frame_that_overflows_raises_the_poses_input_error() -> None:
     p = skeleton.rest_positions()[POINT_BONES] * 1e200  # its squares overflow
     with pytest.raises(InputError, match=r"SkeletonPose\.\w+ must be finite"):
         PoseSolver(skeleton).solve(SixPoints(0.0, p, np.full((N_POINTS, 4), np.nan), np.ones(6)))
+
+
+def test_hinted_shoulders_and_hips_turn_the_chest_and_the_pelvis_their_way() -> None:
+    """Positions only, bodies turned anyhow with twisted spines: without a waist rotation the
+    IK faces the pelvis from the limbs' places and the chest with it; the hips' hints give the
+    pelvis its facing (here, a pure yaw, exactly) and the shoulders' twist the chest toward
+    theirs; the single-frame solve does the same."""
+    from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, HintsTrack
+
+    skeleton = Skeleton.from_height(1.7)
+    rng = np.random.default_rng(5)
+    n = 200
+    local = np.tile([0.0, 0.0, 0.0, 1.0], (n, N_BONES, 1))
+    spread = {"Spine": 0.3, "Chest": 0.3, "UpperChest": 0.3, "LeftUpperArm": 0.8}
+    spread |= {"RightUpperArm": 0.8, "LeftLowerArm": 0.6, "RightLowerArm": 0.6}
+    spread |= {f"{s}{b}": 0.4 for s in ("Left", "Right") for b in ("UpperLeg", "LowerLeg")}
+    for bone, scale in spread.items():
+        local[:, BONE[bone]] = Rotation.from_rotvec(rng.normal(scale=scale, size=(n, 3))).as_quat()
+    local[:, 0] = Rotation.from_euler("y", rng.uniform(-3.0, 3.0, (n, 1))).as_quat()
+    world = skeleton.world_rotations(local)
+    joints = skeleton.forward_kinematics(np.tile([0.0, 0.95, 2.0], (n, 1)), world)
+    unknown = np.full((n, N_POINTS, 4), np.nan)
+    track = PointsTrack(np.arange(n) / 30, joints[:, POINT_BONES], unknown, np.ones((n, N_POINTS)))
+    hints = HintsTrack(joints[:, HINT_BONE_INDEX], np.ones((n, 8)))
+    solver = PoseSolver(skeleton)
+    plain = solver.solve_track(track).joint_positions
+    hinted = solver.solve_track(track, hints).joint_positions
+
+    def error(solved: np.ndarray, bones: tuple[str, str]) -> float:
+        at = [BONE[b] for b in bones]
+        return float(np.median(np.linalg.norm(solved[:, at] - joints[:, at], axis=-1)))
+
+    hips, shoulders = ("LeftUpperLeg", "RightUpperLeg"), ("LeftUpperArm", "RightUpperArm")
+    assert error(plain, hips) > 0.05 and error(hinted, hips) < 1e-6
+    assert error(hinted, shoulders) < 0.6 * error(plain, shoulders)
+    rows = np.concatenate((joints[:, HINT_BONE_INDEX], np.ones((n, 8, 1))), axis=2)
+    for k in range(0, n, 20):
+        one = solver.solve(track[k], rows[k]).joint_positions
+        np.testing.assert_allclose(one, hinted[k], atol=1e-9)
