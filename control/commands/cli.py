@@ -584,11 +584,16 @@ def _solve_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the points are the joints themselves (a pose model's), not markers on the skin",
     )
-    p.add_argument(
+    joints = p.add_mutually_exclusive_group()
+    joints.add_argument(
         "--joints",
         metavar="CSV",
-        help="joint hints of the same samples (track --method model writes POINTS.joints.csv): "
-        "shoulders, elbows, hips and knees guide the IK (default: none)",
+        help="joint hints of the same samples: shoulders, elbows, hips and knees guide the IK "
+        "(default: POINTS.joints.csv beside the points, as track --method model writes it, "
+        "if it is there)",
+    )
+    joints.add_argument(
+        "--no-joints", action="store_true", help="ignore the joint hints beside the points"
     )
     p.add_argument("--fps", type=float, metavar="F", help="BVH frame rate (default: the points')")
 
@@ -596,18 +601,21 @@ def _solve_options(p: argparse.ArgumentParser) -> None:
 def _solve(args: argparse.Namespace) -> str:
     from fanfive.pose.body.marker_placement import parse_head_marker
     from fanfive.pose.body.solve import solve_points_to_bvh
+    from fanfive.pose.model.joint_hints import joint_hints_path
 
     hints = None
-    if args.joints is not None:
+    beside = joint_hints_path(args.points)
+    path = args.joints or (beside if not args.no_joints and beside.is_file() else None)
+    if path is not None:
         import numpy as np
 
         from fanfive.capture.points import read_points_csv
         from fanfive.pose.model.joint_hints import read_joint_hints_csv
 
-        joints = read_joint_hints_csv(args.joints)
+        joints = read_joint_hints_csv(path)
         points_t = read_points_csv(args.points).t
         if len(joints) != len(points_t) or not np.array_equal(joints.t, points_t):
-            raise InputError(f"--joints {args.joints}: its rows are not {args.points}'s samples")
+            raise InputError(f"--joints {path}: its rows are not {args.points}'s samples")
         hints = joints.for_ik()
     summary = solve_points_to_bvh(
         args.points,
@@ -620,7 +628,7 @@ def _solve(args: argparse.Namespace) -> str:
         at_joints=args.at_joints,
         hints=hints,
     )
-    used = f" (joint hints from {args.joints})" if hints is not None else ""
+    used = f" (joint hints from {path})" if hints is not None else ""
     return f"{args.out}: {summary.line()}{used}"
 
 

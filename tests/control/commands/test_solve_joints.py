@@ -62,3 +62,27 @@ def test_hints_of_other_samples_are_one_line_and_exit_2(points, tmp_path, capsys
     assert len(err) == 1 and "are not" in err[0] and "samples" in err[0], err
     short = _hints(tmp_path / "short.csv", points, see=False, rows=10)
     assert main(["solve", str(points), "--out", out, "--joints", str(short)]) == 2
+
+
+def test_the_hints_beside_the_points_are_used_unless_told_not_to(points, tmp_path, capsys):
+    """What track --method model leaves (points.csv and points.joints.csv side by side) is
+    solved with its hints by default; --no-joints solves the points alone."""
+    import shutil
+
+    here = tmp_path / "points.csv"
+    shutil.copy(points, here)
+    _hints(tmp_path / "seen.csv", here, see=True)
+    named = ["-q", "solve", str(here), "--at-joints", "--out", str(tmp_path / "named.bvh")]
+    assert main([*named, "--joints", str(tmp_path / "seen.csv")]) == 0
+    capsys.readouterr()
+    alone = ["-q", "solve", str(here), "--at-joints", "--out", str(tmp_path / "alone.bvh")]
+    assert main(alone) == 0
+    assert "joint hints" not in capsys.readouterr().out
+    shutil.move(tmp_path / "seen.csv", tmp_path / "points.joints.csv")
+    default = ["-q", "solve", str(here), "--at-joints", "--out", str(tmp_path / "default.bvh")]
+    assert main(default) == 0
+    assert f"joint hints from {tmp_path / 'points.joints.csv'}" in capsys.readouterr().out
+    assert (tmp_path / "default.bvh").read_text() == (tmp_path / "named.bvh").read_text()
+    unhinted = ["-q", "solve", str(here), "--at-joints", "--out", str(tmp_path / "no.bvh")]
+    assert main([*unhinted, "--no-joints"]) == 0
+    assert (tmp_path / "no.bvh").read_text() == (tmp_path / "alone.bvh").read_text()
