@@ -604,8 +604,10 @@ def _solve(args: argparse.Namespace) -> str:
     from fanfive.pose.model.joint_hints import joint_hints_path
 
     hints = None
-    beside = joint_hints_path(args.points)
-    path = args.joints or (beside if not args.no_joints and beside.is_file() else None)
+    path = args.joints
+    if path is None and not args.no_joints and Path(args.points).name:
+        beside = joint_hints_path(args.points)
+        path = beside if beside.is_file() else None
     if path is not None:
         import numpy as np
 
