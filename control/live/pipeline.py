@@ -39,6 +39,7 @@ from fanfive.pose.body.body_calibration import (
 from fanfive.pose.body.ik import PoseSolver, load_frame_kernel
 from fanfive.pose.body.skeleton import Skeleton, SkeletonPose
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
+from fanfive.pose.filter.hints_filter import HintsFilter
 
 if TYPE_CHECKING:  # importing it compiles the filter kernel: show.build_pipeline does that
     from fanfive.pose.filter.point_filter import PointFilter
@@ -110,6 +111,7 @@ class LivePipeline:
     ) -> None:
         self.measure, self.filter, self.placement = measure, point_filter, placement
         self.joint_hints = joint_hints
+        self.hints_filter = HintsFilter()
         self.height, self.calibration_seconds = height, calibration_seconds
         self._reset_measure = reset_measure
         self._given, self.head_place, self.on_calibrated = calibration, head_place, on_calibrated
@@ -121,6 +123,7 @@ class LivePipeline:
         if self._reset_measure is not None:
             self._reset_measure()
         self.filter.reset()
+        self.hints_filter.reset()
         self.placement.reset()
         self._calibration: list[SixPoints] = []
         self.skeleton: Skeleton | None = None
@@ -163,6 +166,14 @@ class LivePipeline:
         if self.frozen:
             self._calibration = []
 
+    def _hints(self, t: float) -> np.ndarray | None:
+        """The measure's joint hints of this frame, filtered, as the IK takes them (8, 4)."""
+        if self.joint_hints is None:
+            return None
+        raw = self.joint_hints()
+        positions, confidence = self.hints_filter.update(t, raw[:, :3], raw[:, 3])
+        return np.column_stack((positions, confidence))
+
     def process(self, frame: Frame, participants: ParticipantsSample | None) -> LiveResult:
         """Run every stage on ``frame`` with the participants present now."""
         clock = time.perf_counter
@@ -170,6 +181,7 @@ class LivePipeline:
         raw = self.measure(frame)
         t1 = clock()
         points = self.filter.update(raw)
+        hints = self._hints(frame.t)
         t2 = clock()
         stages = {"track": t1 - t0, "filter": t2 - t1}
         if not self.frozen:
@@ -178,7 +190,7 @@ class LivePipeline:
             return LiveResult(frame.t, raw, points, stage_seconds=stages, frame=frame)
         if not np.any(points.confidence > 0):  # nobody in view: no body to send, not a guess
             return LiveResult(frame.t, raw, points, stage_seconds=stages, frame=frame)
-        pose = self.solver.solve(points, None if self.joint_hints is None else self.joint_hints())
+        pose = self.solver.solve(points, hints)
         t3 = clock()
         stages["ik"] = t3 - t2
         copies = events = hands = None

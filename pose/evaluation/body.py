@@ -16,8 +16,9 @@ Sets: ``test.bvh`` (the clip's own body) per calibration kind with rotations and
 only; :data:`HELD_OUT_BODIES` retargeted bodies never used for any fit (per kind, their
 median over bodies and the worst body); the kinds of motion held out from every fit
 (:data:`~.body_motion.HELD_OUT_KINDS`); and with joint hints simulated from the true joints
-(:func:`simulated_hints`), on ``test.bvh`` and, positions only as a pose model gives them, on
-the held-out bodies; beside them, labelled, the calibrated height of fanfive's own
+and filtered as the user's path filters them (:func:`model_hints`), on ``test.bvh`` and,
+positions only as a pose model gives them, on the held-out bodies; beside them, labelled, the
+calibrated height of fanfive's own
 synthetic performers and the IK alone on the clip's true skeleton (:mod:`.body_reference`).
 Metres inside, centimetres in the report.
 """
@@ -37,6 +38,7 @@ from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, N_HINTS, HintsTrack
 from fanfive.pose.body.marker_placement import parse_head_marker
 from fanfive.pose.body.skeleton import BONE, POINT_BONES
 from fanfive.pose.body.solve import solve_points
+from fanfive.pose.filter.hints_filter import HintsFilter
 
 from .body_motion import (
     CALIBRATION_KINDS,
@@ -112,6 +114,13 @@ def simulated_hints(p: Performance, seed: int) -> HintsTrack:
     seen = np.repeat(seen, run, axis=0)[:n]
     conf = np.where(seen, rng.uniform(0.6, 1.0, size=seen.shape), 0.0)
     return HintsTrack(np.where(seen[..., None], true + noise, np.nan), conf)
+
+
+def model_hints(p: Performance, seed: int) -> HintsTrack:
+    """The hints a user's path hands the IK: :func:`simulated_hints` (what the model sees
+    each frame) through the filter ``fanfive track`` and the live loop put them through
+    (:class:`~fanfive.pose.filter.hints_filter.HintsFilter`)."""
+    return HintsFilter().track(p.points.t, simulated_hints(p, seed))
 
 
 def score(
@@ -225,7 +234,7 @@ def body_accuracy(
     for rotations in (True, False):
         for kind in kinds:
             p = perform(clip, own, kind, rotations)
-            hinted = score(p, own, hints=simulated_hints(p, 3))
+            hinted = score(p, own, hints=model_hints(p, 3))
             say(_row(f"test.bvh {kind}{'' if rotations else ' positions'} + hints", [hinted]))
     say(_held_out_motions(clip, own))
     say(synthetic_heights_row())
@@ -246,7 +255,7 @@ def body_accuracy(
         scores = []
         for b in held_out:
             p = perform(clip, b, kind, False)
-            scores.append(score(p, b, hints=simulated_hints(p, 3)))
+            scores.append(score(p, b, hints=model_hints(p, 3)))
         say(_row(f"{bodies} held-out, {kind} positions + hints", scores))
         say(_worst(scores))
     lines.append(f"({time.perf_counter() - start:.0f} s)")

@@ -4,7 +4,8 @@ By default the points go through :class:`~fanfive.pose.filter.point_filter.Point
 ``model``); ``raw=True`` writes the per-frame measurements. The loop, its outputs and the
 annotation of the six points are :func:`~fanfive.pose.tracking.markers.run_tracking`'s; the
 annotated video shows the skeleton of the 33 landmarks beneath them. Beside the points file, the
-joint hints of every frame (shoulders, elbows, hips, knees; unfiltered) go into a joints file,
+joint hints of every frame (shoulders, elbows, hips, knees; filtered by
+:class:`~fanfive.pose.filter.hints_filter.HintsFilter` unless ``raw``) go into a joints file,
 ``points.joints.csv`` for ``points.csv`` unless named (:mod:`~fanfive.pose.model.joint_hints`);
 it is written through a partial file as the points are, and keeps the same frames when the
 video is damaged.
@@ -23,8 +24,9 @@ from fanfive.capture.frame import Frame
 from fanfive.capture.output_file import writable_output, written_whole
 from fanfive.capture.points import SixPoints
 from fanfive.capture.sources.video import DamagedVideo
+from fanfive.pose.filter.hints_filter import HintsFilter
 from fanfive.pose.model.blazepose import PoseLandmarks
-from fanfive.pose.model.joint_hints import JointHintsWriter, joint_hints_path
+from fanfive.pose.model.joint_hints import JointHints, JointHintsWriter, joint_hints_path
 from fanfive.pose.model.six_points import MIN_VISIBILITY, ModelPointsTracker
 
 from .markers import TrackSummary, run_tracking
@@ -70,6 +72,7 @@ def track_model(
     writable_output(out, "--out")
     cam = CameraModel.load(camera) if camera is not None else None
     tracker = ModelPointsTracker(landmarks, threads)
+    hints_filter = None if raw else HintsFilter()
 
     def draw(frame: Frame) -> np.ndarray:
         return draw_landmarks(frame.image, tracker.last)
@@ -79,7 +82,11 @@ def track_model(
 
         def measure(frame: Frame) -> SixPoints:
             points = tracker.measure(frame)
-            hints.write(tracker.hints)
+            seen = tracker.hints
+            if hints_filter is not None:
+                positions, confidence = hints_filter.update(seen.t, seen.positions, seen.confidence)
+                seen = JointHints(seen.t, positions, confidence)
+            hints.write(seen)
             return points
 
         try:

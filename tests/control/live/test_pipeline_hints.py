@@ -42,3 +42,42 @@ def test_unseen_hints_change_nothing_and_seen_ones_pull_the_elbows():
     pulled[2:4, 3] = 1.0
     moved = _elbows(lambda: pulled)
     assert np.all(np.linalg.norm(moved - target, axis=1) < np.linalg.norm(plain - target, axis=1))
+
+
+def test_the_hints_reach_the_ik_filtered():
+    """Elbow hints that jump 3 cm back and forth every frame shake the elbows less through the
+    pipeline (its HintsFilter) than the same hints solved as they come."""
+    truth = Performer("show").truth(np.arange(0.0, 3.0, 1 / 30))
+    place = np.column_stack([np.full((8, 3), np.nan), np.zeros(8)])
+    frames = []
+    for k in range(len(truth.t)):
+        hints = place.copy()
+        for row, hand in ((2, 1), (3, 2)):
+            hints[row, :3] = truth[k].positions[hand] + [0.0, 0.25, 0.03 * (-1) ** k]
+            hints[row, 3] = 1.0
+        frames.append(hints)
+    now = iter(frames)
+    current = {}
+
+    def measure(frame):
+        current["hints"] = next(now)
+        return truth[frame.index]
+
+    pipeline = LivePipeline(
+        measure,
+        PointFilter("markers"),
+        placement_for("booths", 0.8, ring_slots(4)),
+        height=1.65,
+        joint_hints=lambda: current["hints"],
+    )
+    image = np.zeros((48, 64, 3), np.uint8)
+    results = [pipeline.process(Frame(image, t, i, CAMERA), None) for i, t in enumerate(truth.t)]
+    elbow = BONE["LeftLowerArm"]
+    late = [k for k, r in enumerate(results) if r.pose is not None]
+    assert len(late) > 10
+    filtered = np.array([results[k].pose.joint_positions[elbow] for k in late])
+    raw = np.array(
+        [pipeline.solver.solve(results[k].points, frames[k]).joint_positions[elbow] for k in late]
+    )
+    shake = [np.median(np.linalg.norm(np.diff(e, 2, axis=0), axis=1)) for e in (filtered, raw)]
+    assert shake[0] < 0.5 * shake[1], shake

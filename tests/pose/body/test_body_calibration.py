@@ -25,7 +25,7 @@ from fanfive.pose.body.ik import PoseSolver
 from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, HintsTrack
 from fanfive.pose.body.marker_placement import marker_offsets, parse_head_marker
 from fanfive.pose.body.skeleton import BONE, N_BONES, POINT_BONES, Skeleton
-from fanfive.pose.evaluation.body import score, simulated_hints
+from fanfive.pose.evaluation.body import model_hints, score
 from fanfive.pose.evaluation.body_motion import make_bodies, perform, read_clip
 from fanfive.pose.evaluation.body_reference import SYNTHETIC_HEIGHTS_M, synthetic_heights_row
 
@@ -136,7 +136,7 @@ def test_a_held_out_body_through_the_users_path() -> None:
     # 2.8 hips; a regression past these fails.
     assert s.median("elbows") < 0.055 and s.median("shoulders") < 0.065
     assert s.median("knees") < 0.04 and s.p95("knees") < 0.08 and s.median("hips") < 0.035
-    hinted = score(p, body, hints=simulated_hints(p, 1))
+    hinted = score(p, body, hints=model_hints(p, 1))
     assert hinted.median("elbows") <= 0.04 and hinted.median("knees") <= 0.04
     assert hinted.median("shoulders") < s.median("shoulders")
 
