@@ -298,12 +298,14 @@ def bench_filter(quick: bool) -> list[BenchRow]:
     markers preset with rotations, the model preset (positions only), and the markers preset
     while the right hand is lost one frame in three (gates, prediction and blend-in at work);
     then the first case again on the numpy path (``compiled=False``) the default numba-compiled
-    path is tested equal to (compiled or loaded from numba's cache when it is imported).
+    path is tested equal to (compiled or loaded from numba's cache when it is imported); and the
+    pose model's joint hints' filter (:class:`~fanfive.pose.filter.hints_filter.HintsFilter`).
     """
     import numpy as np
     from scipy.spatial.transform import Rotation
 
     from fanfive.capture.points import RIGHT_HAND, SixPoints
+    from fanfive.pose.filter.hints_filter import HintsFilter
     from fanfive.pose.filter.point_filter import PointFilter
 
     repeat = 300 if quick else 3000
@@ -338,6 +340,21 @@ def bench_filter(quick: bool) -> list[BenchRow]:
         feed = iter(samples)
         return row("filter", label, lambda: f.update(next(feed)), repeat)
 
+    def hints_case() -> BenchRow:
+        # The pose model's eight joint hints beside its six points, 1 cm noise, all seen.
+        hints = np.concatenate((positions, positions[:, :2]), axis=1) + rng.normal(
+            0.0, 0.01, (n, 8, 3)
+        )
+        f = HintsFilter()
+        clock = iter(range(n))
+        seen = np.ones(8)
+
+        def step() -> object:
+            k = next(clock)
+            return f.update(t[k], hints[k], seen)
+
+        return row("filter", "HintsFilter, the pose model's eight joint hints", step, repeat)
+
     return [
         case("PointFilter markers, six points + rotations", "markers", quats, 0),
         case("PointFilter model, six points, no rotations", "model", no_quats, 0),
@@ -345,6 +362,7 @@ def bench_filter(quick: bool) -> list[BenchRow]:
         case(
             "numpy path (compiled=False), markers + rotations", "markers", quats, 0, compiled=False
         ),
+        hints_case(),
     ]
 
 
