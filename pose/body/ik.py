@@ -49,7 +49,7 @@ from fanfive.capture.points import (
 from . import limb_swivel
 from . import quaternion as quat
 from .joint_hints import HIP_HINTS, MID_HINTS, SHOULDER_HINTS, HintsTrack
-from .rig import FORWARD, Rig
+from .rig import FORWARD, HIP_HINTS_WEIGHT, Rig
 from .skeleton import (
     BONE,
     N_BONES,
@@ -331,7 +331,12 @@ def _solve_joints(
         if hints is None:
             return _yaw(heading)
         line = quat.cross(UP, hints[:, HIP_HINTS[0]] - hints[:, HIP_HINTS[1]])
-        return _yaw(np.where(np.isfinite(line).all(axis=-1, keepdims=True), line, heading))
+        hinted = np.isfinite(line).all(axis=-1, keepdims=True)
+        level = np.array([1.0, 0.0, 1.0])
+        both = quat.unit(heading * level) + HIP_HINTS_WEIGHT * quat.unit(
+            np.where(hinted, line, 0.0) * level
+        )
+        return _yaw(np.where(hinted, both, heading))
 
     hips_q = _unless(known[:, WAIST], qn[:, WAIST], facing)
     world[:, 0] = hips_q

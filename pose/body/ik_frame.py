@@ -32,7 +32,7 @@ from fanfive.capture.points import HEAD, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT
 
 from .joint_hints import HIP_HINTS, MID_HINTS, MIN_CONFIDENCE, N_HINTS, SHOULDER_HINTS
 from .limb_swivel import SOFT_UNIT
-from .rig import Rig
+from .rig import HIP_HINTS_WEIGHT, Rig
 from .skeleton import BONE, N_BONES, PARENTS, POINT_BONES, SkeletonPose
 
 if TYPE_CHECKING:
@@ -377,7 +377,8 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
         facing = _heading(seen, known, pz, qn)
         line = _cross((0.0, 1.0, 0.0), _sub(_v(hints, HIP_HINTS[0]), _v(hints, HIP_HINTS[1])))
         if _finite(line):
-            facing = line
+            ahead = _unit((facing[0], 0.0, facing[2]))
+            facing = _add(ahead, _scale(_unit((line[0], 0.0, line[2])), HIP_HINTS_WEIGHT))
         hips_q = _yaw(facing)
     if seen[WAIST]:
         hips = pz[WAIST]

@@ -21,6 +21,12 @@ CLAVICLE_SHARE = 0.25
 """Fraction of the turn from the rest arm direction toward the hand taken by the clavicle."""
 RELAXED_ARM_REACH = 0.97
 """A missing hand hangs this fraction of the arm's length below its shoulder."""
+HIP_HINTS_WEIGHT = 3.0
+"""How much the hinted hips' facing (the perpendicular of their line) counts against the other
+evidence (:func:`~.ik._heading`), each a unit vector, where the waist's rotation is unknown.
+Compared on the tuning bodies (positions with simulated, filtered hints): 3 as good as the hips
+alone (elbows 3.5 / 3.8 cm median after a T-pose / without a pose, knees 3.3 / 3.4), and the
+limbs' evidence still counts where the hips' short line is noisy or wrong."""
 # Natural swivel directions in the torso's frame (x right, y up, z forward, facing +z): the
 # elbow points out and down (a little forward), the knee forward. "Out" is signed per side
 # below. Like any smooth choice, the elbow's has a direction of the hand (along it) where the

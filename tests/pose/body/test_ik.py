@@ -390,8 +390,8 @@ def test_a_frame_that_overflows_raises_the_poses_input_error() -> None:
 
 def test_hinted_shoulders_and_hips_turn_the_chest_and_the_pelvis_their_way() -> None:
     """Positions only, bodies turned anyhow with twisted spines: without a waist rotation the
-    IK faces the pelvis from the limbs' places and the chest with it; the hips' hints give the
-    pelvis its facing (here, a pure yaw, exactly) and the shoulders' twist the chest toward
+    IK faces the pelvis from the limbs' places and the chest with it; the hips' hints turn the
+    pelvis toward their facing (here, a pure yaw) and the shoulders' twist the chest toward
     theirs; the single-frame solve does the same."""
     from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, HintsTrack
 
@@ -419,7 +419,7 @@ def test_hinted_shoulders_and_hips_turn_the_chest_and_the_pelvis_their_way() -> 
         return float(np.median(np.linalg.norm(solved[:, at] - joints[:, at], axis=-1)))
 
     hips, shoulders = ("LeftUpperLeg", "RightUpperLeg"), ("LeftUpperArm", "RightUpperArm")
-    assert error(plain, hips) > 0.05 and error(hinted, hips) < 1e-6
+    assert error(plain, hips) > 0.05 and error(hinted, hips) < 0.3 * error(plain, hips)
     assert error(hinted, shoulders) < 0.6 * error(plain, shoulders)
     rows = np.concatenate((joints[:, HINT_BONE_INDEX], np.ones((n, 8, 1))), axis=2)
     for k in range(0, n, 20):
