@@ -524,11 +524,23 @@ def _highfive_options(p: argparse.ArgumentParser) -> None:
         metavar="M_S",
         help="fastest a copy's hand moves unless the performer's does (default 2 m/s)",
     )
-    p.add_argument(
-        "--at-joints",
-        action="store_true",
-        help="the performer's points are the joints themselves (a pose model's), not markers",
+    _points_kind_option(p, "default markers")
+
+
+def _points_kind_option(p: argparse.ArgumentParser, default: str) -> None:
+    kinds = p.add_mutually_exclusive_group()
+    kinds.add_argument(
+        "--points-kind",
+        choices=("markers", "joints", "model"),
+        help="what the points are: markers on the skin, the joints themselves (a ground "
+        "truth), or a pose model's landmarks (wrists, ankles, hips' and ears' midpoints; "
+        f"{default})",
     )
+    kinds.add_argument("--at-joints", action="store_true", help="--points-kind joints")
+
+
+def _points_kind(args: argparse.Namespace, default: str = "markers") -> str:
+    return "joints" if args.at_joints else (args.points_kind or default)
 
 
 def _highfive(args: argparse.Namespace) -> str:
@@ -550,7 +562,7 @@ def _highfive(args: argparse.Namespace) -> str:
         interaction=args.interaction,
         mix=args.mix,
         **({} if args.max_speed is None else {"max_speed": args.max_speed}),
-        at_joints=args.at_joints,
+        points=_points_kind(args),
         progress=args.quiet == 0,
     ).line()
 
@@ -574,16 +586,11 @@ def _solve_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--head-marker",
-        default="forehead",
         metavar="PLACE",
-        help="where the head marker is worn: forehead, crown, cap, or X,Y,Z metres from the "
-        "top of the neck (default forehead)",
+        help="where the head point is: forehead, crown, cap, ears, joint, or X,Y,Z metres from "
+        "the top of the neck (default: the points kind's: forehead, joint, ears)",
     )
-    p.add_argument(
-        "--at-joints",
-        action="store_true",
-        help="the points are the joints themselves (a pose model's), not markers on the skin",
-    )
+    _points_kind_option(p, "default: model when its joint hints are beside them, else markers")
     joints = p.add_mutually_exclusive_group()
     joints.add_argument(
         "--joints",
@@ -608,6 +615,10 @@ def _solve(args: argparse.Namespace) -> str:
     if path is None and not args.no_joints and Path(args.points).name:
         beside = joint_hints_path(args.points)
         path = beside if beside.is_file() else None
+    # A pose model's track (its hints beside it) has a pose model's points, unless told.
+    found = path is not None and args.joints is None
+    kind = _points_kind(args, "model" if found else "markers")
+    head = None if args.head_marker is None else parse_head_marker(args.head_marker)
     if path is not None:
         import numpy as np
 
@@ -626,11 +637,13 @@ def _solve(args: argparse.Namespace) -> str:
         fps=args.fps,
         calibration_path=args.calibration,
         save_calibration=args.save_calibration,
-        head_place=parse_head_marker(args.head_marker),
-        at_joints=args.at_joints,
+        head_place=head,
+        points=kind,
         hints=hints,
     )
     used = f" (joint hints from {path})" if hints is not None else ""
+    if kind != "markers":
+        used += f" (points: {kind})"
     return f"{args.out}: {summary.line()}{used}"
 
 

@@ -124,7 +124,7 @@ def run_highfive(
     interaction: str = "high_five",
     mix: str | None = None,
     max_speed: float | None = HUMAN_PEAK_SPEED_M_S,
-    at_joints: bool = False,
+    points: str = "markers",
     progress: bool = True,
 ) -> HighFiveSummary:
     """Run the controller at every performer frame of the points file ``performer`` with the
@@ -138,8 +138,9 @@ def run_highfive(
     who chose nothing does (:data:`~fanfive.control.participants.table.INTERACTION_KINDS`);
     ``mix``: the crowd's choices (``"high_five=0.5,handshake=0.3,..."``); ``max_speed``: the
     copies' hand speed limit, m/s (``None``: none; only the "feedback" mode has one);
-    ``at_joints``: the performer's points are joints, not markers on the skin. The performer's
-    pose is solved as ``fanfive solve`` does (:func:`~fanfive.pose.body.solve.solve_points`)."""
+    ``points``: what the performer's points are
+    (:data:`~fanfive.pose.body.marker_placement.POINT_KINDS`). The performer's pose is solved
+    as ``fanfive solve`` does (:func:`~fanfive.pose.body.solve.solve_points`)."""
     from tqdm import tqdm
 
     if (participants is None) == (crowd is None):
@@ -174,9 +175,9 @@ def run_highfive(
     # As `fanfive solve`: the skeleton and the markers' mounting from the first seconds (a
     # pose held or ordinary motion), unless a height is given or nothing can be measured.
     try:
-        solved = solve_points(track, height, at_joints=at_joints)
+        solved = solve_points(track, height, points=points)
     except InputError:
-        solved = solve_points(track, _height(track.positions[:, HEAD, 1]), at_joints=at_joints)
+        solved = solve_points(track, _height(track.positions[:, HEAD, 1]), points=points)
     skeleton, poses = solved.calibration.skeleton, solved.poses
     reach = DEFAULT_IN_FRONT_DISTANCE_M if distance is None else distance
     booths = sim.booth_slots(gap, reach) if sim else ring_slots(max(len(ids), 1), gap)

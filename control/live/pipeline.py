@@ -94,6 +94,9 @@ class LivePipeline:
         joint_hints: the measure's joint hints of the frame it measured last, (8, 4) x, y, z
             and confidence per :data:`~fanfive.pose.body.joint_hints.HINT_BONES` row (the pose
             model's shoulders, elbows, hips and knees), for the IK; None: no hints.
+        points: what the measured points are
+            (:data:`~fanfive.pose.body.marker_placement.POINT_KINDS`; a pose model's:
+            ``"model"``).
     """
 
     def __init__(
@@ -108,10 +111,12 @@ class LivePipeline:
         head_place: np.ndarray | None = None,
         on_calibrated: Callable[[BodyCalibration], None] | None = None,
         joint_hints: Callable[[], np.ndarray] | None = None,
+        points: str = "markers",
     ) -> None:
         self.measure, self.filter, self.placement = measure, point_filter, placement
         self.joint_hints = joint_hints
         self.hints_filter = HintsFilter()
+        self.points = points
         self.height, self.calibration_seconds = height, calibration_seconds
         self._reset_measure = reset_measure
         self._given, self.head_place, self.on_calibrated = calibration, head_place, on_calibrated
@@ -154,13 +159,13 @@ class LivePipeline:
             return
         track = PointsTrack.from_samples(self._calibration)
         if self.height is not None:
-            self._use(height_calibration(self.height, self.head_place), frozen=True)
+            self._use(height_calibration(self.height, self.head_place, self.points), True)
             return
         try:
-            calibration = calibrate_body(track, self.head_place)
+            calibration = calibrate_body(track, self.head_place, points=self.points)
         except InputError as exc:
             log.warning("calibration not measurable (%s); assuming %.2f m", exc, DEFAULT_HEIGHT_M)
-            calibration = height_calibration(DEFAULT_HEIGHT_M, self.head_place)
+            calibration = height_calibration(DEFAULT_HEIGHT_M, self.head_place, self.points)
         held = calibration.kind in HELD_POSES
         self._use(calibration, frozen=held or elapsed >= WINDOW_S)
         if self.frozen:

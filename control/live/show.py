@@ -105,6 +105,7 @@ def build_pipeline(
 
     measure, reset, hints = _measure(settings)
     preset = settings.filter or settings.method
+    model = settings.method == "model"  # its points are landmarks, not markers on the skin
     return LivePipeline(
         measure,
         PointFilter(preset, camera=camera),
@@ -114,8 +115,9 @@ def build_pipeline(
         calibration=calibration
         if calibration is not None or not settings.calibration
         else read_calibration(settings.calibration),
-        head_place=parse_head_marker(settings.head_marker),
+        head_place=None if model else parse_head_marker(settings.head_marker),
         joint_hints=hints,
+        points="model" if model else "markers",
     )
 
 

@@ -59,7 +59,7 @@ from .arm_fit import MIN_SAMPLES, ArmFit, WristsFree, fit_arms
 from .calibration import T_POSE_SPAN_RATIO, mean_rotation, measure_mounting
 from .ik import PoseSolver, marker_joints
 from .joint_hints import HintsTrack
-from .marker_placement import HEAD_PLACES, REFERENCE_HEIGHT_M, marker_offsets, no_offsets
+from .marker_placement import REFERENCE_HEIGHT_M, head_place_of, point_offsets
 from .skeleton import _TEMPLATE_FRACTIONS, BONE, Skeleton
 
 WINDOW_S = 10.0
@@ -180,14 +180,15 @@ class BodyCalibration:
 
 
 def height_calibration(
-    height: float, head_place: np.ndarray | None = None, at_joints: bool = False
+    height: float, head_place: np.ndarray | None = None, points: str = "markers"
 ) -> BodyCalibration:
-    """The average adult of ``height`` metres, markers worn at their nominal places (or the
-    points ``at_joints``), their rotations taken as the bones' own."""
+    """The average adult of ``height`` metres, the points of their kind at their nominal places
+    (:func:`~fanfive.pose.body.marker_placement.point_offsets`), their rotations taken as the
+    bones' own."""
     return BodyCalibration(
         Skeleton.from_height(height),
         np.broadcast_to(quat.IDENTITY, (N_POINTS, 4)).copy(),
-        no_offsets() if at_joints else marker_offsets(height, head_place),
+        point_offsets(height, head_place, points),
         "height",
         0.0,
         np.full(3, np.nan),
@@ -345,13 +346,14 @@ def calibrate_body(
     track: PointsTrack,
     head_place: np.ndarray | None = None,
     hints: HintsTrack | None = None,
-    at_joints: bool = False,
+    points: str = "markers",
 ) -> BodyCalibration:
     """A performer's calibration from the first :data:`WINDOW_S` of ``track`` (see the module
-    docstring). ``head_place``: where the head marker is worn
-    (:func:`~fanfive.pose.body.marker_placement.parse_head_marker`; default the forehead);
-    ``hints``: joint hints for the same samples as ``track``; ``at_joints``: the points are
-    the joints themselves (a pose model's, a ground truth), not markers on the skin."""
+    docstring). ``head_place``: where the head point is worn
+    (:func:`~fanfive.pose.body.marker_placement.parse_head_marker`; default that of the points'
+    kind); ``hints``: joint hints for the same samples as ``track``; ``points``: what the
+    points are (:data:`~fanfive.pose.body.marker_placement.POINT_KINDS`: markers on the skin,
+    the joints themselves, a pose model's landmarks)."""
     if len(track) == 0:
         raise InputError("calibration: no samples")
     if hints is not None and len(hints) != len(track):
@@ -369,18 +371,16 @@ def calibrate_body(
         raise InputError("calibration: fewer than 10 samples where all six points are seen")
     n_still = _still_start(track)
     still = np.arange(len(track)) < n_still
-    place = np.array(HEAD_PLACES["forehead"]) if head_place is None else np.asarray(head_place)
+    place = head_place_of(points, head_place)
     # 1. A first height: the head marker's height over the Head joint's and the marker's own
     # fractions of it, standing (a still pose, or the head's 90th percentile height).
     head_y = track.positions[all_seen, HEAD, 1]
     head_marker_y = np.median(head_y[:n_still]) if n_still else np.percentile(head_y, 90)
-    if at_joints:
-        place = np.zeros(3)
     height = float(head_marker_y / (_HEAD_FRACTION + place[1] / REFERENCE_HEIGHT_M))
     if not 0.5 <= height <= 2.5:
         raise InputError(f"calibration: a head {head_marker_y:.2f} m high is not a standing body")
     body = _template_body(height)
-    offsets = no_offsets() if at_joints else marker_offsets(height, place)
+    offsets = point_offsets(height, place, points)
     if n_still:
         mounting = measure_mounting(_frames(track, still), _skeleton(body))
     else:

@@ -27,11 +27,14 @@ HEAD_PLACES: dict[str, tuple[float, float, float]] = {
     "forehead": (0.0, 0.09, 0.095),
     "crown": (0.0, 0.175, 0.0),
     "cap": (0.0, 0.195, 0.045),
+    "ears": (0.0, 0.085, 0.0),
     "joint": (0.0, 0.0, 0.0),
 }
 """The head marker relative to the Head joint (the top of the neck), metres, head rest frame:
-on the middle of the forehead, on top of the head, on a cap's crown; ``joint`` for points that
-already are the joint (a pose model's, a ground truth)."""
+on the middle of the forehead, on top of the head, on a cap's crown; ``ears`` the midpoint of
+the ears, a pose model's head point (:mod:`fanfive.pose.model.six_points`; the ear canals at
+about 0.925 of the height, Drillis & Contini's eyes at 0.936, the Head joint at 0.875 of it);
+``joint`` for points that already are the joint (a ground truth)."""
 _PLACES = np.array(
     [
         (0.0, 0.0, 0.0),  # head: HEAD_PLACES
@@ -42,6 +45,34 @@ _PLACES = np.array(
         (0.0, 0.04, 0.065),
     ]
 )
+
+
+POINT_KINDS: tuple[str, ...] = ("markers", "joints", "model")
+"""What the six points are: markers on the skin (:data:`HEAD_PLACES` and the nominal places
+above), the joints themselves (a ground truth), or a pose model's landmarks
+(:data:`MODEL_PLACES`)."""
+MODEL_PLACES = np.array(
+    [
+        HEAD_PLACES["ears"],  # head: the ears' midpoint
+        (0.0, 0.0, 0.0),  # hands: the wrists
+        (0.0, 0.0, 0.0),
+        (0.0, -0.068, 0.0),  # waist: the hip joints' midpoint, below the Hips joint
+        (0.0, 0.0, 0.0),  # feet: the ankles
+        (0.0, 0.0, 0.0),
+    ]
+)
+"""A pose model's six points (:mod:`fanfive.pose.model.six_points`) relative to the joints
+they stand for, metres, bone rest frame, for a 1.70 m adult: the wrists and ankles are the Hand
+and Foot joints; the waist, the midpoint of the hip landmarks, lies between the hip joints, as
+far below the Hips joint as the template skeleton's (:meth:`~.skeleton.Skeleton.from_height`)
+are; the head is the midpoint of the ears."""
+
+
+def point_kind(text: str) -> str:
+    """``--points``: one of :data:`POINT_KINDS`."""
+    if text not in POINT_KINDS:
+        raise InputError(f"--points '{text}': expected one of {', '.join(POINT_KINDS)}")
+    return text
 
 
 def parse_head_marker(text: str) -> np.ndarray:
@@ -67,6 +98,24 @@ def marker_offsets(height: float, head_place: np.ndarray | None = None) -> np.nd
     return -places * (height / REFERENCE_HEIGHT_M)
 
 
-def no_offsets() -> np.ndarray:
-    """(6, 3) zeros: points that are their joints."""
-    return np.zeros((N_POINTS, 3))
+def point_offsets(
+    height: float, head_place: np.ndarray | None = None, points: str = "markers"
+) -> np.ndarray:
+    """(6, 3) each joint relative to its point, bone rest frame, metres, for a performer of
+    ``height`` metres and ``points`` of that kind (:data:`POINT_KINDS`): markers at their
+    nominal places (:func:`marker_offsets`), joints (zeros), a pose model's landmarks
+    (:data:`MODEL_PLACES`); ``head_place``, when given, is the head point's place instead."""
+    if points == "markers":
+        return marker_offsets(height, head_place)
+    places = MODEL_PLACES.copy() if points == "model" else np.zeros((N_POINTS, 3))
+    if head_place is not None:
+        places[HEAD] = head_place
+    return -places * (height / REFERENCE_HEIGHT_M)
+
+
+def head_place_of(points: str, head_place: np.ndarray | None = None) -> np.ndarray:
+    """(3,) the head point's place from the Head joint for ``points`` of that kind: the given
+    one, else a marker's on the forehead, the joint itself, or a pose model's ears."""
+    if head_place is not None:
+        return np.asarray(head_place, float)
+    return -point_offsets(REFERENCE_HEIGHT_M, None, points)[HEAD]

@@ -70,22 +70,23 @@ def solve_points(
     calibration: BodyCalibration | None = None,
     head_place: np.ndarray | None = None,
     hints: HintsTrack | None = None,
-    at_joints: bool = False,
+    points: str = "markers",
 ) -> SolvedTrack:
     """Calibrate (unless ``calibration`` is given) and solve every sample of ``track``.
 
     The calibration is measured from the track's first seconds, whatever the performer did
     there (:func:`~fanfive.pose.body.body_calibration.calibrate_body`: a T-pose, an A-pose,
     arms down, or ordinary motion), unless ``height`` (metres) asks for the average adult of
-    that height. ``head_place``: where the head marker is worn; ``hints``: joint hints for
-    the same samples (segment lengths, and where the elbows and knees point); ``at_joints``:
-    the points are the joints themselves (a pose model's), not markers worn on the skin.
+    that height. ``head_place``: where the head point is worn; ``hints``: joint hints for
+    the same samples (segment lengths, and where the elbows and knees point); ``points``: what
+    the points are (:data:`~fanfive.pose.body.marker_placement.POINT_KINDS`: markers on the
+    skin, the joints themselves, or a pose model's landmarks).
     """
     if calibration is None:
         if height is not None:
-            calibration = height_calibration(height, head_place, at_joints)
+            calibration = height_calibration(height, head_place, points)
         else:
-            calibration = calibrate_body(track, head_place, hints, at_joints)
+            calibration = calibrate_body(track, head_place, hints, points)
     solver = calibration.solver()
     solved = solver.solve_track(track, hints)
     targets = marker_joints(
@@ -107,7 +108,7 @@ def solve_points_to_bvh(
     calibration_path: str | Path | None = None,
     save_calibration: str | Path | None = None,
     head_place: np.ndarray | None = None,
-    at_joints: bool = False,
+    points: str = "markers",
     hints: HintsTrack | None = None,
 ) -> SolveSummary:
     """Solve every sample of a points file and write the motion as BVH.
@@ -128,9 +129,7 @@ def solve_points_to_bvh(
     try:
         if hints is not None and len(hints) != len(track):
             raise InputError(f"the joint hints have {len(hints)} rows for {len(track)} samples")
-        solved = solve_points(
-            track, height, calibration, head_place, hints=hints, at_joints=at_joints
-        )
+        solved = solve_points(track, height, calibration, head_place, hints=hints, points=points)
     except InputError as exc:
         raise InputError(f"{points_path}: {exc}; give --height instead") from None
     rate = sample_rate(track) if fps is None else fps

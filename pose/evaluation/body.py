@@ -33,7 +33,17 @@ from pathlib import Path
 
 import numpy as np
 
-from fanfive.capture.points import HEAD, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND
+from fanfive.capture.points import (
+    HEAD,
+    LEFT_FOOT,
+    LEFT_HAND,
+    N_POINTS,
+    RIGHT_FOOT,
+    RIGHT_HAND,
+    WAIST,
+    PointsTrack,
+)
+from fanfive.pose.body import quaternion as quat
 from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, N_HINTS, HintsTrack
 from fanfive.pose.body.marker_placement import parse_head_marker
 from fanfive.pose.body.skeleton import BONE, POINT_BONES
@@ -123,16 +133,48 @@ def model_hints(p: Performance, seed: int) -> HintsTrack:
     return HintsFilter().track(p.points.t, simulated_hints(p, seed))
 
 
+MODEL_EARS_M = np.array([0.0, 0.08, 0.01])
+"""Where the test bodies' ears' midpoint (a pose model's head point) sits from the Head joint,
+metres, head rest frame, for a 1.70 m adult; deliberately not the solver's own
+(:data:`~fanfive.pose.body.marker_placement.MODEL_PLACES`)."""
+
+
+def model_points(p: Performance, seed: int) -> PointsTrack:
+    """The six points as a pose model gives them, from the true joints: the wrists and ankles
+    (the Hand and Foot joints), the hip joints' midpoint, the ears' midpoint
+    (:data:`MODEL_EARS_M`, scaled with the body), no rotations, with :func:`simulated_hints`'
+    noise (2 px across, 3 cm in depth, each frame its own), unfiltered (as ``fanfive track
+    --raw`` writes them: the ``model`` preset of
+    :class:`~fanfive.pose.filter.point_filter.PointFilter` scales its noise with the distance
+    to one camera, which a clip walking about a 10 m stage leaves far behind)."""
+    rng = np.random.default_rng(seed)
+    j = p.joints
+    at = j[:, POINT_BONES].copy()
+    at[:, WAIST] = 0.5 * (j[:, BONE["LeftUpperLeg"]] + j[:, BONE["RightUpperLeg"]])
+    head = quat.rotate(p.world[:, BONE["Head"]], MODEL_EARS_M * (p.skeleton.height / 1.70))
+    at[:, HEAD] = j[:, BONE["Head"]] + head
+    pixel_m = 2.0 * (2 * 3.0 * np.tan(np.radians(35.0)) / 1920)
+    at += rng.normal(size=at.shape) * np.array([pixel_m, pixel_m, 0.03])
+    n = len(at)
+    return PointsTrack(p.points.t, at, np.full((n, N_POINTS, 4), np.nan), np.ones((n, N_POINTS)))
+
+
 def score(
     p: Performance,
     body: BodyShape,
     frames: np.ndarray | None = None,
     hints: HintsTrack | None = None,
+    seen: PointsTrack | None = None,
 ) -> Score:
     """``p`` (of ``body``) solved through the user's path, told where the head marker is worn
     (``--head-marker``), scored on its motion's samples (all of them, or those of ``frames``:
-    a (T,) mask)."""
-    solved = solve_points(p.points, hints=hints, head_place=parse_head_marker(body.head_marker))
+    a (T,) mask); with ``seen``, a pose model's points (:func:`model_points`) solved as such
+    instead of the markers'."""
+    if seen is None:
+        head = parse_head_marker(body.head_marker)
+        solved = solve_points(p.points, hints=hints, head_place=head)
+    else:
+        solved = solve_points(seen, hints=hints, points="model")
     mask = p.clip_frame >= 0
     if frames is not None:
         mask &= frames
@@ -236,6 +278,10 @@ def body_accuracy(
             p = perform(clip, own, kind, rotations)
             hinted = score(p, own, hints=model_hints(p, 3))
             say(_row(f"test.bvh {kind}{'' if rotations else ' positions'} + hints", [hinted]))
+    for kind in kinds:
+        p = perform(clip, own, kind, False)
+        modelled = score(p, own, hints=model_hints(p, 3), seen=model_points(p, 4))
+        say(_row(f"test.bvh {kind} model's points + hints", [modelled]))
     say(_held_out_motions(clip, own))
     say(synthetic_heights_row())
     say(ik_alone_row(clip))
@@ -257,6 +303,13 @@ def body_accuracy(
             p = perform(clip, b, kind, False)
             scores.append(score(p, b, hints=model_hints(p, 3)))
         say(_row(f"{bodies} held-out, {kind} positions + hints", scores))
+        say(_worst(scores))
+    for kind in kinds:  # and as the model gives them: points at its landmarks
+        scores = []
+        for b in held_out:
+            p = perform(clip, b, kind, False)
+            scores.append(score(p, b, hints=model_hints(p, 3), seen=model_points(p, 4)))
+        say(_row(f"{bodies} held-out, {kind} model's points + hints", scores))
         say(_worst(scores))
     lines.append(f"({time.perf_counter() - start:.0f} s)")
     return "\n".join(lines)

@@ -81,3 +81,28 @@ def test_the_hints_reach_the_ik_filtered():
     )
     shake = [np.median(np.linalg.norm(np.diff(e, 2, axis=0), axis=1)) for e in (filtered, raw)]
     assert shake[0] < 0.5 * shake[1], shake
+
+
+def test_a_pose_models_points_are_calibrated_as_landmarks():
+    """The live pipeline of a pose model (what `fanfive live --method model` builds) calibrates
+    its points as the model's landmarks, not as markers on the skin."""
+    from fanfive.pose.body.marker_placement import point_offsets
+
+    truth = Performer("session").truth(np.arange(0.0, 3.0, 1 / 30))
+    made = {}
+    for kind in ("model", "markers"):
+        pipeline = LivePipeline(
+            lambda frame: truth[frame.index],
+            PointFilter("model"),
+            placement_for("booths", 0.8, ring_slots(4)),
+            points=kind,
+        )
+        image = np.zeros((48, 64, 3), np.uint8)
+        for i, t in enumerate(truth.t):
+            pipeline.process(Frame(image, t, i, CAMERA), None)
+        assert pipeline.calibration is not None
+        made[kind] = pipeline.calibration
+    height = made["model"].skeleton.height
+    want = point_offsets(height, None, "model")  # scaled by its first height: within a mm
+    np.testing.assert_allclose(made["model"].marker_offsets, want, atol=1e-3)
+    assert not np.allclose(made["markers"].marker_offsets, made["model"].marker_offsets)

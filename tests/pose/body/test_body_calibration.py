@@ -184,3 +184,33 @@ def test_hands_that_turn_freely_about_the_wrists_leave_the_elbows_to_the_wrists_
     print(f"synthetic performer's elbows: {free * 100:.1f} cm from the wrists' places,")
     print(f"  {turned * 100:.1f} cm where the hands' rotations point them")
     assert free < 0.06 and free < 0.7 * turned
+
+
+def test_a_pose_models_points_are_calibrated_at_the_joints_they_stand_for() -> None:
+    """A pose model's six points are landmarks: the wrists and ankles are joints, but its waist
+    is the hip joints' midpoint and its head the ears'. Calibrated as such (``points="model"``)
+    a held T-pose of the template skeleton gives its height and its hip joints; taken as the
+    joints themselves, the ears make the body some 10 cm too tall."""
+    from fanfive.pose.body.marker_placement import MODEL_PLACES, point_offsets
+
+    skeleton = Skeleton.from_height(1.70)
+    rest = skeleton.rest_positions()
+    hips = 0.5 * (rest[BONE["LeftUpperLeg"]] + rest[BONE["RightUpperLeg"]])
+    np.testing.assert_allclose(MODEL_PLACES[3], hips - rest[BONE["Hips"]], atol=5e-4)
+    landmarks = rest[list(POINT_BONES)].copy()
+    landmarks[3] = hips
+    landmarks[0] = rest[BONE["Head"]] + MODEL_PLACES[0]
+    n = 45  # 1.5 s held at 30 fps
+    positions = np.broadcast_to(landmarks, (n, N_POINTS, 3)).copy()
+    positions += np.random.default_rng(2).normal(scale=0.002, size=positions.shape)
+    track = PointsTrack(
+        np.arange(n) / 30.0, positions, np.full((n, N_POINTS, 4), np.nan), np.ones((n, N_POINTS))
+    )
+    model = calibrate_body(track, points="model")
+    assert model.kind == "T-pose" and abs(model.skeleton.height - 1.70) < 0.01
+    np.testing.assert_allclose(model.marker_offsets, point_offsets(1.70, None, "model"), atol=0.003)
+    solved = model.solver().solve_track(track).joint_positions
+    legs = [BONE["LeftUpperLeg"], BONE["RightUpperLeg"]]
+    assert np.abs(solved[:, legs] - rest[legs]).max() < 0.01
+    as_joints = calibrate_body(track, points="joints")
+    assert as_joints.skeleton.height - 1.70 > 0.08

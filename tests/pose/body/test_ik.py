@@ -186,7 +186,7 @@ def test_calibration_recovers_proportions_of_a_t_pose_and_an_a_pose() -> None:
         frames = np.broadcast_to(pose, (45, N_BONES, 3)).copy()  # 1.5 s held at 30 fps
         frames += np.random.default_rng(6).normal(scale=0.002, size=frames.shape)
         track = _points_track(frames, None)
-        c = calibrate_body(track, at_joints=True)
+        c = calibrate_body(track, points="joints")
         assert c.kind == kind
         s = c.skeleton
         assert abs(s.length("LeftLowerLeg") + s.length("LeftFoot") - leg) < 0.01
