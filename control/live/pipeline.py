@@ -37,6 +37,7 @@ from fanfive.pose.body.body_calibration import (
     height_calibration,
 )
 from fanfive.pose.body.ik import PoseSolver, load_frame_kernel
+from fanfive.pose.body.joint_hints import HintsTrack
 from fanfive.pose.body.skeleton import Skeleton, SkeletonPose
 from fanfive.pose.body.solve import CALIBRATION_SECONDS
 from fanfive.pose.filter.hints_filter import HintsFilter
@@ -131,6 +132,7 @@ class LivePipeline:
         self.hints_filter.reset()
         self.placement.reset()
         self._calibration: list[SixPoints] = []
+        self._calibration_hints: list[np.ndarray] = []
         self.skeleton: Skeleton | None = None
         self.solver: PoseSolver | None = None
         self.controller: CopiesController | None = None
@@ -148,10 +150,13 @@ class LivePipeline:
         if frozen and self.on_calibrated is not None:
             self.on_calibrated(calibration)
 
-    def _calibrate(self, points: SixPoints) -> None:
-        """Collect the calibration's samples; calibrate after :attr:`calibration_seconds`, and
-        again (frozen) after :data:`WINDOW_S` when no pose was held."""
+    def _calibrate(self, points: SixPoints, hints: np.ndarray | None) -> None:
+        """Collect the calibration's samples (and the joint hints beside them, (8, 4), if the
+        measure gives any); calibrate after :attr:`calibration_seconds`, and again (frozen)
+        after :data:`WINDOW_S` when no pose was held."""
         self._calibration.append(points)
+        if hints is not None:
+            self._calibration_hints.append(hints)
         elapsed = points.t - self._calibration[0].t
         if self.solver is not None and elapsed < WINDOW_S:
             return
@@ -161,15 +166,19 @@ class LivePipeline:
         if self.height is not None:
             self._use(height_calibration(self.height, self.head_place, self.points), True)
             return
+        seen = None
+        if self._calibration_hints:
+            rows = np.stack(self._calibration_hints)
+            seen = HintsTrack(rows[..., :3], rows[..., 3])
         try:
-            calibration = calibrate_body(track, self.head_place, points=self.points)
+            calibration = calibrate_body(track, self.head_place, seen, self.points)
         except InputError as exc:
             log.warning("calibration not measurable (%s); assuming %.2f m", exc, DEFAULT_HEIGHT_M)
             calibration = height_calibration(DEFAULT_HEIGHT_M, self.head_place, self.points)
         held = calibration.kind in HELD_POSES
         self._use(calibration, frozen=held or elapsed >= WINDOW_S)
         if self.frozen:
-            self._calibration = []
+            self._calibration, self._calibration_hints = [], []
 
     def _hints(self, t: float) -> np.ndarray | None:
         """The measure's joint hints of this frame, filtered, as the IK takes them (8, 4)."""
@@ -190,7 +199,7 @@ class LivePipeline:
         t2 = clock()
         stages = {"track": t1 - t0, "filter": t2 - t1}
         if not self.frozen:
-            self._calibrate(points)
+            self._calibrate(points, hints)
         if self.solver is None:
             return LiveResult(frame.t, raw, points, stage_seconds=stages, frame=frame)
         if not np.any(points.confidence > 0):  # nobody in view: no body to send, not a guess

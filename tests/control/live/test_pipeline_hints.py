@@ -106,3 +106,42 @@ def test_a_pose_models_points_are_calibrated_as_landmarks():
     want = point_offsets(height, None, "model")  # scaled by its first height: within a mm
     np.testing.assert_allclose(made["model"].marker_offsets, want, atol=1e-3)
     assert not np.allclose(made["markers"].marker_offsets, made["model"].marker_offsets)
+
+
+def test_the_live_calibration_measures_with_the_hints_too():
+    """As `fanfive solve` does, the live pipeline's body calibration uses the joint hints of its
+    window (segment lengths): given the performer's own shoulders, elbows, hips and knees, its
+    calibration says it was hinted; without hints, not."""
+    from fanfive.capture.synthetic.performer import JOINT_NAMES
+
+    t = np.arange(0.0, 3.0, 1 / 30)
+    pose = Performer("session").pose(t)
+    truth = Performer("session").truth(t)
+    names = [
+        f"{side}_{j}" for j in ("shoulder", "elbow", "hip", "knee") for side in ("left", "right")
+    ]
+    rows = [JOINT_NAMES.index(n) for n in names]  # HINT_BONES' order
+    now = {}
+
+    def measure(frame):
+        now["k"] = frame.index
+        return truth[frame.index]
+
+    def hints():
+        return np.column_stack([pose.joints[now["k"], rows], np.ones(8)])
+
+    made = {}
+    for name, given in (("hinted", hints), ("plain", None)):
+        pipeline = LivePipeline(
+            measure,
+            PointFilter("markers"),
+            placement_for("booths", 0.8, ring_slots(4)),
+            joint_hints=given,
+        )
+        image = np.zeros((48, 64, 3), np.uint8)
+        for i, ti in enumerate(t):
+            pipeline.process(Frame(image, ti, i, CAMERA), None)
+        assert pipeline.calibration is not None
+        made[name] = pipeline.calibration
+    assert made["hinted"].hinted and not made["plain"].hinted
+    assert "joint hints" in made["hinted"].line()
