@@ -49,7 +49,7 @@ from fanfive.capture.points import (
 from . import limb_swivel
 from . import quaternion as quat
 from .joint_hints import HIP_HINTS, MID_HINTS, SHOULDER_HINTS, HintsTrack
-from .rig import FORWARD, HIP_HINTS_WEIGHT, Rig
+from .rig import CLAVICLE_HINT_SHARE, FORWARD, HIP_HINTS_WEIGHT, Rig
 from .skeleton import (
     BONE,
     N_BONES,
@@ -244,8 +244,9 @@ def solve_batch(
             :meth:`~.joint_hints.HintsTrack.usable_positions`), NaN where not seen: a hinted
             elbow or knee is where the swivel points instead of the models' way; both
             shoulders hinted twist the UpperChest so that its shoulder line points along
-            theirs; both hips hinted give the hips' facing when the waist's rotation is
-            unknown.
+            theirs, and turn each clavicle part of the way toward its shoulder's hint
+            (:data:`~.rig.CLAVICLE_HINT_SHARE`); both hips hinted turn the hips toward their
+            facing when the waist's rotation is unknown.
 
     Returns:
         root positions (N, 3), world rotations (N, J, 4), joint positions (N, J, 3).
@@ -411,6 +412,14 @@ def _solve_joints(
     angle = np.minimum(np.maximum(r.clavicle_share * theta, needed), theta)
     clavicle_local = quat.from_rotvec(full * (angle / np.maximum(theta, _EPS))[..., None])
     clavicle_q = quat.multiply(upper_chest[:, None], clavicle_local)
+    if hints is not None:
+        # Hinted shoulders: each clavicle turned part of the way toward its hint.
+        want = hints[:, SHOULDER_HINTS] - clavicle_base
+        have = quat.rotate(clavicle_q, np.broadcast_to(rest_arm, clavicle_base.shape))
+        hinted = np.isfinite(want).all(axis=-1)
+        turn = quat.between(have, np.where(hinted[..., None], want, have))
+        toward = quat.multiply(quat.power(turn, CLAVICLE_HINT_SHARE), clavicle_q)
+        clavicle_q = np.where(hinted[..., None], toward, clavicle_q)
     world[:, r.arm[:, 0]] = clavicle_q
     shoulders = clavicle_base + quat.rotate(clavicle_q, rest_arm)
 

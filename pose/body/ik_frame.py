@@ -32,7 +32,7 @@ from fanfive.capture.points import HEAD, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT
 
 from .joint_hints import HIP_HINTS, MID_HINTS, MIN_CONFIDENCE, N_HINTS, SHOULDER_HINTS
 from .limb_swivel import SOFT_UNIT
-from .rig import HIP_HINTS_WEIGHT, Rig
+from .rig import CLAVICLE_HINT_SHARE, HIP_HINTS_WEIGHT, Rig
 from .skeleton import BONE, N_BONES, PARENTS, POINT_BONES, SkeletonPose
 
 if TYPE_CHECKING:
@@ -461,6 +461,10 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
             needed = theta + scalars[_CLAVICLE_BEND + k] - math.acos(min(max(need_cos, -1.0), 1.0))
             angle = min(max(scalars[_CLAVICLE_SHARE] * theta, needed), theta)
             clavicle_q = _mul(upper_chest, _from_rotvec(full, angle / max(theta, _EPS)))
+            hint = _v(hints, SHOULDER_HINTS[k])
+            if _finite(hint):
+                turn = _between(_rot(clavicle_q, rest_arm), _sub(hint, base))
+                clavicle_q = _mul(_from_rotvec(_to_rotvec(turn), CLAVICLE_HINT_SHARE), clavicle_q)
             _put(world, clavicle_bone, clavicle_q)
             _put(joints_out, clavicle_bone, base)
             root = _add(base, _rot(clavicle_q, rest_arm))

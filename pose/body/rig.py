@@ -21,6 +21,13 @@ CLAVICLE_SHARE = 0.25
 """Fraction of the turn from the rest arm direction toward the hand taken by the clavicle."""
 RELAXED_ARM_REACH = 0.97
 """A missing hand hangs this fraction of the arm's length below its shoulder."""
+CLAVICLE_HINT_SHARE = 0.5
+"""Of the turn that would put a shoulder joint on the line from its clavicle's base to the
+shoulder's hint, the share a solve with hints takes. Compared on the tuning bodies (a pose
+model's points with simulated, filtered hints): 0.5 brings the shoulders from 4.1 / 4.6 cm
+median (after a T-pose / without a pose) to 2.8 / 2.9, the elbows from 3.8 / 4.2 to 3.1 / 3.2
+and their p95 from 9.4 / 9.6 to 8.1 / 8.0; the whole turn, 2.8 cm shoulders but p95 elbows
+8.9 / 8.5 (the hints' own noise)."""
 HIP_HINTS_WEIGHT = 3.0
 """How much the hinted hips' facing (the perpendicular of their line) counts against the other
 evidence (:func:`~.ik._heading`), each a unit vector, where the waist's rotation is unknown.
