@@ -392,7 +392,7 @@ def test_hinted_shoulders_and_hips_turn_the_chest_and_the_pelvis_their_way() -> 
     """Positions only, bodies turned anyhow with twisted spines: without a waist rotation the
     IK faces the pelvis from the limbs' places and the chest with it; the hips' hints turn the
     pelvis toward their facing (here, a pure yaw) and the shoulders' twist the chest toward
-    theirs; the single-frame solve does the same."""
+    theirs and pull the clavicles toward them; the single-frame solve does the same."""
     from fanfive.pose.body.joint_hints import HINT_BONE_INDEX, HintsTrack
 
     skeleton = Skeleton.from_height(1.7)
@@ -420,7 +420,9 @@ def test_hinted_shoulders_and_hips_turn_the_chest_and_the_pelvis_their_way() -> 
 
     hips, shoulders = ("LeftUpperLeg", "RightUpperLeg"), ("LeftUpperArm", "RightUpperArm")
     assert error(plain, hips) > 0.05 and error(hinted, hips) < 0.3 * error(plain, hips)
-    assert error(hinted, shoulders) < 0.6 * error(plain, shoulders)
+    # The chest's twist alone halves the shoulders' error; each clavicle turned half the way
+    # toward its hint (CLAVICLE_HINT_SHARE) brings it to about a quarter.
+    assert error(hinted, shoulders) < 0.35 * error(plain, shoulders)
     rows = np.concatenate((joints[:, HINT_BONE_INDEX], np.ones((n, 8, 1))), axis=2)
     for k in range(0, n, 20):
         one = solver.solve(track[k], rows[k]).joint_positions
