@@ -316,8 +316,19 @@ def body_accuracy(
 
 
 def _held_out_motions(clip: Clip, body: BodyShape) -> str:
+    """Rows of the kinds of motion no fit saw: the markers with rotations, and a pose model's
+    points with its hints."""
     kinds = motion_kinds(clip)
-    p = perform(clip, body, "A-pose")
-    frame_kind = np.where(p.clip_frame >= 0, kinds[np.maximum(p.clip_frame, 0)], -1)
-    held = np.isin(frame_kind, [MOTION_KINDS.index(k) for k in HELD_OUT_KINDS])
-    return _row(f"held-out motions ({', '.join(HELD_OUT_KINDS)})", [score(p, body, held)])
+    label = f"held-out motions ({', '.join(HELD_OUT_KINDS)})"
+    rows = []
+    for rotations in (True, False):
+        p = perform(clip, body, "A-pose", rotations)
+        frame_kind = np.where(p.clip_frame >= 0, kinds[np.maximum(p.clip_frame, 0)], -1)
+        held = np.isin(frame_kind, [MOTION_KINDS.index(k) for k in HELD_OUT_KINDS])
+        if rotations:
+            rows.append(_row(label, [score(p, body, held)]))
+        else:
+            seen = model_points(p, 4)
+            modelled = score(p, body, held, hints=model_hints(p, 3), seen=seen)
+            rows.append(_row(f"{label}, model's points + hints", [modelled]))
+    return "\n".join(rows)
