@@ -35,6 +35,9 @@ if TYPE_CHECKING:
 log = logging.getLogger("fanfive")
 
 SOURCE_HELP = "webcam:N, a video path or URL, oak or synthetic[:options]"
+POINT_KINDS = ("markers", "joints", "model")
+"""``--points-kind``'s choices: :data:`fanfive.pose.body.marker_placement.POINT_KINDS` (named
+here, not imported: the parser loads no numpy; a test holds them equal)."""
 DESCRIPTION = (
     "fanfive: one VTuber, a whole crowd of high-fives. Six tracked points from a webcam with "
     "markers, a pose model or an OAK camera, solved onto a skeleton, and one copy of the avatar "
@@ -531,7 +534,7 @@ def _points_kind_option(p: argparse.ArgumentParser, default: str) -> None:
     kinds = p.add_mutually_exclusive_group()
     kinds.add_argument(
         "--points-kind",
-        choices=("markers", "joints", "model"),
+        choices=POINT_KINDS,
         help="what the points are: markers on the skin, the joints themselves (a ground "
         "truth), or a pose model's landmarks (wrists, ankles, hips' and ears' midpoints; "
         f"{default})",

@@ -68,13 +68,6 @@ far below the Hips joint as the template skeleton's (:meth:`~.skeleton.Skeleton.
 are; the head is the midpoint of the ears."""
 
 
-def point_kind(text: str) -> str:
-    """``--points``: one of :data:`POINT_KINDS`."""
-    if text not in POINT_KINDS:
-        raise InputError(f"--points '{text}': expected one of {', '.join(POINT_KINDS)}")
-    return text
-
-
 def parse_head_marker(text: str) -> np.ndarray:
     """``--head-marker``: a name of :data:`HEAD_PLACES` or ``X,Y,Z`` (metres, head rest frame,
     for a 1.70 m adult) -> the marker's place relative to the Head joint (3,)."""

@@ -86,3 +86,10 @@ def test_the_hints_beside_the_points_are_used_unless_told_not_to(points, tmp_pat
     unhinted = ["-q", "solve", str(here), "--at-joints", "--out", str(tmp_path / "no.bvh")]
     assert main([*unhinted, "--no-joints"]) == 0
     assert (tmp_path / "no.bvh").read_text() == (tmp_path / "alone.bvh").read_text()
+
+
+def test_the_points_kinds_offered_are_the_calibrations():
+    from fanfive.control.commands import cli
+    from fanfive.pose.body.marker_placement import POINT_KINDS
+
+    assert cli.POINT_KINDS == POINT_KINDS
