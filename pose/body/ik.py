@@ -517,9 +517,9 @@ class PoseSolver:
     without it the points are the joints.
 
     Joint hints (:mod:`fanfive.pose.body.joint_hints`), when given to a solve, point the elbows
-    and knees at the hinted ones where those are seen with enough confidence, and turn the
-    chest (and, without the waist's rotation, the pelvis) to face as the hinted shoulders (and
-    hips) do (:func:`solve_batch`).
+    and knees at the hinted ones where those are seen with enough confidence, turn the chest
+    (and, without the waist's rotation, the pelvis) to face as the hinted shoulders (and hips)
+    do, and pull the clavicles toward the hinted shoulders (:func:`solve_batch`).
 
     ``arm_weights``: the arms' swivel model (default
     :data:`~fanfive.pose.body.limb_swivel.ARM_WEIGHTS`, fitted to the bones' own rotations; a

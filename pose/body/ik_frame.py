@@ -488,7 +488,7 @@ def _solve_world(seen, pz, known, qn, hints, o, vectors, scalars, bones, world, 
             # _two_bone does to any pole.
             pole = _rot(frame, _posture(vectors, k, _sub(target, root), frame))
         hint = _v(hints, MID_HINTS[k])
-        if math.isfinite(hint[0]) and math.isfinite(hint[1]) and math.isfinite(hint[2]):
+        if _finite(hint):
             pole = _sub(hint, root)
         mid, end, side = _two_bone(root, target, pole, l1, l2)
         lower_dir, lower_side = _v(vectors, _LIMB_DIRS + 4 + k), _v(vectors, _LIMB_SIDES + 4 + k)
