@@ -108,16 +108,21 @@ class Score:
         return float(np.percentile(self.errors[group], 95))
 
 
+_PIXEL_M = 2.0 * (2 * 3.0 * np.tan(np.radians(35.0)) / 1920)
+MODEL_NOISE_M = np.array([_PIXEL_M, _PIXEL_M, 0.03])
+"""A pose model's noise on each point, metres, world x, y, z (the camera looking along +z):
+2 px of image noise at 1080p across the view (a 70 degree lens at 3 m: 2 px = 4 mm), 3 cm
+along the depth; each frame its own."""
+
+
 def simulated_hints(p: Performance, seed: int) -> HintsTrack:
-    """Joint hints as a pose model would give them, from the true joints: 2 px of image noise
-    at 1080p across the view (a 70 degree lens at 3 m: 2 px = 4 mm) and 3 cm along the depth
-    (world z, the camera looking along +z), seen in the full BlazePose model's pattern (each
-    joint missing in runs of about half a second, more often for elbows and knees)."""
+    """Joint hints as a pose model would give them, from the true joints: with
+    :data:`MODEL_NOISE_M`, seen in the full BlazePose model's pattern (each joint missing in
+    runs of about half a second, more often for elbows and knees)."""
     rng = np.random.default_rng(seed)
     true = p.joints[:, HINT_BONE_INDEX]
     n = true.shape[0]
-    pixel_m = 2.0 * (2 * 3.0 * np.tan(np.radians(35.0)) / 1920)
-    noise = rng.normal(size=true.shape) * np.array([pixel_m, pixel_m, 0.03])
+    noise = rng.normal(size=true.shape) * MODEL_NOISE_M
     run = 8  # samples (about half a second at 15 fps)
     blocks = -(-n // run)
     seen = rng.random((blocks, N_HINTS)) < _HINT_SEEN
@@ -142,8 +147,8 @@ metres, head rest frame, for a 1.70 m adult; deliberately not the solver's own
 def model_points(p: Performance, seed: int) -> PointsTrack:
     """The six points as a pose model gives them, from the true joints: the wrists and ankles
     (the Hand and Foot joints), the hip joints' midpoint, the ears' midpoint
-    (:data:`MODEL_EARS_M`, scaled with the body), no rotations, with :func:`simulated_hints`'
-    noise (2 px across, 3 cm in depth, each frame its own), unfiltered (as ``fanfive track
+    (:data:`MODEL_EARS_M`, scaled with the body), no rotations, with
+    :data:`MODEL_NOISE_M`, unfiltered (as ``fanfive track
     --raw`` writes them: the ``model`` preset of
     :class:`~fanfive.pose.filter.point_filter.PointFilter` scales its noise with the distance
     to one camera, which a clip walking about a 10 m stage leaves far behind)."""
@@ -153,8 +158,7 @@ def model_points(p: Performance, seed: int) -> PointsTrack:
     at[:, WAIST] = 0.5 * (j[:, BONE["LeftUpperLeg"]] + j[:, BONE["RightUpperLeg"]])
     head = quat.rotate(p.world[:, BONE["Head"]], MODEL_EARS_M * (p.skeleton.height / 1.70))
     at[:, HEAD] = j[:, BONE["Head"]] + head
-    pixel_m = 2.0 * (2 * 3.0 * np.tan(np.radians(35.0)) / 1920)
-    at += rng.normal(size=at.shape) * np.array([pixel_m, pixel_m, 0.03])
+    at += rng.normal(size=at.shape) * MODEL_NOISE_M
     n = len(at)
     return PointsTrack(p.points.t, at, np.full((n, N_POINTS, 4), np.nan), np.ones((n, N_POINTS)))
 
@@ -273,15 +277,18 @@ def body_accuracy(
             p = perform(clip, own, kind, rotations)
             s = score(p, own)
             say(_row(f"test.bvh {kind}{'' if rotations else ' positions'}", [s]))
+    landmark_rows = []  # the points as a pose model gives them, from the same performances
     for rotations in (True, False):
         for kind in kinds:
             p = perform(clip, own, kind, rotations)
-            hinted = score(p, own, hints=model_hints(p, 3))
+            hints = model_hints(p, 3)
+            hinted = score(p, own, hints=hints)
             say(_row(f"test.bvh {kind}{'' if rotations else ' positions'} + hints", [hinted]))
-    for kind in kinds:
-        p = perform(clip, own, kind, False)
-        modelled = score(p, own, hints=model_hints(p, 3), seen=model_points(p, 4))
-        say(_row(f"test.bvh {kind} model's points + hints", [modelled]))
+            if not rotations:
+                at = score(p, own, hints=hints, seen=model_points(p, 4))
+                landmark_rows.append(_row(f"test.bvh {kind} model's points + hints", [at]))
+    for row in landmark_rows:
+        say(row)
     say(_held_out_motions(clip, own))
     say(synthetic_heights_row())
     say(ik_alone_row(clip))
@@ -297,20 +304,20 @@ def body_accuracy(
         "  height, worst |error| over the held-out bodies and kinds by head-marker place: "
         + ", ".join(f"{k} {max(v) * 100:.1f} cm" for k, v in heights.items())
     )
-    for kind in kinds:  # the pose model's case: positions and joint hints
-        scores = []
+    # The pose model's case: the markers' places without rotations, and the points as the
+    # model gives them (at its landmarks), each with the joint hints; one performance for both.
+    skin: dict[str, list[Score]] = {kind: [] for kind in kinds}
+    landmarks: dict[str, list[Score]] = {kind: [] for kind in kinds}
+    for kind in kinds:
         for b in held_out:
             p = perform(clip, b, kind, False)
-            scores.append(score(p, b, hints=model_hints(p, 3)))
-        say(_row(f"{bodies} held-out, {kind} positions + hints", scores))
-        say(_worst(scores))
-    for kind in kinds:  # and as the model gives them: points at its landmarks
-        scores = []
-        for b in held_out:
-            p = perform(clip, b, kind, False)
-            scores.append(score(p, b, hints=model_hints(p, 3), seen=model_points(p, 4)))
-        say(_row(f"{bodies} held-out, {kind} model's points + hints", scores))
-        say(_worst(scores))
+            hints = model_hints(p, 3)
+            skin[kind].append(score(p, b, hints=hints))
+            landmarks[kind].append(score(p, b, hints=hints, seen=model_points(p, 4)))
+    for label, sets in (("positions", skin), ("model's points", landmarks)):
+        for kind in kinds:
+            say(_row(f"{bodies} held-out, {kind} {label} + hints", sets[kind]))
+            say(_worst(sets[kind]))
     lines.append(f"({time.perf_counter() - start:.0f} s)")
     return "\n".join(lines)
 
